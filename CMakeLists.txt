@@ -1,0 +1,57 @@
+cmake_minimum_required(VERSION 3.16)
+project(ccap VERSION 0.1.0 DESCRIPTION "Cartoon capture by key-frame based contour tracking" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(CCAP_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CCAP_BUILD_BENCH "Build the benchmark runner" ON)
+option(CCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CCAP_WERROR "Treat warnings as errors" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+find_package(OpenCV 4.5 REQUIRED COMPONENTS core imgproc imgcodecs video)
+find_package(OpenImageIO 2.2 REQUIRED)
+find_package(Ceres 2.0 REQUIRED)
+find_package(nlohmann_json 3.9 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(valijson REQUIRED)
+
+add_library(ccap_warnings INTERFACE)
+target_compile_options(ccap_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                       -Wno-sign-conversion $<$<BOOL:${CCAP_WERROR}>:-Werror>)
+if(CCAP_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(GNUInstallDirs)
+add_subdirectory(lib)
+add_subdirectory(tools)
+if(CCAP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(CCAP_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# Package config so that find_package(ccap) + ccap::ccap works after cmake --install.
+include(CMakePackageConfigHelpers)
+install(EXPORT ccapTargets NAMESPACE ccap:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccap)
+configure_package_config_file(cmake/ccapConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/ccapConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccap)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ccapConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ccapConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/ccapConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccap)
+install(DIRECTORY data/schema DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap)

@@ -1,0 +1,3 @@
+#ifndef OPENCV_CCAP_ENERGY_HPP
+#define OPENCV_CCAP_ENERGY_HPP
+#endif

@@ -1,0 +1,30 @@
+// Errors that name the file and the field or frame at fault.
+#ifndef OPENCV_CCAP_ERROR_HPP
+#define OPENCV_CCAP_ERROR_HPP
+
+#include <stdexcept>
+#include <string>
+
+namespace cv {
+namespace ccap {
+
+//! Bad input: a file, field, frame or argument the user can fix. Tools exit with status 2.
+//! what() is one line: "FILE: WHERE: MESSAGE" (WHERE omitted when empty).
+class InputError : public std::runtime_error {
+public:
+    InputError(const std::string& file, const std::string& where, const std::string& message);
+    const std::string& file() const noexcept { return file_; }
+    const std::string& where() const noexcept { return where_; }
+    const std::string& message() const noexcept { return message_; }
+
+private:
+    std::string file_, where_, message_;
+};
+
+//! Throws InputError(file, where, message) when cond is false.
+void require(bool cond, const std::string& file, const std::string& where, const std::string& message);
+
+}  // namespace ccap
+}  // namespace cv
+
+#endif

@@ -1,0 +1,3 @@
+#ifndef OPENCV_CCAP_RENDER_HPP
+#define OPENCV_CCAP_RENDER_HPP
+#endif

@@ -1,0 +1,3 @@
+#ifndef OPENCV_CCAP_SNAP_HPP
+#define OPENCV_CCAP_SNAP_HPP
+#endif

@@ -1,0 +1,3 @@
+#ifndef OPENCV_CCAP_SVG_HPP
+#define OPENCV_CCAP_SVG_HPP
+#endif

@@ -1,0 +1,3 @@
+#ifndef OPENCV_CCAP_SYNTH_HPP
+#define OPENCV_CCAP_SYNTH_HPP
+#endif

@@ -1,0 +1,1 @@
+// edges: not written yet

@@ -1,0 +1,1 @@
+// energy: not written yet

@@ -1,0 +1,1 @@
+// files: not written yet

@@ -1,0 +1,1 @@
+// pretrack: not written yet

@@ -1,0 +1,1 @@
+// rig: not written yet

@@ -1,0 +1,1 @@
+// sequence: not written yet

@@ -1,0 +1,1 @@
+// shot: not written yet

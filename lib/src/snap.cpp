@@ -1,0 +1,1 @@
+// snap: not written yet

@@ -1,0 +1,1 @@
+// solver: not written yet

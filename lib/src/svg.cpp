@@ -1,0 +1,1 @@
+// svg: not written yet

@@ -1,0 +1,29 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test binary per library header (tests/test_<module>.cpp) plus tool end-to-end tests
+# (tests/test_tool_<name>.cpp). Shared fixtures live in tests/support.*.
+add_library(ccap_test_support STATIC support.cpp)
+target_link_libraries(ccap_test_support PUBLIC ccap GTest::gtest OpenImageIO::OpenImageIO Ceres::ceres)
+target_compile_definitions(ccap_test_support PUBLIC
+  CCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CCAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  CCAP_TOOLS_DIR="$<TARGET_FILE_DIR:ccap-label>")
+
+file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+list(SORT test_sources)
+foreach(src ${test_sources})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE ccap_test_support GTest::gtest_main ccap_warnings)
+  if(name MATCHES "^test_tool")
+    add_dependencies(${name} ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endforeach()
+
+# A tiny consumer project built against the installed package.
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-work -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)

@@ -1,0 +1,2 @@
+#include <cstdio>
+int main() { std::fputs("ccap-label: not written yet\n", stderr); return 1; }

@@ -1,0 +1,2 @@
+#include <cstdio>
+int main() { std::fputs("ccap-snap: not written yet\n", stderr); return 1; }

@@ -1,0 +1,47 @@
+// What every ccap tool shares: the common flags, exit statuses, progress on stderr.
+#ifndef CCAP_TOOLS_TOOL_COMMON_HPP
+#define CCAP_TOOLS_TOOL_COMMON_HPP
+
+#include <chrono>
+#include <functional>
+#include <mutex>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include <opencv2/ccap/progress.hpp>
+
+namespace ccap_tool {
+
+enum ExitStatus { kOk = 0, kFailure = 1, kBadInput = 2 };
+
+struct CommonOptions {
+    bool quiet = false;
+    int threads = 0;  //!< 0: all cores
+};
+
+/** @brief Runs a tool: adds --version, --quiet and -j to @p app, parses, applies -j, calls @p body,
+and maps failures to exit statuses (usage and InputError: 2 with one line on stderr; anything else: 1). */
+int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const std::function<int()>& body);
+
+//! Prints "NAME: message" on stderr unless quiet.
+void info(const CommonOptions& common, const std::string& message);
+
+//! Thread-safe "TOOL: frame i/N (what), ETA 12s" lines on stderr; silent when quiet.
+class Progress {
+public:
+    Progress(const CommonOptions& common, std::string label);
+    cv::ccap::ProgressFn callback();
+    void report(int done, int total, const std::string& what);
+
+private:
+    bool quiet_;
+    std::string label_;
+    std::mutex mutex_;
+    std::chrono::steady_clock::time_point start_;
+    std::chrono::steady_clock::time_point lastPrint_;
+};
+
+}  // namespace ccap_tool
+
+#endif
