@@ -1,1 +1,245 @@
-// sequence: not written yet
+#include <opencv2/ccap/sequence.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <cstdio>
+#include <filesystem>
+
+#include <unistd.h>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <opencv2/ccap/error.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace fs = std::filesystem;
+namespace OIIO = OIIO_NAMESPACE;
+
+namespace cv {
+namespace ccap {
+
+namespace {
+
+// OpenImageIO's own pattern parser reads '#' as four digits (the oiiotool convention); the ccap
+// contract reads '#' as one digit each, so the expansion is done here.
+struct FrameToken {
+    size_t begin = std::string::npos, length = 0;
+    int padding = 0;
+};
+
+FrameToken findFrameToken(const std::string& pattern) {
+    FrameToken tok;
+    for (size_t i = 0; i < pattern.size(); ++i) {
+        if (pattern[i] == '#') {
+            size_t j = i;
+            while (j < pattern.size() && pattern[j] == '#') ++j;
+            tok.begin = i;
+            tok.length = j - i;
+            tok.padding = static_cast<int>(j - i);
+        } else if (pattern[i] == '%') {
+            size_t j = i + 1;
+            std::string digits;
+            while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j]))) digits += pattern[j++];
+            if (j < pattern.size() && pattern[j] == 'd') {
+                tok.begin = i;
+                tok.length = j + 1 - i;
+                tok.padding = digits.empty() ? 0 : std::stoi(digits);
+            }
+        }
+        if (tok.begin != std::string::npos) break;
+    }
+    return tok;
+}
+
+std::string displayLabel(int frame) { return "frame " + std::to_string(frame); }
+
+bool isSceneLinearFormat(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ext == ".exr" || ext == ".hdr" || ext == ".sxr" || ext == ".mxr";
+}
+
+// Reads a file into a float buffer covering exactly its display window (outside the data window: 0).
+OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path, where, "missing (" + who + ")");
+    OIIO::ImageBuf buf(path);
+    if (!buf.read(0, 0, true, OIIO::TypeDesc::FLOAT)) {
+        std::string err = buf.geterror();
+        std::replace(err.begin(), err.end(), '\n', ' ');
+        throw InputError(path, where, "unreadable: " + err);
+    }
+    const OIIO::ROI full = buf.roi_full();
+    if (buf.roi() == full) return buf;
+    OIIO::ImageBuf out = OIIO::ImageBufAlgo::crop(buf, full);
+    if (out.has_error()) throw InputError(path, where, "cannot crop to display window: " + out.geterror());
+    // Place the display window's origin at pixel (0, 0).
+    out.set_origin(0, 0);
+    out.set_full(0, full.width(), 0, full.height(), 0, 1);
+    return out;
+}
+
+std::atomic<unsigned> g_imageTempCounter{0};
+
+}  // namespace
+
+bool hasFrameToken(const std::string& pattern) { return findFrameToken(pattern).begin != std::string::npos; }
+
+std::string expandFramePattern(const std::string& pattern, int frame) {
+    const FrameToken tok = findFrameToken(pattern);
+    if (tok.begin == std::string::npos) return pattern;
+    char digits[32];
+    std::snprintf(digits, sizeof digits, "%0*d", tok.padding, frame);
+    return pattern.substr(0, tok.begin) + digits + pattern.substr(tok.begin + tok.length);
+}
+
+std::string resolveColorSpace(const std::string& requested, const std::string& path) {
+    if (requested.empty() || requested == "auto") return isSceneLinearFormat(path) ? "linear" : "sRGB";
+    return requested;
+}
+
+PlateSequence::PlateSequence(std::string pattern, int firstFrame, int lastFrame, std::string colorSpace)
+    : pattern_(std::move(pattern)), first_(firstFrame), last_(lastFrame), colorSpace_(std::move(colorSpace)) {}
+
+cv::Size PlateSequence::size() const {
+    if (size_.area() > 0) return size_;
+    const std::string path = framePath(first_);
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path, displayLabel(first_), "missing plate (pattern " + pattern_ + ")");
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) {
+        std::string err = OIIO::geterror();
+        std::replace(err.begin(), err.end(), '\n', ' ');
+        throw InputError(path, displayLabel(first_), "unreadable plate: " + err);
+    }
+    const OIIO::ImageSpec& spec = in->spec();
+    size_ = cv::Size(spec.full_width, spec.full_height);
+    in->close();
+    return size_;
+}
+
+void PlateSequence::checkAll() const {
+    const cv::Size expected = size();
+    for (int f = first_; f <= last_; ++f) {
+        const std::string path = framePath(f);
+        std::error_code ec;
+        if (!fs::exists(path, ec)) throw InputError(path, displayLabel(f), "missing plate (pattern " + pattern_ + ")");
+        auto in = OIIO::ImageInput::open(path);
+        if (!in) throw InputError(path, displayLabel(f), "unreadable plate");
+        const OIIO::ImageSpec& spec = in->spec();
+        require(spec.full_width == expected.width && spec.full_height == expected.height, path, displayLabel(f),
+                "is " + std::to_string(spec.full_width) + "x" + std::to_string(spec.full_height) + "; frame " +
+                    std::to_string(first_) + " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+    }
+}
+
+cv::Mat PlateSequence::readFloat(int frame) const {
+    const std::string path = framePath(frame);
+    require(frame >= first_ && frame <= last_, path, displayLabel(frame), "is outside the plate range");
+    OIIO::ImageBuf buf = readDisplayWindow(path, "plate of pattern " + pattern_, displayLabel(frame));
+    const OIIO::ImageSpec& spec = buf.spec();
+    const cv::Size expected = size();
+    require(spec.width == expected.width && spec.height == expected.height, path, displayLabel(frame),
+            "is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + "; frame " + std::to_string(first_) +
+                " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+    cv::Mat out(spec.height, spec.width, CV_32FC(spec.nchannels));
+    buf.get_pixels(buf.roi(), OIIO::TypeDesc::FLOAT, out.data);
+    return out;
+}
+
+cv::Mat PlateSequence::readWorking(int frame) const {
+    const std::string path = framePath(frame);
+    cv::Mat plate = readFloat(frame);
+    const int n = plate.channels();
+    // Grey (1-2 channels) is replicated; alpha and any extra channels are dropped (premultiplied: over black).
+    cv::Mat rgb;
+    if (n >= 3) {
+        std::vector<cv::Mat> ch;
+        cv::split(plate, ch);
+        cv::merge(std::vector<cv::Mat>{ch[0], ch[1], ch[2]}, rgb);
+    } else {
+        cv::Mat grey;
+        cv::extractChannel(plate, grey, 0);
+        cv::merge(std::vector<cv::Mat>{grey, grey, grey}, rgb);
+    }
+    const std::string space = resolveColorSpace(colorSpace_, path);
+    if (space != "sRGB" && space != "srgb") {
+        OIIO::ImageSpec spec(rgb.cols, rgb.rows, 3, OIIO::TypeDesc::FLOAT);
+        OIIO::ImageBuf src(spec, rgb.data);
+        OIIO::ImageBuf dst;
+        if (!OIIO::ImageBufAlgo::colorconvert(dst, src, space, "sRGB"))
+            throw InputError(path, displayLabel(frame), "cannot convert colour space '" + space + "' to sRGB: " + dst.geterror());
+        cv::Mat converted(rgb.rows, rgb.cols, CV_32FC3);
+        dst.get_pixels(dst.roi(), OIIO::TypeDesc::FLOAT, converted.data);
+        rgb = converted;
+    }
+    cv::Mat bgr8;
+    rgb.convertTo(bgr8, CV_8UC3, 255.0);  // saturates: out-of-range scene values clip
+    cv::cvtColor(bgr8, bgr8, cv::COLOR_RGB2BGR);
+    return bgr8;
+}
+
+void writeImageAtomic(const std::string& path, const cv::Mat& image, const ImageMetadata& metadata,
+                      const std::vector<std::string>& channelNames) {
+    CV_Assert(!image.empty() && image.isContinuous() && image.channels() <= 16);
+    OIIO::TypeDesc type;
+    switch (image.depth()) {
+        case CV_8U: type = OIIO::TypeDesc::UINT8; break;
+        case CV_16U: type = OIIO::TypeDesc::UINT16; break;
+        case CV_16F: type = OIIO::TypeDesc::HALF; break;
+        case CV_32F: type = OIIO::TypeDesc::FLOAT; break;
+        default: throw std::invalid_argument("writeImageAtomic: unsupported depth for " + path);
+    }
+    cv::Mat pixels = image;
+    if (image.channels() == 3) cv::cvtColor(image, pixels, cv::COLOR_BGR2RGB);
+    if (image.channels() == 4) cv::cvtColor(image, pixels, cv::COLOR_BGRA2RGBA);
+    OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
+    if (!channelNames.empty()) {
+        CV_Assert(static_cast<int>(channelNames.size()) == image.channels());
+        spec.channelnames = channelNames;
+        spec.alpha_channel = -1;
+        for (int c = 0; c < image.channels(); ++c)
+            if (channelNames[c] == "A") spec.alpha_channel = c;
+    }
+    for (const auto& kv : metadata) spec.attribute(kv.first, kv.second);
+
+    const fs::path target(path);
+    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    // Keep the extension last: OpenImageIO picks the format from it.
+    const fs::path temp = dir / ("." + target.stem().string() + ".ccaptmp" + std::to_string(::getpid()) + "_" +
+                                 std::to_string(g_imageTempCounter++) + target.extension().string());
+    auto out = OIIO::ImageOutput::create(temp.string());
+    if (!out) throw std::runtime_error("no image writer for " + path + ": " + OIIO::geterror());
+    bool ok = out->open(temp.string(), spec) && out->write_image(type, pixels.data) && out->close();
+    std::error_code ec;
+    if (!ok) {
+        const std::string err = out->geterror();
+        fs::remove(temp, ec);
+        throw std::runtime_error("cannot write " + path + ": " + err);
+    }
+    fs::rename(temp, target, ec);
+    if (ec) {
+        fs::remove(temp, ec);
+        throw std::runtime_error("cannot rename into " + path + ": " + ec.message());
+    }
+}
+
+cv::Mat readImageFloat(const std::string& path, std::vector<std::string>* channelNames, ImageMetadata* metadata) {
+    OIIO::ImageBuf buf = readDisplayWindow(path, "image", "");
+    const OIIO::ImageSpec& spec = buf.spec();
+    cv::Mat out(spec.height, spec.width, CV_32FC(spec.nchannels));
+    buf.get_pixels(buf.roi(), OIIO::TypeDesc::FLOAT, out.data);
+    if (channelNames) *channelNames = spec.channelnames;
+    if (metadata) {
+        metadata->clear();
+        for (const auto& p : spec.extra_attribs)
+            if (p.type() == OIIO::TypeDesc::STRING) (*metadata)[p.name().string()] = p.get_string();
+    }
+    return out;
+}
+
+}  // namespace ccap
+}  // namespace cv
