@@ -1,1 +1,220 @@
-// energy: not written yet
+// The energy terms as Ceres cost functions (paper Eqs. 1-9, 11, 12).
+#include <opencv2/ccap/energy.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/cost_function.h>
+#include <ceres/cubic_interpolation.h>
+#include <ceres/dynamic_autodiff_cost_function.h>
+
+#include <opencv2/ccap/error.hpp>
+
+namespace cv {
+namespace ccap {
+
+std::string interpolationName(FieldInterpolation f) {
+    switch (f) {
+        case FieldInterpolation::Paper: return "paper";
+        case FieldInterpolation::Bilinear: return "bilinear";
+        case FieldInterpolation::Bicubic: return "bicubic";
+    }
+    return "paper";
+}
+
+FieldInterpolation parseInterpolation(const std::string& name) {
+    if (name == "paper") return FieldInterpolation::Paper;
+    if (name == "bilinear") return FieldInterpolation::Bilinear;
+    if (name == "bicubic") return FieldInterpolation::Bicubic;
+    throw InputError("option", "--interpolation", "unknown interpolation '" + name + "' (paper, bilinear, bicubic)");
+}
+
+struct DistanceSampler::Impl {
+    cv::Mat field;  // CV_32FC1, continuous
+    int w = 0, h = 0;
+    std::unique_ptr<ceres::Grid2D<float, 1>> grid;
+    std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<float, 1>>> cubic;
+
+    float at(int x, int y) const { return field.ptr<float>(y)[x]; }
+};
+
+DistanceSampler::DistanceSampler(const cv::Mat& field, FieldInterpolation interpolation, double outsidePenalty)
+    : interpolation_(interpolation), outsidePenalty_(outsidePenalty) {
+    CV_Assert(field.channels() == 1 && field.cols >= 2 && field.rows >= 2);
+    auto impl = std::make_shared<Impl>();
+    if (field.type() == CV_32FC1 && field.isContinuous())
+        impl->field = field;
+    else
+        field.convertTo(impl->field, CV_32F);
+    if (!impl->field.isContinuous()) impl->field = impl->field.clone();
+    impl->w = impl->field.cols;
+    impl->h = impl->field.rows;
+    if (interpolation == FieldInterpolation::Bicubic) {
+        impl->grid = std::make_unique<ceres::Grid2D<float, 1>>(impl->field.ptr<float>(), 0, impl->h, 0, impl->w);
+        impl->cubic = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<float, 1>>>(*impl->grid);
+    }
+    impl_ = impl;
+}
+
+cv::Size DistanceSampler::size() const { return impl_ ? cv::Size(impl_->w, impl_->h) : cv::Size(); }
+
+const cv::Mat& DistanceSampler::field() const {
+    static const cv::Mat empty;
+    return impl_ ? impl_->field : empty;
+}
+
+namespace {
+// Clamps v into [0, hi] and returns the signed overshoot (v - clamped).
+double clampAxis(double v, double hi, double& clamped) {
+    clamped = std::min(std::max(v, 0.0), hi);
+    return v - clamped;
+}
+double sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
+}  // namespace
+
+double DistanceSampler::operator()(double x, double y, double* dx, double* dy) const {
+    CV_Assert(impl_);
+    const Impl& m = *impl_;
+    double xc, yc;
+    const double ox = clampAxis(x, m.w - 1, xc);
+    const double oy = clampAxis(y, m.h - 1, yc);
+    const double outside = outsidePenalty_ * (std::abs(ox) + std::abs(oy));
+    double value = 0, gx = 0, gy = 0;  // inside part and its derivatives wrt the clamped point
+
+    if (interpolation_ == FieldInterpolation::Bicubic) {
+        m.cubic->Evaluate(yc, xc, &value, &gy, &gx);
+    } else {
+        // The cell whose lower corner is (xi, yi); the last column / row uses the cell before it.
+        const int xi = std::min(static_cast<int>(std::floor(xc)), m.w - 2);
+        const int yi = std::min(static_cast<int>(std::floor(yc)), m.h - 2);
+        const double xf = xc - xi, yf = yc - yi;
+        const double d00 = m.at(xi, yi), d10 = m.at(xi + 1, yi), d01 = m.at(xi, yi + 1), d11 = m.at(xi + 1, yi + 1);
+        if (interpolation_ == FieldInterpolation::Paper) {
+            // Eq. 12: the nearest of the four corners plus the L1 distance to it. Ties keep the
+            // first candidate, so the derivative is a fixed one-sided choice.
+            const double cand[4] = {d00 + xf + yf, d10 + 1 - xf + yf, d01 + xf + 1 - yf, d11 + 2 - xf - yf};
+            const double sx[4] = {1, -1, 1, -1}, sy[4] = {1, 1, -1, -1};
+            int best = 0;
+            for (int k = 1; k < 4; ++k)
+                if (cand[k] < cand[best]) best = k;
+            value = cand[best];
+            gx = sx[best];
+            gy = sy[best];
+        } else {
+            value = (1 - yf) * ((1 - xf) * d00 + xf * d10) + yf * ((1 - xf) * d01 + xf * d11);
+            gx = (1 - yf) * (d10 - d00) + yf * (d11 - d01);
+            gy = (1 - xf) * (d01 - d00) + xf * (d11 - d10);
+        }
+    }
+    // A clamped axis does not move the inside part; the overshoot pays the penalty slope.
+    if (dx) *dx = (ox != 0 ? 0.0 : gx) + outsidePenalty_ * sign(ox);
+    if (dy) *dy = (oy != 0 ? 0.0 : gy) + outsidePenalty_ * sign(oy);
+    return value + outside;
+}
+
+double segmentSampleParameter(int k, int t) {
+    CV_Assert(t >= 2 && k >= 0 && k < t);
+    return static_cast<double>(k) / static_cast<double>(t - 1);
+}
+
+double segmentDistance(const DistanceSampler& field, cv::Point2d a, cv::Point2d b, int t) {
+    double sum = 0;
+    for (int k = 0; k < t; ++k) {
+        const double s = segmentSampleParameter(k, t);
+        const cv::Point2d p = a * (1 - s) + b * s;
+        sum += field(p.x, p.y);
+    }
+    return sum;
+}
+
+namespace {
+
+class EdgeCost final : public ceres::CostFunction {
+public:
+    EdgeCost(DistanceSampler field, int samples, EdgeResidualKind kind, double scale)
+        : field_(std::move(field)), t_(samples), kind_(kind), scale_(scale) {
+        CV_Assert(samples >= 2);
+        set_num_residuals(kind == EdgeResidualKind::SegmentSum ? 1 : samples);
+        mutable_parameter_block_sizes()->push_back(2);
+        mutable_parameter_block_sizes()->push_back(2);
+    }
+
+    bool Evaluate(double const* const* p, double* r, double** J) const override {
+        const double* a = p[0];
+        const double* b = p[1];
+        const bool sum = kind_ == EdgeResidualKind::SegmentSum;
+        const int nr = num_residuals();
+        std::fill(r, r + nr, 0.0);
+        if (J) {
+            for (int i = 0; i < 2; ++i)
+                if (J[i]) std::fill(J[i], J[i] + 2 * nr, 0.0);
+        }
+        for (int k = 0; k < t_; ++k) {
+            const double s = segmentSampleParameter(k, t_);
+            double gx = 0, gy = 0;
+            const double d = field_((1 - s) * a[0] + s * b[0], (1 - s) * a[1] + s * b[1], &gx, &gy);
+            const int row = sum ? 0 : k;
+            r[row] += scale_ * d;
+            if (J) {
+                const double wa = scale_ * (1 - s), wb = scale_ * s;
+                if (J[0]) {
+                    J[0][2 * row] += wa * gx;
+                    J[0][2 * row + 1] += wa * gy;
+                }
+                if (J[1]) {
+                    J[1][2 * row] += wb * gx;
+                    J[1][2 * row + 1] += wb * gy;
+                }
+            }
+        }
+        return true;
+    }
+
+private:
+    DistanceSampler field_;
+    int t_;
+    EdgeResidualKind kind_;
+    double scale_;
+};
+
+}  // namespace
+
+ceres::CostFunction* createLengthCost(double weight) {
+    return new ceres::AutoDiffCostFunction<LengthResidual, 1, 2, 2, 2, 2>(new LengthResidual{std::sqrt(weight)});
+}
+
+ceres::CostFunction* createCurvatureCost(double weight) {
+    return new ceres::AutoDiffCostFunction<CurvatureResidual, 2, 2, 2, 2, 2, 2, 2>(
+        new CurvatureResidual{std::sqrt(weight)});
+}
+
+ceres::CostFunction* createAreaCost(int numVertices, double weight) {
+    CV_Assert(numVertices >= 3);
+    auto* f = new ceres::DynamicAutoDiffCostFunction<AreaResidual, 4>(new AreaResidual{numVertices, std::sqrt(weight)});
+    for (int i = 0; i < 2 * numVertices; ++i) f->AddParameterBlock(2);
+    f->SetNumResiduals(1);
+    return f;
+}
+
+ceres::CostFunction* createVelocityCost(double weight) {
+    return new ceres::AutoDiffCostFunction<VelocityResidual, 2, 2, 2, 2>(new VelocityResidual{std::sqrt(weight)});
+}
+
+ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight) {
+    CV_Assert(numVertices >= 1);
+    auto* f = new ceres::DynamicAutoDiffCostFunction<RegionResidual, 4>(
+        new RegionResidual{numVertices, std::sqrt(weight), target.x, target.y});
+    for (int i = 0; i < numVertices; ++i) f->AddParameterBlock(2);
+    f->SetNumResiduals(2);
+    return f;
+}
+
+ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind, double weight) {
+    CV_Assert(!field.empty());
+    return new EdgeCost(field, samples, kind, std::sqrt(weight));
+}
+
+}  // namespace ccap
+}  // namespace cv

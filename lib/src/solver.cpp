@@ -1,1 +1,572 @@
-// solver: not written yet
+// The space-time problem of one subsequence in Ceres, its staged solve, and SOLVED.json.
+#include <opencv2/ccap/solver.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <memory>
+#include <set>
+
+#include <ceres/ceres.h>
+#include <opencv2/imgproc.hpp>
+
+#include <opencv2/ccap/error.hpp>
+
+namespace cv {
+namespace ccap {
+
+std::string pointStateName(PointState s) {
+    switch (s) {
+        case PointState::Key: return "key";
+        case PointState::Pin: return "pin";
+        case PointState::Solved: return "solved";
+    }
+    return "solved";
+}
+
+std::string energyModeName(EnergyMode m) { return m == EnergyMode::Paper ? "paper" : "improved"; }
+
+EnergyMode parseEnergyMode(const std::string& name) {
+    if (name == "paper") return EnergyMode::Paper;
+    if (name == "improved") return EnergyMode::Improved;
+    throw InputError("option", "--energy", "unknown energy '" + name + "' (paper, improved)");
+}
+
+Json SolveOptions::toJson() const {
+    Json j;
+    j["energy"] = energyModeName(mode);
+    j["weights"] = {{"length", weights.length}, {"curvature", weights.curvature}, {"area", weights.area},
+                    {"velocity", weights.velocity}, {"edge", weights.edge}, {"region", weights.region}};
+    j["edgeSamples"] = edgeSamples;
+    j["interpolation"] = interpolationName(interpolation);
+    j["outsidePenalty"] = outsidePenalty;
+    j["maxIterations"] = maxIterations;
+    j["functionTolerance"] = functionTolerance;
+    j["parameterTolerance"] = parameterTolerance;
+    j["gradientTolerance"] = gradientTolerance;
+    j["sparseBackend"] = backend == SparseBackend::EigenSparse ? "eigen" : "suitesparse";
+    if (mode == EnergyMode::Improved) {
+        j["centreStart"] = centreStart;
+        j["blurSigmas"] = blurSigmas;
+        j["edgeLossScale"] = edgeLossScale;
+        j["regionLossScale"] = regionLossScale;
+        j["confidenceWeights"] = confidenceWeights;
+    }
+    if (subsequence >= 0) j["subsequence"] = subsequence;
+    return j;
+}
+
+SolveOptions paperOptions() {
+    SolveOptions o;
+    o.mode = EnergyMode::Paper;
+    o.interpolation = FieldInterpolation::Paper;
+    o.centreStart = false;
+    o.blurSigmas = {0.0};
+    o.edgeLossScale = 0;
+    o.regionLossScale = 0;
+    o.confidenceWeights = false;
+    return o;
+}
+
+std::map<int, Positions> linearStart(const Shot& shot, const Subsequence& sub) {
+    std::map<int, Positions> out;
+    for (int f = sub.firstKey; f <= sub.lastKey; ++f) out[f] = shot.interpolate(f);
+    return out;
+}
+
+namespace {
+
+enum Term { kLength, kCurvature, kArea, kVelocity, kEdge, kRegion, kNumTerms };
+
+//! Point positions of one subsequence, one 2-vector parameter block per (frame, point).
+struct Blocks {
+    int first = 0, numFrames = 0, numPoints = 0;
+    std::vector<double> data;
+    Blocks(int firstFrame, int frames, int points)
+        : first(firstFrame), numFrames(frames), numPoints(points), data(static_cast<size_t>(frames * points * 2)) {}
+    double* at(int frame, int point) { return &data[static_cast<size_t>(((frame - first) * numPoints + point) * 2)]; }
+    cv::Point2d xy(int frame, int point) {
+        const double* p = at(frame, point);
+        return {p[0], p[1]};
+    }
+    void set(int frame, int point, cv::Point2d v) {
+        double* p = at(frame, point);
+        p[0] = v.x;
+        p[1] = v.y;
+    }
+};
+
+//! What one Ceres problem holds (one stage).
+struct TermConfig {
+    bool temporal = true, edge = true, region = true;
+    EnergyWeights weights;
+    int samples = 5;
+    EdgeResidualKind edgeKind = EdgeResidualKind::SegmentSum;
+    const std::map<int, DistanceSampler>* fields = nullptr;  // intermediate frame -> field
+    double edgeLoss = 0, regionLoss = 0;                      // robust scales in residual units (px), 0: none
+    bool confidence = false;
+};
+
+struct BuiltProblem {
+    std::unique_ptr<ceres::Problem> problem;
+    std::vector<ceres::ResidualBlockId> ids[kNumTerms];
+};
+
+BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
+                          const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg) {
+    const Rig& rig = shot.rig;
+    BuiltProblem bp;
+    ceres::Problem::Options po;
+    bp.problem = std::make_unique<ceres::Problem>(po);
+    ceres::Problem& pr = *bp.problem;
+    for (int f = sub.firstKey; f <= sub.lastKey; ++f)
+        for (int p = 0; p < rig.numPoints(); ++p) {
+            pr.AddParameterBlock(blocks.at(f, p), 2);
+            // Keys are not variables (paper 2.2.2); pins are hard constraints (2.2.3).
+            if (!sub.isIntermediate(f) || pinned.count({f, p})) pr.SetParameterBlockConstant(blocks.at(f, p));
+        }
+    const auto& segs = rig.segments();
+    const auto& nb = rig.curvatureNeighbours();
+    const EnergyWeights& w = cfg.weights;
+    if (cfg.temporal) {
+        for (int f = sub.firstKey; f < sub.lastKey; ++f) {
+            const int g = f + 1;
+            if (w.length > 0)
+                for (const Segment& s : segs)
+                    bp.ids[kLength].push_back(pr.AddResidualBlock(createLengthCost(w.length), nullptr, blocks.at(f, s.a),
+                                                                  blocks.at(f, s.b), blocks.at(g, s.a), blocks.at(g, s.b)));
+            if (w.curvature > 0)
+                for (int p = 0; p < rig.numPoints(); ++p)
+                    bp.ids[kCurvature].push_back(pr.AddResidualBlock(
+                        createCurvatureCost(w.curvature), nullptr, blocks.at(f, p), blocks.at(f, nb[p][0]),
+                        blocks.at(f, nb[p][1]), blocks.at(g, p), blocks.at(g, nb[p][0]), blocks.at(g, nb[p][1])));
+            if (w.area > 0)
+                for (const Part& part : rig.parts()) {
+                    std::vector<double*> v;
+                    for (int p : part.points) v.push_back(blocks.at(f, p));
+                    for (int p : part.points) v.push_back(blocks.at(g, p));
+                    bp.ids[kArea].push_back(
+                        pr.AddResidualBlock(createAreaCost(static_cast<int>(part.points.size()), w.area), nullptr, v));
+                }
+        }
+        if (w.velocity > 0)
+            for (int f = sub.firstKey; f + 2 <= sub.lastKey; ++f)
+                for (int p = 0; p < rig.numPoints(); ++p)
+                    bp.ids[kVelocity].push_back(pr.AddResidualBlock(createVelocityCost(w.velocity), nullptr,
+                                                                    blocks.at(f, p), blocks.at(f + 1, p),
+                                                                    blocks.at(f + 2, p)));
+    }
+    // Spatial terms: intermediate frames only (Eqs. 8 and 9 run i = 2..N_f-1).
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+        if (cfg.edge && w.edge > 0 && cfg.fields) {
+            const DistanceSampler& field = cfg.fields->at(f);
+            const bool perSample = cfg.edgeKind == EdgeResidualKind::PerSample;
+            // Per-sample residuals carry weight w*t so a uniform offset costs what the paper's sum does.
+            const double weight = perSample ? w.edge * cfg.samples : w.edge;
+            ceres::LossFunction* loss =
+                cfg.edgeLoss > 0 ? new ceres::HuberLoss(std::sqrt(weight) * cfg.edgeLoss) : nullptr;
+            for (const Segment& s : segs)
+                bp.ids[kEdge].push_back(pr.AddResidualBlock(createEdgeCost(field, cfg.samples, cfg.edgeKind, weight),
+                                                            loss, blocks.at(f, s.a), blocks.at(f, s.b)));
+        }
+        if (cfg.region && w.region > 0 && centers) {
+            auto it = centers->frames.find(f);
+            if (it == centers->frames.end()) continue;
+            for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
+                const PartCenter& c = it->second[static_cast<size_t>(j)];
+                const double weight = w.region * (cfg.confidence ? std::clamp(c.confidence, 0.0, 1.0) : 1.0);
+                if (weight <= 0) continue;
+                const Part& part = rig.parts()[static_cast<size_t>(j)];
+                std::vector<double*> v;
+                for (int p : part.points) v.push_back(blocks.at(f, p));
+                ceres::LossFunction* loss =
+                    cfg.regionLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.regionLoss) : nullptr;
+                bp.ids[kRegion].push_back(pr.AddResidualBlock(
+                    createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
+            }
+        }
+    }
+    return bp;
+}
+
+//! Unweighted, loss-free sum of squares per term (the paper's E_term), and the weighted total.
+TermEnergies termEnergies(BuiltProblem& bp, const EnergyWeights& w) {
+    TermEnergies e;
+    double* out[kNumTerms] = {&e.length, &e.curvature, &e.area, &e.velocity, &e.edge, &e.region};
+    const double weight[kNumTerms] = {w.length, w.curvature, w.area, w.velocity, w.edge, w.region};
+    for (int t = 0; t < kNumTerms; ++t) {
+        if (bp.ids[t].empty() || weight[t] <= 0) continue;
+        ceres::Problem::EvaluateOptions eo;
+        eo.residual_blocks = bp.ids[t];
+        eo.apply_loss_function = false;
+        double cost = 0;
+        bp.problem->Evaluate(eo, &cost, nullptr, nullptr, nullptr);
+        *out[t] = 2.0 * cost / weight[t];
+    }
+    e.total = w.length * e.length + w.curvature * e.curvature + w.area * e.area + w.velocity * e.velocity +
+              w.edge * e.edge + w.region * e.region;
+    return e;
+}
+
+StageReport runStage(BuiltProblem& bp, const SolveOptions& o, const std::string& name) {
+    ceres::Solver::Options so;
+    so.minimizer_type = ceres::TRUST_REGION;
+    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    so.sparse_linear_algebra_library_type =
+        o.backend == SparseBackend::SuiteSparse && ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)
+            ? ceres::SUITE_SPARSE
+            : ceres::EIGEN_SPARSE;
+    so.num_threads = 1;  // determinism: parallelism is across subsequences
+    so.max_num_iterations = o.maxIterations;
+    so.function_tolerance = o.functionTolerance;
+    so.parameter_tolerance = o.parameterTolerance;
+    so.gradient_tolerance = o.gradientTolerance;
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
+    ceres::Solver::Summary sum;
+    ceres::Solve(so, bp.problem.get(), &sum);
+    StageReport r;
+    r.name = name;
+    r.iterations = sum.num_successful_steps + sum.num_unsuccessful_steps;
+    r.termination = ceres::TerminationTypeToString(sum.termination_type);
+    r.initialCost = sum.initial_cost;
+    r.finalCost = sum.final_cost;
+    return r;
+}
+
+std::string sigmaName(double s) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", s);
+    return buf;
+}
+
+struct SubResult {
+    SubsequenceReport report;
+    std::map<int, SolvedFrame> frames;
+};
+
+SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Shot& shot = *in.shot;
+    const Rig& rig = shot.rig;
+    const int np = rig.numPoints();
+    Blocks blocks(sub.firstKey, sub.numFrames(), np);
+    for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+        const Positions start = shot.interpolate(f);
+        for (int p = 0; p < np; ++p) blocks.set(f, p, start[static_cast<size_t>(p)]);
+    }
+    bool fromInit = false;
+    if (in.init)
+        for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+            auto it = in.init->frames.find(f);
+            if (it == in.init->frames.end()) continue;
+            require(static_cast<int>(it->second.xy.size()) == np, in.initFile, "/frames/" + std::to_string(f) + "/xy",
+                    "has " + std::to_string(it->second.xy.size()) + " points, the shot has " + std::to_string(np));
+            for (int p = 0; p < np; ++p) blocks.set(f, p, it->second.xy[static_cast<size_t>(p)]);
+            fromInit = true;
+        }
+    std::set<std::pair<int, int>> pinned;
+    for (const Pin& pin : in.pins) {
+        if (!sub.isIntermediate(pin.frame)) continue;
+        require(pin.point >= 0 && pin.point < np, "pins", "/pins", "unknown point " + std::to_string(pin.point));
+        pinned.insert({pin.frame, pin.point});
+        blocks.set(pin.frame, pin.point, pin.xy);
+    }
+
+    SubResult res;
+    SubsequenceReport& rep = res.report;
+    rep.index = sub.index;
+    rep.firstKey = sub.firstKey;
+    rep.lastKey = sub.lastKey;
+    rep.pins = static_cast<int>(pinned.size());
+
+    // Fields of the intermediate frames, read through the paper's extension and the final interpolation.
+    std::map<int, cv::Mat> raw;
+    std::map<int, DistanceSampler> paperFields, finalFields;
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+        cv::Mat d = in.fields(f);
+        raw[f] = d;
+        paperFields[f] = DistanceSampler(d, FieldInterpolation::Paper, o.outsidePenalty);
+        finalFields[f] = DistanceSampler(d, o.interpolation, o.outsidePenalty);
+    }
+
+    TermConfig paperCfg;
+    paperCfg.weights = o.weights;
+    paperCfg.samples = o.edgeSamples;
+    paperCfg.fields = &paperFields;
+    auto evaluate = [&]() {
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, paperCfg);
+        return termEnergies(bp, o.weights);
+    };
+    rep.before = evaluate();
+
+    if (sub.numFrames() >= 3) {
+        if (o.mode == EnergyMode::Paper) {
+            TermConfig cfg = paperCfg;
+            cfg.fields = &finalFields;
+            BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
+            rep.stages.push_back(runStage(bp, o, "paper"));
+        } else {
+            const double scale = shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0;
+            TermConfig base = paperCfg;
+            base.edgeKind = EdgeResidualKind::PerSample;
+            base.edgeLoss = o.edgeLossScale * scale;
+            base.regionLoss = o.regionLossScale * scale;
+            base.confidence = o.confidenceWeights;
+            if (o.centreStart && !fromInit && in.centers) {
+                TermConfig cfg = base;
+                cfg.edge = false;
+                BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
+                rep.stages.push_back(runStage(bp, o, "centres"));
+            }
+            // A re-solve from --init starts where the last ended: only the fine stage.
+            std::vector<double> sigmas = fromInit ? std::vector<double>{0.0} : o.blurSigmas;
+            if (sigmas.empty()) sigmas.push_back(0.0);
+            for (double sigma : sigmas) {
+                std::map<int, DistanceSampler> blurred;
+                TermConfig cfg = base;
+                if (sigma > 0) {
+                    for (auto& [f, d] : raw) {
+                        cv::Mat b;
+                        cv::GaussianBlur(d, b, cv::Size(), sigma * scale, sigma * scale, cv::BORDER_REPLICATE);
+                        blurred[f] = DistanceSampler(b, FieldInterpolation::Bilinear, o.outsidePenalty);
+                    }
+                    cfg.fields = &blurred;
+                } else {
+                    cfg.fields = &finalFields;
+                }
+                BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
+                rep.stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
+            }
+        }
+    }
+    for (const StageReport& s : rep.stages) rep.iterations += s.iterations;
+    rep.termination = rep.stages.empty() ? "NO_INTERMEDIATE_FRAMES" : rep.stages.back().termination;
+    rep.after = evaluate();
+
+    for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+        SolvedFrame& sf = res.frames[f];
+        sf.xy.resize(static_cast<size_t>(np));
+        sf.state.resize(static_cast<size_t>(np));
+        for (int p = 0; p < np; ++p) {
+            sf.xy[static_cast<size_t>(p)] = blocks.xy(f, p);
+            sf.state[static_cast<size_t>(p)] =
+                !sub.isIntermediate(f) ? PointState::Key : (pinned.count({f, p}) ? PointState::Pin : PointState::Solved);
+        }
+    }
+    rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return res;
+}
+
+}  // namespace
+
+TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
+                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options) {
+    Blocks blocks(sub.firstKey, sub.numFrames(), shot.rig.numPoints());
+    for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+        const Positions& xy = frames.at(f);
+        CV_Assert(static_cast<int>(xy.size()) == shot.rig.numPoints());
+        for (int p = 0; p < shot.rig.numPoints(); ++p) blocks.set(f, p, xy[static_cast<size_t>(p)]);
+    }
+    std::map<int, DistanceSampler> paperFields;
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f)
+        paperFields[f] = DistanceSampler(fields(f), FieldInterpolation::Paper, options.outsidePenalty);
+    TermConfig cfg;
+    cfg.weights = options.weights;
+    cfg.samples = options.edgeSamples;
+    cfg.fields = &paperFields;
+    BuiltProblem bp = buildProblem(shot, sub, blocks, centers, {}, cfg);
+    return termEnergies(bp, options.weights);
+}
+
+Solved solveShot(const SolveInputs& in, const SolveOptions& options, const ProgressFn& progress) {
+    CV_Assert(in.shot && in.fields);
+    const Shot& shot = *in.shot;
+    std::vector<Subsequence> subs = shot.subsequences();
+    if (options.subsequence >= 0) {
+        require(options.subsequence < static_cast<int>(subs.size()), "option", "--subsequence",
+                "subsequence " + std::to_string(options.subsequence) + " does not exist (the shot has " +
+                    std::to_string(subs.size()) + ")");
+        subs = {subs[static_cast<size_t>(options.subsequence)]};
+    }
+    require(options.edgeSamples >= 2, "option", "--samples", "needs at least 2 samples per segment");
+    for (const Pin& pin : in.pins) {
+        require(pin.point >= 0 && pin.point < shot.rig.numPoints(), "pins", "/pins",
+                "unknown point " + std::to_string(pin.point));
+        require(pin.frame >= shot.firstFrame && pin.frame <= shot.lastFrame && !shot.isKey(pin.frame), "pins", "/pins",
+                "frame " + std::to_string(pin.frame) + " is not an intermediate frame");
+    }
+
+    std::vector<SubResult> results(subs.size());
+    std::vector<std::exception_ptr> errors(subs.size());
+    std::atomic<int> done{0};
+    const int total = static_cast<int>(subs.size());
+    cv::parallel_for_(cv::Range(0, total), [&](const cv::Range& r) {
+        for (int i = r.start; i < r.end; ++i) {
+            try {
+                results[static_cast<size_t>(i)] = solveSubsequence(in, subs[static_cast<size_t>(i)], options);
+            } catch (...) {
+                errors[static_cast<size_t>(i)] = std::current_exception();
+            }
+            const int d = ++done;
+            if (progress) progress(d, total, "subsequence " + std::to_string(subs[static_cast<size_t>(i)].index));
+        }
+    }, total);
+    for (auto& e : errors)
+        if (e) std::rethrow_exception(e);
+
+    Solved out;
+    out.options = options.toJson();
+    for (SubResult& r : results) {
+        // A key shared by two subsequences is written once (its positions are the same).
+        for (auto& [f, sf] : r.frames) out.frames[f] = sf;
+        out.subsequences.push_back(r.report);
+    }
+    return out;
+}
+
+// ---- SOLVED.json ------------------------------------------------------------------------------
+
+namespace {
+Json energiesToJson(const TermEnergies& e) {
+    return Json{{"length", e.length}, {"curvature", e.curvature}, {"area", e.area}, {"velocity", e.velocity},
+                {"edge", e.edge},     {"region", e.region},       {"total", e.total}};
+}
+TermEnergies energiesFromJson(const Json& j) {
+    TermEnergies e;
+    e.length = j.at("length").get<double>();
+    e.curvature = j.at("curvature").get<double>();
+    e.area = j.at("area").get<double>();
+    e.velocity = j.at("velocity").get<double>();
+    e.edge = j.at("edge").get<double>();
+    e.region = j.at("region").get<double>();
+    e.total = j.at("total").get<double>();
+    return e;
+}
+PointState parseState(const std::string& s, const std::string& file, const std::string& where) {
+    if (s == "key") return PointState::Key;
+    if (s == "pin") return PointState::Pin;
+    if (s == "solved") return PointState::Solved;
+    throw InputError(file, where, "unknown point state '" + s + "'");
+}
+}  // namespace
+
+Json solvedToJson(const Solved& s, const std::string& solvedPath) {
+    Json j;
+    j["ccap"] = "solved";
+    j["version"] = kSolvedVersion;
+    auto rel = [&](const char* key, const std::string& p) {
+        if (!p.empty()) j[key] = relativeTo(solvedPath, p);
+    };
+    rel("shot", s.shotPath);
+    rel("centers", s.centersPath);
+    rel("fields", s.fieldsDir);
+    rel("pins", s.pinsPath);
+    rel("init", s.initPath);
+    j["options"] = s.options.is_null() ? Json::object() : s.options;
+    Json subs = Json::array();
+    for (const SubsequenceReport& r : s.subsequences) {
+        Json stages = Json::array();
+        for (const StageReport& st : r.stages)
+            stages.push_back({{"name", st.name},
+                              {"iterations", st.iterations},
+                              {"termination", st.termination},
+                              {"initialCost", st.initialCost},
+                              {"finalCost", st.finalCost}});
+        subs.push_back({{"index", r.index},
+                        {"firstKey", r.firstKey},
+                        {"lastKey", r.lastKey},
+                        {"pins", r.pins},
+                        {"iterations", r.iterations},
+                        {"termination", r.termination},
+                        {"energyBefore", energiesToJson(r.before)},
+                        {"energyAfter", energiesToJson(r.after)},
+                        {"stages", stages}});
+    }
+    j["subsequences"] = subs;
+    Json frames = Json::object();
+    for (const auto& [f, sf] : s.frames) {
+        Json states = Json::array();
+        for (PointState st : sf.state) states.push_back(pointStateName(st));
+        frames[std::to_string(f)] = {{"xy", positionsToJson(sf.xy)}, {"state", states}};
+    }
+    j["frames"] = frames;
+    return j;
+}
+
+void writeSolvedFile(const std::string& path, const Solved& solved) { writeJsonAtomic(path, solvedToJson(solved, path)); }
+
+Solved readSolvedFile(const std::string& path) {
+    const Json j = readJsonFile(path, "solved", kSolvedVersion);
+    Solved s;
+    auto abs = [&](const char* key) { return j.contains(key) ? resolveRelativeTo(path, j[key].get<std::string>()) : ""; };
+    s.shotPath = abs("shot");
+    s.centersPath = abs("centers");
+    s.fieldsDir = abs("fields");
+    s.pinsPath = abs("pins");
+    s.initPath = abs("init");
+    s.options = j.value("options", Json::object());
+    for (const Json& r : j.at("subsequences")) {
+        SubsequenceReport rep;
+        rep.index = r.at("index").get<int>();
+        rep.firstKey = r.at("firstKey").get<int>();
+        rep.lastKey = r.at("lastKey").get<int>();
+        rep.pins = r.value("pins", 0);
+        rep.iterations = r.at("iterations").get<int>();
+        rep.termination = r.at("termination").get<std::string>();
+        rep.before = energiesFromJson(r.at("energyBefore"));
+        rep.after = energiesFromJson(r.at("energyAfter"));
+        for (const Json& st : r.value("stages", Json::array()))
+            rep.stages.push_back({st.at("name").get<std::string>(), st.at("iterations").get<int>(),
+                                  st.at("termination").get<std::string>(), st.at("initialCost").get<double>(),
+                                  st.at("finalCost").get<double>()});
+        s.subsequences.push_back(rep);
+    }
+    for (const auto& [key, fr] : j.at("frames").items()) {
+        const std::string where = "/frames/" + key;
+        int frame = 0;
+        try {
+            size_t used = 0;
+            frame = std::stoi(key, &used);
+            require(used == key.size(), path, where, "frame key is not an integer");
+        } catch (const std::logic_error&) {
+            throw InputError(path, where, "frame key is not an integer");
+        }
+        SolvedFrame sf;
+        sf.xy = positionsFromJson(fr.at("xy"));
+        for (const Json& st : fr.at("state")) sf.state.push_back(parseState(st.get<std::string>(), path, where + "/state"));
+        require(sf.state.size() == sf.xy.size(), path, where, "state and xy have different lengths");
+        s.frames[frame] = sf;
+    }
+    return s;
+}
+
+Json solvedTimingJson(const Solved& s) {
+    Json subs = Json::array();
+    double total = 0;
+    int frames = 0;
+    for (const SubsequenceReport& r : s.subsequences) {
+        subs.push_back({{"index", r.index}, {"seconds", r.seconds}, {"intermediateFrames", std::max(0, r.lastKey - r.firstKey - 1)}});
+        total += r.seconds;
+        frames += std::max(0, r.lastKey - r.firstKey - 1);
+    }
+    return Json{{"ccap", "solved-timing"},
+                {"version", 1},
+                {"subsequences", subs},
+                {"cpuSeconds", total},
+                {"secondsPerIntermediateFrame", frames > 0 ? total / frames : 0.0}};
+}
+
+std::string timingSidecarPath(const std::string& solvedPath) {
+    std::string stem = solvedPath;
+    const std::string ext = ".json";
+    if (stem.size() >= ext.size() && stem.compare(stem.size() - ext.size(), ext.size(), ext) == 0)
+        stem.resize(stem.size() - ext.size());
+    return stem + ".timing.json";
+}
+
+}  // namespace ccap
+}  // namespace cv

@@ -1,3 +1,191 @@
+// The space-time energy of the paper (section 2.2.1, Eqs. 1-9, 11, 12): one residual per summand.
 #ifndef OPENCV_CCAP_ENERGY_HPP
 #define OPENCV_CCAP_ENERGY_HPP
+
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include <opencv2/ccap/rig.hpp>
+
+// Ceres stays out of the public include graph: the factories below return Ceres objects that only
+// code linking Ceres itself (the solver, the tests) ever dereferences.
+namespace ceres {
+class CostFunction;
+}
+
+namespace cv {
+namespace ccap {
+
+/** @brief Relative weights of Eq. 1. Defaults are the paper's (section 3): wL=8, wC=9, wA=3, wV=4,
+wE=4, wR=32. A residual r of a term with weight w is built as sqrt(w) * (paper summand), so that
+sum r^2 is exactly w * E_term. */
+struct EnergyWeights {
+    double length = 8, curvature = 9, area = 3, velocity = 4, edge = 4, region = 32;
+};
+
+/* Residual functors, Ceres style: templated operator() over double or ceres::Jet, each point a
+2-vector parameter block. `scale` multiplies the residual (sqrt of the term weight). They use only
++, -, *, / and sqrt, so the header needs no Ceres include. */
+
+//! Eq. 2 summand: |s_i(j)| - |s_{i+1}(j)|. Blocks: a_i, b_i, a_{i+1}, b_{i+1}. One residual.
+struct LengthResidual {
+    double scale = 1;
+    template <typename T>
+    bool operator()(const T* a0, const T* b0, const T* a1, const T* b1, T* r) const {
+        r[0] = T(scale) * (length(a0, b0) - length(a1, b1));
+        return true;
+    }
+    template <typename T>
+    static T length(const T* a, const T* b) {
+        using std::sqrt;
+        const T dx = b[0] - a[0], dy = b[1] - a[1];
+        // The tiny constant keeps the derivative finite for a zero-length segment (value unchanged).
+        return sqrt(dx * dx + dy * dy + T(1e-24));
+    }
+};
+
+//! Eq. 4: f_C(c) = (c_{a1} - c) - (c - c_{a2}).
+template <typename T>
+inline void discreteCurvature(const T* c, const T* n1, const T* n2, T* f) {
+    for (int k = 0; k < 2; ++k) f[k] = (n1[k] - c[k]) - (c[k] - n2[k]);
+}
+
+//! Eq. 3 summand: f_C(c_i(j)) - f_C(c_{i+1}(j)). Blocks: c_i, a1_i, a2_i, c_{i+1}, a1_{i+1}, a2_{i+1}.
+//! Two residuals (the vector whose squared norm Eq. 3 sums).
+struct CurvatureResidual {
+    double scale = 1;
+    template <typename T>
+    bool operator()(const T* c0, const T* n10, const T* n20, const T* c1, const T* n11, const T* n21,
+                    T* r) const {
+        T f0[2], f1[2];
+        discreteCurvature(c0, n10, n20, f0);
+        discreteCurvature(c1, n11, n21, f1);
+        r[0] = T(scale) * (f0[0] - f1[0]);
+        r[1] = T(scale) * (f0[1] - f1[1]);
+        return true;
+    }
+};
+
+//! Shoelace signed area of n vertices given as n 2-vector blocks (same sign convention as signedArea()).
+template <typename T>
+inline T shoelaceArea(T const* const* v, int n) {
+    T twice(0);
+    for (int i = 0; i < n; ++i) {
+        const T* a = v[i];
+        const T* b = v[(i + 1) % n];
+        twice += a[0] * b[1] - b[0] * a[1];
+    }
+    return T(0.5) * twice;
+}
+
+/** @brief Eq. 5 summand: f_S(p_i(j)) - f_S(p_{i+1}(j)) with f_S the signed shoelace area (a part never
+turns over, so the signed difference equals the difference of areas and stays smooth).
+Blocks: the n vertices on frame i, then the same n on frame i+1 (dynamic). One residual. */
+struct AreaResidual {
+    int n = 0;
+    double scale = 1;
+    template <typename T>
+    bool operator()(T const* const* v, T* r) const {
+        r[0] = T(scale) * (shoelaceArea(v, n) - shoelaceArea(v + n, n));
+        return true;
+    }
+};
+
+//! Eq. 6 summand: (c_{i+1} - c_i) - (c_{i+2} - c_{i+1}). Blocks: c_i, c_{i+1}, c_{i+2}. Two residuals.
+struct VelocityResidual {
+    double scale = 1;
+    template <typename T>
+    bool operator()(const T* c0, const T* c1, const T* c2, T* r) const {
+        for (int k = 0; k < 2; ++k) r[k] = T(scale) * ((c1[k] - c0[k]) - (c2[k] - c1[k]));
+        return true;
+    }
+};
+
+/** @brief Eq. 9 summand: p_ci(j) - p*_ci(j), the part centre (mean of its n vertices) minus the
+pretracked centre. Blocks: the n vertices (dynamic). Two residuals. */
+struct RegionResidual {
+    int n = 0;
+    double scale = 1;
+    double cx = 0, cy = 0;  //!< the target centre (CENTERS.json)
+    template <typename T>
+    bool operator()(T const* const* v, T* r) const {
+        T sx(0), sy(0);
+        for (int i = 0; i < n; ++i) {
+            sx += v[i][0];
+            sy += v[i][1];
+        }
+        const T inv(1.0 / n);
+        r[0] = T(scale) * (sx * inv - T(cx));
+        r[1] = T(scale) * (sy * inv - T(cy));
+        return true;
+    }
+};
+
+//! How the distance field D_i is read between pixel centres.
+enum class FieldInterpolation {
+    Paper,     //!< the paper's continuous extension, Eqs. 11 and 12 (piecewise linear, slopes +-1)
+    Bilinear,  //!< bilinear between the 4 surrounding pixels
+    Bicubic    //!< Catmull-Rom bicubic (ceres::BiCubicInterpolator), C1
+};
+std::string interpolationName(FieldInterpolation f);
+//! Parses "paper", "bilinear", "bicubic"; throws InputError(file "option", "--interpolation") otherwise.
+FieldInterpolation parseInterpolation(const std::string& name);
+
+/** @brief A distance field D_i read at real coordinates, with derivatives.
+
+Pixel centres are at integer coordinates. Outside [0, W-1] x [0, H-1] the point is clamped to the
+border and pays @p outsidePenalty per pixel of L1 distance outside (finite, and its slope pulls the
+point back in), the same rule as edges.hpp paperDistance(). Copies share the field (cheap). */
+class DistanceSampler {
+public:
+    DistanceSampler() = default;
+    //! @param field CV_32FC1 (converted if another depth), at least 2x2.
+    DistanceSampler(const cv::Mat& field, FieldInterpolation interpolation, double outsidePenalty = 1.0);
+
+    //! D(x, y); dx, dy receive the partial derivatives when not null.
+    double operator()(double x, double y, double* dx = nullptr, double* dy = nullptr) const;
+
+    bool empty() const { return !impl_; }
+    cv::Size size() const;
+    FieldInterpolation interpolation() const { return interpolation_; }
+    const cv::Mat& field() const;
+
+private:
+    struct Impl;
+    std::shared_ptr<const Impl> impl_;
+    FieldInterpolation interpolation_ = FieldInterpolation::Paper;
+    double outsidePenalty_ = 1.0;
+};
+
+/** @brief Parameters t_k in [0, 1] of the t samples on a segment (Eq. 7): t uniformly spaced points
+including both end points, t_k = k / (t - 1) for k = 0..t-1 (t >= 2). */
+double segmentSampleParameter(int k, int t);
+
+//! How Eq. 7 and 8 turn one segment into residuals.
+enum class EdgeResidualKind {
+    SegmentSum,  //!< the paper's: one residual f_Segdist = sum_k D(x_k, y_k), squared by the solver
+    PerSample    //!< one residual per sample, D(x_k, y_k) (what a robust loss needs)
+};
+
+//! f_Segdist of Eq. 7 for the segment a-b on a field.
+double segmentDistance(const DistanceSampler& field, cv::Point2d a, cv::Point2d b, int t);
+
+// Cost-function factories (ownership passes to the caller, normally a ceres::Problem). `weight` is
+// the term weight w; residuals are scaled by sqrt(w).
+ceres::CostFunction* createLengthCost(double weight);
+ceres::CostFunction* createCurvatureCost(double weight);
+ceres::CostFunction* createAreaCost(int numVertices, double weight);
+ceres::CostFunction* createVelocityCost(double weight);
+ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight);
+/** @brief Edge term of one segment (Eqs. 7, 8) with analytic derivatives: the field lookup has no
+closed form autodiff could see through. Blocks: a, b (2 each). Residuals: 1 (SegmentSum) or t. */
+ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind,
+                                    double weight);
+
+}  // namespace ccap
+}  // namespace cv
+
 #endif

@@ -2,35 +2,50 @@
 #ifndef OPENCV_CCAP_SOLVER_HPP
 #define OPENCV_CCAP_SOLVER_HPP
 
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
+#include <opencv2/ccap/energy.hpp>
 #include <opencv2/ccap/files.hpp>
+#include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/ccap/progress.hpp>
 #include <opencv2/ccap/shot.hpp>
 
 namespace cv {
 namespace ccap {
 
 enum class PointState { Key, Pin, Solved };
+std::string pointStateName(PointState s);
 
 //! SOLVED.json, version 1.
 struct SolvedFrame {
     Positions xy;
     std::vector<PointState> state;
 };
+//! The paper's energy terms (Eqs. 2-9), unweighted; total = sum of weight * term (Eq. 1).
 struct TermEnergies {
     double length = 0, curvature = 0, area = 0, velocity = 0, edge = 0, region = 0;
     double total = 0;  //!< weighted sum
 };
-struct SubsequenceReport {
-    int index = 0, firstKey = 0, lastKey = 0;
-    TermEnergies before, after;
+//! One Levenberg-Marquardt run of a (multi-stage) solve.
+struct StageReport {
+    std::string name;       //!< e.g. "paper", "centres", "edge sigma 4"
     int iterations = 0;
     std::string termination;
-    double seconds = 0;
+    double initialCost = 0, finalCost = 0;  //!< Ceres cost (1/2 sum of squared, robustified residuals)
+};
+struct SubsequenceReport {
+    int index = 0, firstKey = 0, lastKey = 0;
+    TermEnergies before, after;  //!< always the paper's energy (Eq. 1), whatever the mode
+    int iterations = 0;          //!< summed over stages
+    std::string termination;     //!< of the last stage
+    double seconds = 0;          //!< wall time; NOT written to SOLVED.json (see docs/formats/solved.md)
+    std::vector<StageReport> stages;
+    int pins = 0;                //!< pins applied in this subsequence
 };
 struct Solved {
     std::string shotPath, centersPath, fieldsDir, pinsPath, initPath;  //!< absolute; empty if unused
@@ -41,6 +56,78 @@ struct Solved {
 constexpr int kSolvedVersion = 1;
 Solved readSolvedFile(const std::string& path);
 void writeSolvedFile(const std::string& path, const Solved& solved);
+Json solvedToJson(const Solved& solved, const std::string& solvedPath);
+//! Wall times per subsequence for the sidecar SOLVED.timing.json (kept out of SOLVED.json so that
+//! re-runs are byte-identical).
+Json solvedTimingJson(const Solved& solved);
+//! PATH without ".json" + ".timing.json".
+std::string timingSidecarPath(const std::string& solvedPath);
+
+//! Which energy is minimised.
+enum class EnergyMode {
+    Paper,    //!< exactly Eqs. 1-9, 11, 12: one LM run from the linear interpolation (or --init)
+    Improved  //!< ccap's default: centre-driven start, coarse-to-fine edge, robust losses (docs/solve.md)
+};
+std::string energyModeName(EnergyMode m);
+//! "paper" or "improved"; InputError(file "option", "--energy") otherwise.
+EnergyMode parseEnergyMode(const std::string& name);
+
+//! Ceres sparse back end for the normal equations.
+enum class SparseBackend { EigenSparse, SuiteSparse };
+
+/** @brief Options of the solve. Defaults are ccap's improved mode; paperOptions() gives the paper. */
+struct SolveOptions {
+    EnergyMode mode = EnergyMode::Improved;
+    EnergyWeights weights;           //!< the paper's (8, 9, 3, 4, 4, 32)
+    int edgeSamples = 5;             //!< t of Eq. 7 (paper: 3 to 10 equivalent)
+    FieldInterpolation interpolation = FieldInterpolation::Paper;  //!< for the final edge stage
+    double outsidePenalty = 1.0;     //!< distance-field slope outside the image, per pixel
+    int maxIterations = 200;         //!< per LM run
+    double functionTolerance = 1e-7;
+    double parameterTolerance = 1e-8;
+    double gradientTolerance = 1e-10;
+    SparseBackend backend = SparseBackend::EigenSparse;  //!< Eigen: no BLAS threads, deterministic
+
+    // Improved mode only (ignored in paper mode). Lengths are in pixels at 540 image lines and scale
+    // with the plate height.
+    bool centreStart = true;         //!< stage 0: temporal + region terms only, to follow the centres
+    std::vector<double> blurSigmas = {6.0, 3.0, 0.0};  //!< edge stages, coarse to fine (0: the field itself)
+    double edgeLossScale = 4.0;      //!< Huber scale on each edge sample (px); 0: no robust loss
+    double regionLossScale = 12.0;   //!< Cauchy scale on the centre offset (px); 0: none
+    bool confidenceWeights = false;  //!< multiply the region weight by each centre's confidence
+
+    int subsequence = -1;            //!< solve only this subsequence index (-1: all)
+
+    Json toJson() const;
+};
+//! The paper's method exactly: Eq. 12 field, one residual per segment, no robust loss.
+SolveOptions paperOptions();
+
+//! Distance field D_i of a frame (CV_32FC1, plate size). Called from worker threads.
+using FieldLoader = std::function<cv::Mat(int frame)>;
+
+//! What a solve reads. Pointers must outlive the call; centres may lack frames (no region term there).
+struct SolveInputs {
+    const Shot* shot = nullptr;
+    const Centers* centers = nullptr;
+    FieldLoader fields;
+    std::vector<Pin> pins;
+    const Solved* init = nullptr;  //!< start from these positions where it has them (re-solve)
+    std::string initFile = "init"; //!< for error messages
+};
+
+/** @brief Solves every subsequence (or options.subsequence) independently, in parallel over
+subsequences (cv::parallel_for_), each Ceres problem single-threaded: the result does not depend on
+the thread count. Paths in the result are left empty for the caller to fill. */
+Solved solveShot(const SolveInputs& inputs, const SolveOptions& options, const ProgressFn& progress = {});
+
+/** @brief The paper's energy (Eq. 1, weights and t from @p options, Eq. 12 field) of a subsequence at
+the given positions (@p frames must hold every frame of it). Pins do not change the energy. */
+TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
+                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options);
+
+//! The starting positions of a subsequence's intermediate frames: linear interpolation between keys.
+std::map<int, Positions> linearStart(const Shot& shot, const Subsequence& sub);
 
 }  // namespace ccap
 }  // namespace cv
