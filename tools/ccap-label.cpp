@@ -1,2 +1,104 @@
-#include <cstdio>
-int main() { std::fputs("ccap-label: not written yet\n", stderr); return 1; }
+// ccap-label RIG.json -o SHOT.json [--overlay DIR]: validates the user's key-frame labels and
+// normalises them into SHOT.json (paper section 2.1).
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include <opencv2/ccap.hpp>
+
+#include "tool_common.hpp"
+
+namespace fs = std::filesystem;
+using namespace cv::ccap;
+
+namespace {
+// TEMPORARY until svg.hpp lands: wired to rigFromSvg.
+RigLabels labelsFromSvg(const RigLabels& header, const std::vector<std::pair<int, std::string>>& svgs, double tolerance) {
+    (void)header;
+    (void)tolerance;
+    throw InputError("--from-svg", svgs.empty() ? "" : svgs.front().second, "SVG import is not available in this build");
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app("Validate key-frame labels (RIG.json) and write the normalised SHOT.json.", "ccap-label");
+    ccap_tool::CommonOptions common;
+    std::string rigPath, shotPath, overlayDir, colorSpace = "auto", writeRig;
+    std::vector<std::string> svgArgs;
+    double mergeTolerance = 1.5;
+    app.add_option("rig", rigPath, "RIG.json: the key-frame labels")->required();
+    app.add_option("-o,--output", shotPath, "SHOT.json to write")->required();
+    app.add_option("--overlay", overlayDir, "Write one PNG per key frame with the labels drawn on the plate");
+    app.add_option("--plate-colorspace", colorSpace,
+                   "Colour space of the plates: auto (EXR/HDR linear, others sRGB), sRGB, linear, or an OCIO name");
+    app.add_option("--from-svg", svgArgs,
+                   "FRAME=FILE.svg: take the key-frame labels of FRAME from an SVG (one closed path or polygon per part, "
+                   "id = part name); repeat per key frame. RIG.json then needs only plates, frames and keys")
+        ->type_name("FRAME=SVG");
+    app.add_option("--merge-tolerance", mergeTolerance, "SVG import: vertices of different parts closer than this (px) are one point")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--write-rig", writeRig, "SVG import: also write the merged labels as a RIG.json");
+
+    return ccap_tool::runTool(app, common, argc, argv, [&]() {
+        RigLabels labels;
+        if (svgArgs.empty()) {
+            labels = readRigFile(rigPath);
+        } else {
+            std::vector<std::pair<int, std::string>> svgs;
+            for (const auto& arg : svgArgs) {
+                const auto eq = arg.find('=');
+                require(eq != std::string::npos && eq > 0, "--from-svg", arg, "expected FRAME=FILE.svg");
+                int frame = 0;
+                try {
+                    frame = std::stoi(arg.substr(0, eq));
+                } catch (const std::exception&) {
+                    throw InputError("--from-svg", arg, "frame is not a number");
+                }
+                svgs.emplace_back(frame, resolveRelativeTo("./", arg.substr(eq + 1)));
+            }
+            labels = labelsFromSvg(readRigHeader(rigPath), svgs, mergeTolerance);
+        }
+        const std::string platesAbs = resolveRelativeTo(rigPath, labels.plates);
+        require(hasFrameToken(platesAbs), rigPath, "/plates",
+                "pattern '" + labels.plates + "' has no frame token (#### or %04d)");
+        PlateSequence plates(platesAbs, labels.firstFrame, labels.lastFrame, colorSpace);
+        plates.checkAll();
+        Shot shot = makeShot(labels, platesAbs, plates.size(), colorSpace);
+
+        // Everything is validated; only now is anything written.
+        if (!writeRig.empty()) writeJsonAtomic(writeRig, rigToJson(labels));
+        writeShotFile(shotPath, shot);
+
+        std::ostringstream summary;
+        summary << shot.rig.numParts() << " parts, " << shot.rig.numPoints() << " points, " << shot.rig.segments().size()
+                << " segments; frames " << shot.firstFrame << ".." << shot.lastFrame << " (" << shot.numFrames()
+                << "), " << shot.keys.size() << " keys, " << shot.subsequences().size() << " subsequences; plates "
+                << shot.imageSize.width << "x" << shot.imageSize.height;
+        ccap_tool::info(common, summary.str());
+        for (const auto& s : shot.subsequences())
+            ccap_tool::info(common, "  subsequence " + std::to_string(s.index) + ": " + std::to_string(s.firstKey) +
+                                        ".." + std::to_string(s.lastKey) + " (" + std::to_string(s.numFrames() - 2) +
+                                        " intermediate frames)");
+
+        if (!overlayDir.empty()) {
+            ensureDirectory(overlayDir);
+            ccap_tool::Progress progress(common, "overlay");
+            std::vector<cv::Mat> sheet;
+            std::vector<std::string> captions;
+            int done = 0;
+            for (int k : shot.keys) {
+                cv::Mat canvas = plates.readWorking(k);
+                drawRig(canvas, shot.rig, shot.keyPositions.at(k));
+                drawTitle(canvas, "ccap-label  key frame " + std::to_string(k) +
+                                      (labels.positions.count(k) ? "" : "  (copied from previous key)"));
+                writeImageAtomic(framePngPath(overlayDir, "label", k), canvas);
+                sheet.push_back(canvas);
+                captions.push_back("key " + std::to_string(k));
+                progress.report(++done, static_cast<int>(shot.keys.size()), "frame " + std::to_string(k));
+            }
+            writeImageAtomic((fs::path(overlayDir) / "label.keys.png").string(), contactSheet(sheet, captions, 4, 480));
+            ccap_tool::info(common, "overlays in " + overlayDir);
+        }
+        return ccap_tool::kOk;
+    });
+}

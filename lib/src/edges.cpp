@@ -1,1 +1,154 @@
-// edges: not written yet
+// Prefilter, Canny and the L1 distance field (paper 2.2.1).
+#include <opencv2/ccap/edges.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include <opencv2/imgproc.hpp>
+
+#include <opencv2/ccap/error.hpp>
+
+namespace cv {
+namespace ccap {
+
+std::string prefilterName(Prefilter p) {
+    switch (p) {
+        case Prefilter::MeanShift: return "meanshift";
+        case Prefilter::MeanShiftPyramid: return "meanshift-pyramid";
+        case Prefilter::Bilateral: return "bilateral";
+        case Prefilter::None: return "none";
+    }
+    return "none";
+}
+
+Prefilter parsePrefilter(const std::string& name) {
+    for (Prefilter p : {Prefilter::MeanShift, Prefilter::MeanShiftPyramid, Prefilter::Bilateral, Prefilter::None})
+        if (prefilterName(p) == name) return p;
+    throw InputError("--prefilter", "", "unknown prefilter '" + name +
+                                            "' (meanshift, meanshift-pyramid, bilateral, none)");
+}
+
+cv::Mat prefilterFrame(const cv::Mat& bgr, const EdgeParams& params) {
+    CV_Assert(bgr.type() == CV_8UC3);
+    cv::Mat out;
+    switch (params.prefilter) {
+        case Prefilter::MeanShift:
+            cv::pyrMeanShiftFiltering(bgr, out, params.spatialRadius, params.colorRadius, params.meanShiftLevels);
+            break;
+        case Prefilter::MeanShiftPyramid: {
+            // Half the pixels in each direction and half the radius: about an eighth of the work.
+            cv::Mat half, filtered;
+            cv::pyrDown(bgr, half);
+            cv::pyrMeanShiftFiltering(half, filtered, std::max(1.0, params.spatialRadius * 0.5), params.colorRadius,
+                                      std::max(0, params.meanShiftLevels - 1));
+            cv::resize(filtered, out, bgr.size(), 0, 0, cv::INTER_LINEAR);
+            break;
+        }
+        case Prefilter::Bilateral:
+            cv::bilateralFilter(bgr, out, params.bilateralDiameter, params.bilateralSigmaColor,
+                                params.bilateralSigmaSpace);
+            break;
+        case Prefilter::None: out = bgr.clone(); break;
+    }
+    return out;
+}
+
+cv::Mat detectEdges(const cv::Mat& bgr, const EdgeParams& params) {
+    cv::Mat filtered = prefilterFrame(bgr, params), grey, edges;
+    cv::cvtColor(filtered, grey, cv::COLOR_BGR2GRAY);
+    cv::Canny(grey, edges, params.cannyLow, params.cannyHigh, params.cannyAperture, true);
+    return edges;
+}
+
+cv::Mat l1DistanceField(const cv::Mat& edges) {
+    CV_Assert(edges.type() == CV_8UC1 && !edges.empty());
+    if (cv::countNonZero(edges) == 0)
+        return cv::Mat(edges.size(), CV_32F, cv::Scalar(float(edges.cols - 1 + edges.rows - 1)));
+    // distanceTransform measures the distance to the nearest zero pixel, so edges become zeros.
+    // DIST_L1 uses the 3x3 chamfer mask a=1, b=2, which is exact for the city-block metric.
+    cv::Mat inverted = edges == 0, field;
+    cv::distanceTransform(inverted, field, cv::DIST_L1, cv::DIST_MASK_3, CV_32F);
+    return field;
+}
+
+namespace {
+std::string num(double v) {
+    std::ostringstream s;
+    s.precision(10);
+    s << v;
+    return s.str();
+}
+std::string padded(const std::string& dir, const char* stem, int frame, const char* ext) {
+    char name[64];
+    std::snprintf(name, sizeof name, "%s.%04d.%s", stem, frame, ext);
+    return (std::filesystem::path(dir) / name).string();
+}
+}  // namespace
+
+ImageMetadata edgeParamsMetadata(const EdgeParams& p) {
+    ImageMetadata m;
+    m["ccap:prefilter"] = prefilterName(p.prefilter);
+    if (p.prefilter == Prefilter::MeanShift || p.prefilter == Prefilter::MeanShiftPyramid) {
+        m["ccap:meanshift_sp"] = num(p.spatialRadius);
+        m["ccap:meanshift_sr"] = num(p.colorRadius);
+        m["ccap:meanshift_levels"] = num(p.meanShiftLevels);
+    }
+    if (p.prefilter == Prefilter::Bilateral) {
+        m["ccap:bilateral_d"] = num(p.bilateralDiameter);
+        m["ccap:bilateral_sigma_color"] = num(p.bilateralSigmaColor);
+        m["ccap:bilateral_sigma_space"] = num(p.bilateralSigmaSpace);
+    }
+    m["ccap:canny_low"] = num(p.cannyLow);
+    m["ccap:canny_high"] = num(p.cannyHigh);
+    m["ccap:canny_aperture"] = num(p.cannyAperture);
+    m["ccap:distance"] = "L1";
+    return m;
+}
+
+std::string distanceFieldPath(const std::string& dir, int frame) { return padded(dir, "distance", frame, "exr"); }
+std::string edgeMapPath(const std::string& dir, int frame) { return padded(dir, "edges", frame, "png"); }
+
+void writeDistanceField(const std::string& path, const cv::Mat& field, const ImageMetadata& metadata) {
+    CV_Assert(field.type() == CV_32FC1);
+    writeImageAtomic(path, field, metadata, {"D"});
+}
+
+cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+        throw InputError(path, "", "distance field missing (run ccap-pretrack with --fields)");
+    std::vector<std::string> names;
+    cv::Mat img = readImageFloat(path, &names);
+    if (img.channels() != 1)
+        throw InputError(path, "", "distance field has " + std::to_string(img.channels()) +
+                                       " channels, expected 1");
+    if (img.size() != expectedSize)
+        throw InputError(path, "", "distance field is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
+                                       ", plates are " + std::to_string(expectedSize.width) + "x" +
+                                       std::to_string(expectedSize.height));
+    if (img.type() != CV_32FC1) img.convertTo(img, CV_32F);
+    return img;
+}
+
+double paperDistance(const cv::Mat& field, double x, double y, double outsidePenalty) {
+    CV_Assert(field.type() == CV_32FC1 && !field.empty());
+    const int w = field.cols, h = field.rows;
+    const double xc = std::min(std::max(x, 0.0), double(w - 1));
+    const double yc = std::min(std::max(y, 0.0), double(h - 1));
+    const double outside = outsidePenalty * (std::abs(x - xc) + std::abs(y - yc));
+    int xi = std::min(int(std::floor(xc)), std::max(w - 2, 0));
+    int yi = std::min(int(std::floor(yc)), std::max(h - 2, 0));
+    const double xf = xc - xi, yf = yc - yi;
+    const int x1 = std::min(xi + 1, w - 1), y1 = std::min(yi + 1, h - 1);
+    const double d00 = field.at<float>(yi, xi) + xf + yf;
+    const double d10 = field.at<float>(yi, x1) + (1 - xf) + yf;
+    const double d01 = field.at<float>(y1, xi) + xf + (1 - yf);
+    const double d11 = field.at<float>(y1, x1) + (1 - xf) + (1 - yf);
+    return std::min(std::min(d00, d10), std::min(d01, d11)) + outside;
+}
+
+}  // namespace ccap
+}  // namespace cv

@@ -1,5 +1,6 @@
 #include <opencv2/ccap/files.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <filesystem>
@@ -140,7 +141,60 @@ void writeFileAtomic(const std::string& path, const std::string& bytes) {
     }
 }
 
-void writeJsonAtomic(const std::string& path, const Json& doc) { writeFileAtomic(path, doc.dump(2) + "\n"); }
+namespace {
+// Like dump(2), but arrays of scalars (coordinates, index lists) stay on one line so that files
+// of thousands of points remain readable and diffable.
+void dumpCompact(const Json& j, int indent, std::string& out) {
+    const std::string pad(static_cast<size_t>(indent), ' ');
+    const std::string inner(static_cast<size_t>(indent + 2), ' ');
+    if (j.is_object()) {
+        // Small records of scalars ({"name": ...}, {"frame": .., "xy": [..]}) read best on one line.
+        const bool scalarRecord = std::all_of(j.begin(), j.end(), [](const Json& v) {
+            return v.is_primitive() || (v.is_array() && std::all_of(v.begin(), v.end(), [](const Json& x) { return x.is_primitive(); }));
+        });
+        if (j.empty() || (scalarRecord && j.dump().size() <= 120)) {
+            out += j.dump();
+            return;
+        }
+        out += "{\n";
+        bool first = true;
+        for (auto it = j.begin(); it != j.end(); ++it) {
+            if (!first) out += ",\n";
+            first = false;
+            out += inner + Json(it.key()).dump() + ": ";
+            dumpCompact(it.value(), indent + 2, out);
+        }
+        out += "\n" + pad + "}";
+    } else if (j.is_array()) {
+        bool flat = true;
+        for (const auto& e : j)
+            if (e.is_object() || (e.is_array() && !std::all_of(e.begin(), e.end(), [](const Json& x) { return x.is_primitive(); })))
+                flat = false;
+        if (flat) {
+            out += j.dump();
+            return;
+        }
+        out += "[\n";
+        for (size_t i = 0; i < j.size(); ++i) {
+            if (i) out += ",\n";
+            out += inner;
+            dumpCompact(j[i], indent + 2, out);
+        }
+        out += "\n" + pad + "]";
+    } else {
+        out += j.dump();
+    }
+}
+}  // namespace
+
+std::string formatJson(const Json& doc) {
+    std::string out;
+    dumpCompact(doc, 0, out);
+    out += "\n";
+    return out;
+}
+
+void writeJsonAtomic(const std::string& path, const Json& doc) { writeFileAtomic(path, formatJson(doc)); }
 
 void ensureDirectory(const std::string& dir) {
     std::error_code ec;
@@ -218,8 +272,21 @@ int frameKey(const std::string& key, const std::string& file, const std::string&
 
 }  // namespace
 
+RigLabels readRigHeader(const std::string& path) {
+    const Json doc = readJsonFile(path, "rig", 1);
+    RigLabels labels;
+    labels.path = fs::absolute(path).lexically_normal().string();
+    labels.plates = doc.at("plates").get<std::string>();
+    labels.firstFrame = doc.at("frames").at(0).get<int>();
+    labels.lastFrame = doc.at("frames").at(1).get<int>();
+    labels.keys = doc.at("keys").get<std::vector<int>>();
+    return labels;
+}
+
 RigLabels readRigFile(const std::string& path) {
     const Json doc = readJsonFile(path, "rig", 1);
+    for (const char* field : {"points", "parts", "positions"})
+        require(doc.contains(field), path, std::string("/") + field, "missing");
     RigLabels labels;
     labels.path = fs::absolute(path).lexically_normal().string();
     labels.rig = rigFromJson(doc, path);

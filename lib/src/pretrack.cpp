@@ -1,1 +1,889 @@
-// pretrack: not written yet
+// Rough part centres (paper 2.2.1, steps 1-3 and Algorithm 1) and the robust search beyond it.
+#include <opencv2/ccap/pretrack.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <numeric>
+#include <queue>
+
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <opencv2/ccap/error.hpp>
+
+namespace cv {
+namespace ccap {
+
+// ---------------------------------------------------------------------------------------------
+// CENTERS.json
+
+namespace {
+
+constexpr double kEditTolerance = 1e-6;
+
+double round3(double v) { return std::round(v * 1000.0) / 1000.0; }
+double round6(double v) { return std::round(v * 1e6) / 1e6; }
+
+Json pointJson(cv::Point2d p) { return Json::array({round3(p.x), round3(p.y)}); }
+
+cv::Point2d pointFrom(const Json& j) { return {j.at(0).get<double>(), j.at(1).get<double>()}; }
+
+}  // namespace
+
+bool isEdited(const PartCenter& c) {
+    return c.edited || std::abs(c.xy.x - c.pretracked.x) > kEditTolerance ||
+           std::abs(c.xy.y - c.pretracked.y) > kEditTolerance;
+}
+
+Centers readCentersFile(const std::string& path) {
+    const Json doc = readJsonFile(path, "centers", kCentersVersion);
+    Centers c;
+    c.shotPath = resolveRelativeTo(path, doc.at("shot").get<std::string>());
+    c.fieldsDir = resolveRelativeTo(path, doc.at("fields").get<std::string>());
+    c.mode = doc.at("mode").get<std::string>();
+    c.parameters = doc.contains("parameters") ? doc.at("parameters") : Json::object();
+    for (const auto& [key, arr] : doc.at("frames").items()) {
+        const std::string w = "/frames/" + key;
+        int frame = 0;
+        try {
+            frame = std::stoi(key);
+        } catch (const std::exception&) {
+            throw InputError(path, w, "frame number expected");
+        }
+        std::vector<PartCenter> parts;
+        for (size_t i = 0; i < arr.size(); ++i) {
+            const Json& e = arr[i];
+            const std::string wi = w + "/" + std::to_string(i);
+            PartCenter pc;
+            pc.xy = pointFrom(e.at("xy"));
+            require(std::isfinite(pc.xy.x) && std::isfinite(pc.xy.y), path, wi + "/xy", "is not finite");
+            // A centre written without "pretracked" was made by a person or a script: an edit.
+            pc.pretracked = e.contains("pretracked") ? pointFrom(e.at("pretracked")) : pc.xy;
+            pc.edited = e.value("edited", false) || !e.contains("pretracked");
+            pc.colorDifference = e.value("color_difference", 0.0);
+            pc.fromKey = e.value("from_key", 0);
+            pc.confidence = e.value("confidence", 1.0);
+            pc.flagged = e.value("flagged", false);
+            parts.push_back(pc);
+        }
+        c.frames[frame] = std::move(parts);
+    }
+    for (const auto& nm : doc.at("parts")) c.partNames.push_back(nm.get<std::string>());
+    return c;
+}
+
+Centers readCentersFile(const std::string& path, const Shot& shot) {
+    Centers c = readCentersFile(path);
+    const auto& names = c.partNames;
+    const int np = shot.rig.numParts();
+    require(int(names.size()) == np, path, "/parts",
+            std::to_string(names.size()) + " parts, the shot's rig has " + std::to_string(np));
+    for (int j = 0; j < np; ++j)
+        require(names[size_t(j)] == shot.rig.parts()[size_t(j)].name, path,
+                "/parts/" + std::to_string(j),
+                "part '" + names[size_t(j)] + "', the rig has '" + shot.rig.parts()[size_t(j)].name + "'");
+    for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
+        if (shot.isKey(f)) {
+            require(!c.frames.count(f), path, "/frames/" + std::to_string(f), "is a key frame; key centres are not stored");
+            continue;
+        }
+        require(c.frames.count(f) > 0, path, "/frames/" + std::to_string(f), "missing (every intermediate frame needs centres)");
+        require(int(c.frames[f].size()) == np, path, "/frames/" + std::to_string(f),
+                std::to_string(c.frames[f].size()) + " centres, the rig has " + std::to_string(np) + " parts");
+    }
+    for (const auto& kv : c.frames)
+        require(kv.first > shot.firstFrame && kv.first < shot.lastFrame, path, "/frames/" + std::to_string(kv.first),
+                "outside the shot " + std::to_string(shot.firstFrame) + ".." + std::to_string(shot.lastFrame));
+    return c;
+}
+
+void writeCentersFile(const std::string& path, const Centers& centers) {
+    Json doc;
+    doc["ccap"] = "centers";
+    doc["version"] = kCentersVersion;
+    doc["shot"] = relativeTo(path, centers.shotPath);
+    doc["fields"] = relativeTo(path, centers.fieldsDir);
+    doc["mode"] = centers.mode;
+    doc["parameters"] = centers.parameters.is_object() ? centers.parameters : Json::object();
+    const auto& names = centers.partNames;
+    doc["parts"] = names;
+    Json frames = Json::object();
+    for (const auto& [frame, parts] : centers.frames) {
+        Json arr = Json::array();
+        for (size_t j = 0; j < parts.size(); ++j) {
+            const PartCenter& p = parts[j];
+            Json e;
+            if (j < names.size()) e["part"] = names[j];
+            e["xy"] = pointJson(p.xy);
+            e["pretracked"] = pointJson(p.pretracked);
+            e["color_difference"] = round3(p.colorDifference);
+            e["from_key"] = p.fromKey;
+            e["confidence"] = round3(std::min(1.0, std::max(0.0, p.confidence)));
+            e["flagged"] = p.flagged;
+            e["edited"] = isEdited(p);
+            arr.push_back(e);
+        }
+        frames[std::to_string(frame)] = arr;
+    }
+    doc["frames"] = frames;
+    writeJsonAtomic(path, doc);
+}
+
+int keepEdits(Centers& fresh, const Centers& previous) {
+    int kept = 0;
+    for (const auto& [frame, parts] : previous.frames) {
+        auto it = fresh.frames.find(frame);
+        if (it == fresh.frames.end()) continue;
+        for (size_t j = 0; j < parts.size() && j < it->second.size(); ++j) {
+            if (!isEdited(parts[j])) continue;
+            it->second[j].xy = parts[j].xy;
+            it->second[j].edited = true;
+            ++kept;
+        }
+    }
+    return kept;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Algorithm 1
+
+cv::Matx23d fitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to) {
+    CV_Assert(from.size() == to.size() && from.size() >= 3);
+    const int n = int(from.size());
+    // Centre both sets first: better conditioned normal equations for image-sized coordinates.
+    cv::Point2d mf(0, 0), mt(0, 0);
+    for (int i = 0; i < n; ++i) mf += from[size_t(i)], mt += to[size_t(i)];
+    mf *= 1.0 / n;
+    mt *= 1.0 / n;
+    cv::Mat A(n, 3, CV_64F), B(n, 2, CV_64F);
+    for (int i = 0; i < n; ++i) {
+        A.at<double>(i, 0) = from[size_t(i)].x - mf.x;
+        A.at<double>(i, 1) = from[size_t(i)].y - mf.y;
+        A.at<double>(i, 2) = 1.0;
+        B.at<double>(i, 0) = to[size_t(i)].x - mt.x;
+        B.at<double>(i, 1) = to[size_t(i)].y - mt.y;
+    }
+    cv::Mat X;
+    cv::solve(A, B, X, cv::DECOMP_SVD);  // 3x2, minimum-norm for degenerate (collinear) polygons
+    cv::Matx23d T;
+    for (int r = 0; r < 2; ++r) {
+        const double a = X.at<double>(0, r), b = X.at<double>(1, r), c = X.at<double>(2, r);
+        T(r, 0) = a;
+        T(r, 1) = b;
+        T(r, 2) = c + (r == 0 ? mt.x : mt.y) - a * mf.x - b * mf.y;
+    }
+    return T;
+}
+
+namespace {
+
+constexpr int kShift = 8;  // fixed-point bits for sub-pixel polygon rasterisation
+
+//! Fills a polygon (image coordinates) into an 8-bit mask whose (0,0) is at @p origin.
+void fillPolygon(cv::Mat& mask, const std::vector<cv::Point2d>& poly, cv::Point origin) {
+    std::vector<cv::Point> pts;
+    pts.reserve(poly.size());
+    const double s = double(1 << kShift);
+    for (const auto& p : poly)
+        pts.emplace_back(int(std::lround((p.x - origin.x) * s)), int(std::lround((p.y - origin.y) * s)));
+    cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{pts}, cv::Scalar(255), cv::LINE_8, kShift);
+}
+
+cv::Rect polygonBox(const std::vector<cv::Point2d>& poly) {
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (const auto& p : poly) {
+        x0 = std::min(x0, p.x), y0 = std::min(y0, p.y);
+        x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+    }
+    const int ix0 = int(std::floor(x0)), iy0 = int(std::floor(y0));
+    const int ix1 = int(std::ceil(x1)), iy1 = int(std::ceil(y1));
+    return {ix0, iy0, ix1 - ix0 + 1, iy1 - iy0 + 1};
+}
+
+//! A region of @p img that may extend past its borders (replicated).
+cv::Mat regionReplicated(const cv::Mat& img, cv::Rect r) {
+    const cv::Rect inside = r & cv::Rect(0, 0, img.cols, img.rows);
+    if (inside == r) return img(r);
+    cv::Mat out;
+    if (inside.area() == 0) {
+        // Entirely outside: replicate the nearest border pixel.
+        const int x = std::min(std::max(r.x, 0), img.cols - 1), y = std::min(std::max(r.y, 0), img.rows - 1);
+        cv::Mat px = img(cv::Rect(x, y, 1, 1));
+        cv::copyMakeBorder(px, out, 0, r.height - 1, 0, r.width - 1, cv::BORDER_REPLICATE);
+        return out;
+    }
+    cv::copyMakeBorder(img(inside), out, inside.y - r.y, r.br().y - inside.br().y, inside.x - r.x,
+                       r.br().x - inside.br().x, cv::BORDER_REPLICATE);
+    return out;
+}
+
+}  // namespace
+
+ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
+                             const std::vector<cv::Point2d>& targetPolygon) {
+    CV_Assert(source.type() == CV_8UC3 && sourcePolygon.size() == targetPolygon.size() && sourcePolygon.size() >= 3);
+    ColouredPolygon out;
+    const cv::Rect box = polygonBox(targetPolygon);
+    out.origin = box.tl();
+    out.centre = vertexMean(targetPolygon);
+    out.mask = cv::Mat::zeros(box.size(), CV_8U);
+    fillPolygon(out.mask, targetPolygon, out.origin);
+    if (cv::countNonZero(out.mask) == 0) {
+        // Sliver polygon: keep the pixel under its centre so the search still has something.
+        const cv::Point c(int(std::lround(out.centre.x)) - box.x, int(std::lround(out.centre.y)) - box.y);
+        out.mask.at<uchar>(std::min(std::max(c.y, 0), box.height - 1), std::min(std::max(c.x, 0), box.width - 1)) = 255;
+    }
+    out.pixels = cv::countNonZero(out.mask);
+
+    // Step 1: T maps the target polygon onto the source polygon.
+    const cv::Matx23d T = fitAffine(targetPolygon, sourcePolygon);
+    // Step 2: sample the source at T p.
+    cv::Mat mapx(box.size(), CV_32F), mapy(box.size(), CV_32F);
+    for (int y = 0; y < box.height; ++y) {
+        float* mx = mapx.ptr<float>(y);
+        float* my = mapy.ptr<float>(y);
+        const double py = y + box.y;
+        for (int x = 0; x < box.width; ++x) {
+            const double px = x + box.x;
+            mx[x] = float(T(0, 0) * px + T(0, 1) * py + T(0, 2));
+            my[x] = float(T(1, 0) * px + T(1, 1) * py + T(1, 2));
+        }
+    }
+    cv::Mat sampled;
+    cv::remap(source, sampled, mapx, mapy, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    // Inside the source polygon and the source image.
+    const cv::Rect sbox = polygonBox(sourcePolygon);
+    cv::Mat smask = cv::Mat::zeros(sbox.size(), CV_8U);
+    fillPolygon(smask, sourcePolygon, sbox.tl());
+    cv::Mat inside(box.size(), CV_8U);
+    for (int y = 0; y < box.height; ++y) {
+        const float* mx = mapx.ptr<float>(y);
+        const float* my = mapy.ptr<float>(y);
+        const uchar* m = out.mask.ptr<uchar>(y);
+        uchar* d = inside.ptr<uchar>(y);
+        for (int x = 0; x < box.width; ++x) {
+            const int qx = int(std::lround(mx[x])), qy = int(std::lround(my[x]));
+            const bool inImage = qx >= 0 && qy >= 0 && qx < source.cols && qy < source.rows;
+            const int sx = qx - sbox.x, sy = qy - sbox.y;
+            const bool inPoly = sx >= 0 && sy >= 0 && sx < sbox.width && sy < sbox.height && smask.at<uchar>(sy, sx);
+            d[x] = (m[x] && inImage && inPoly) ? 255 : 0;
+        }
+    }
+    if (cv::countNonZero(inside) == 0) {
+        // Nothing maps inside (degenerate source): take the sampled colours as they are.
+        out.mask.copyTo(inside);
+    }
+    out.direct = inside;
+
+    // Step 3: every other pixel takes the colour of its nearest coloured pixel.
+    out.image = cv::Mat::zeros(box.size(), CV_8UC3);
+    sampled.copyTo(out.image, inside);
+    if (cv::countNonZero(inside) < out.pixels) {
+        cv::Mat notColoured = inside == 0, dist, labels;
+        cv::distanceTransform(notColoured, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
+        // Labels number the zero (coloured) pixels; map each label back to its pixel.
+        std::vector<cv::Point> where(size_t(box.area()) + 1);
+        for (int y = 0; y < box.height; ++y)
+            for (int x = 0; x < box.width; ++x)
+                if (inside.at<uchar>(y, x)) where[size_t(labels.at<int>(y, x))] = {x, y};
+        for (int y = 0; y < box.height; ++y)
+            for (int x = 0; x < box.width; ++x)
+                if (out.mask.at<uchar>(y, x) && !inside.at<uchar>(y, x))
+                    out.image.at<cv::Vec3b>(y, x) = out.image.at<cv::Vec3b>(where[size_t(labels.at<int>(y, x))]);
+    }
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Masked search
+
+namespace {
+
+//! Integer shift that puts the template centre nearest to @p around.
+cv::Point shiftFor(const ColouredPolygon& t, cv::Point2d around) {
+    return {int(std::lround(around.x - t.centre.x)), int(std::lround(around.y - t.centre.y))};
+}
+
+cv::Mat costMapAtShift(const cv::Mat& frame, const ColouredPolygon& t, cv::Point s0, int radius) {
+    CV_Assert(frame.type() == CV_8UC3 && radius >= 0);
+    const cv::Rect roi(t.origin.x + s0.x - radius, t.origin.y + s0.y - radius, t.image.cols + 2 * radius,
+                       t.image.rows + 2 * radius);
+    cv::Mat region, tpl, mask, res;
+    regionReplicated(frame, roi).convertTo(region, CV_32F);
+    t.image.convertTo(tpl, CV_32F);
+    t.mask.convertTo(mask, CV_32F, 1.0 / 255.0);
+    cv::matchTemplate(region, tpl, res, cv::TM_SQDIFF, mask);
+    res *= 1.0 / std::max(1, t.pixels);
+    cv::max(res, 0.0, res);  // the FFT formulation leaves tiny negative round-off
+    return res;
+}
+
+//! Sub-pixel offset of the minimum of three samples (parabola), in [-0.5, 0.5].
+double parabola(double a, double b, double c) {
+    const double d = a - 2 * b + c;
+    if (d <= 1e-12) return 0.0;
+    return std::min(0.5, std::max(-0.5, 0.5 * (a - c) / d));
+}
+
+Match bestOf(const cv::Mat& cost, cv::Point2d firstCentre) {
+    double mn = 0;
+    cv::Point p;
+    cv::minMaxLoc(cost, &mn, nullptr, &p, nullptr);
+    Match m;
+    m.cost = mn;
+    double dx = 0, dy = 0;
+    if (p.x > 0 && p.x < cost.cols - 1)
+        dx = parabola(cost.at<float>(p.y, p.x - 1), cost.at<float>(p.y, p.x), cost.at<float>(p.y, p.x + 1));
+    if (p.y > 0 && p.y < cost.rows - 1)
+        dy = parabola(cost.at<float>(p.y - 1, p.x), cost.at<float>(p.y, p.x), cost.at<float>(p.y + 1, p.x));
+    m.atBorder = p.x == 0 || p.y == 0 || p.x == cost.cols - 1 || p.y == cost.rows - 1;
+    m.centre = firstCentre + cv::Point2d(p.x + dx, p.y + dy);
+    return m;
+}
+
+}  // namespace
+
+cv::Mat matchCostMap(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius) {
+    const cv::Point s0 = shiftFor(templ, cv::Point2d(around));
+    return costMapAtShift(frame, templ, s0, radius);
+}
+
+Match searchCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d around, int radius) {
+    const cv::Point s0 = shiftFor(templ, around);
+    const cv::Mat cost = costMapAtShift(frame, templ, s0, radius);
+    return bestOf(cost, templ.centre + cv::Point2d(s0) - cv::Point2d(radius, radius));
+}
+
+double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d centre) {
+    return double(costMapAtShift(frame, templ, shiftFor(templ, centre), 0).at<float>(0, 0));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Modes and parameters
+
+std::string searchModeName(SearchMode m) { return m == SearchMode::Paper ? "paper" : "robust"; }
+
+SearchMode parseSearchMode(const std::string& name) {
+    if (name == "paper") return SearchMode::Paper;
+    if (name == "robust") return SearchMode::Robust;
+    throw InputError("--mode", "", "unknown mode '" + name + "' (paper, robust)");
+}
+
+int PretrackParams::windowFor(cv::Size imageSize) const {
+    if (window > 0) return window;
+    return std::max(8, int(std::lround(100.0 * imageSize.height / 480.0)));
+}
+
+Json PretrackParams::toJson() const {
+    Json j;
+    j["mode"] = searchModeName(mode);
+    j["window"] = window;
+    if (mode == SearchMode::Robust) {
+        j["pyramid_levels"] = pyramidLevels;
+        j["coarse_radius"] = coarseRadius;
+        j["prior_sigma"] = priorSigma;
+        j["prior_weight"] = priorWeight;
+        j["candidates"] = candidates;
+        j["acceleration_sigma"] = accelerationSigma;
+        j["acceleration_weight"] = accelerationWeight;
+        j["agree_tolerance"] = agreeTolerance;
+    }
+    j["flag_below"] = flagBelow;
+    return j;
+}
+
+void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& parent) {
+    const int np = shot.rig.numParts();
+    order.clear();
+    parent.assign(size_t(np), -1);
+    const Positions& key = shot.keyPositions.at(shot.keys.front());
+    std::vector<double> area(static_cast<size_t>(np));
+    for (int j = 0; j < np; ++j) area[size_t(j)] = std::abs(signedArea(partPolygon(shot.rig.parts()[size_t(j)], key)));
+    // Shared control points make parts neighbours; more shared points, stronger link.
+    std::vector<std::vector<int>> shared(size_t(np), std::vector<int>(size_t(np), 0));
+    for (int a = 0; a < np; ++a)
+        for (int b = a + 1; b < np; ++b) {
+            int n = 0;
+            for (int p : shot.rig.parts()[size_t(a)].points)
+                for (int q : shot.rig.parts()[size_t(b)].points) n += p == q;
+            shared[size_t(a)][size_t(b)] = shared[size_t(b)][size_t(a)] = n;
+        }
+    std::vector<bool> placed(size_t(np), false);
+    while (int(order.size()) < np) {
+        int root = -1;
+        for (int j = 0; j < np; ++j)
+            if (!placed[size_t(j)] && (root < 0 || area[size_t(j)] > area[size_t(root)])) root = j;
+        std::queue<int> q;
+        q.push(root);
+        placed[size_t(root)] = true;
+        while (!q.empty()) {
+            const int a = q.front();
+            q.pop();
+            order.push_back(a);
+            // Children largest first, so a big limb is placed before the hand hanging on it.
+            std::vector<int> kids;
+            for (int b = 0; b < np; ++b)
+                if (!placed[size_t(b)] && shared[size_t(a)][size_t(b)] > 0) kids.push_back(b);
+            std::stable_sort(kids.begin(), kids.end(), [&](int x, int y) { return area[size_t(x)] > area[size_t(y)]; });
+            for (int b : kids) {
+                placed[size_t(b)] = true;
+                parent[size_t(b)] = a;
+                q.push(b);
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The shot
+
+namespace {
+
+using Polygon = std::vector<cv::Point2d>;
+
+//! Pixel-centre convention across pyramid levels.
+cv::Point2d toLevel(cv::Point2d p, int level) {
+    const double s = 1.0 / double(1 << level);
+    return {(p.x + 0.5) * s - 0.5, (p.y + 0.5) * s - 0.5};
+}
+cv::Point2d fromLevel(cv::Point2d p, int level) {
+    const double s = double(1 << level);
+    return {(p.x + 0.5) * s - 0.5, (p.y + 0.5) * s - 0.5};
+}
+Polygon polyToLevel(const Polygon& poly, int level) {
+    Polygon out;
+    out.reserve(poly.size());
+    for (const auto& p : poly) out.push_back(toLevel(p, level));
+    return out;
+}
+
+Polygon lerpPolygon(const Polygon& a, const Polygon& b, double t) {
+    Polygon out(a.size());
+    for (size_t i = 0; i < a.size(); ++i) out[i] = a[i] * (1 - t) + b[i] * t;
+    return out;
+}
+
+//! Everything known about one subsequence while it is being tracked.
+struct SubseqData {
+    Subsequence sub;
+    std::vector<cv::Mat> frames;                 // index f - firstKey
+    std::vector<std::vector<cv::Mat>> pyramids;  // [frame][level], level 0 = full resolution
+    std::vector<Polygon> keyPolyA, keyPolyB;     // per part
+    std::vector<std::vector<Polygon>> interp;    // [frame][part]
+    // Full-resolution templates coloured from each key: [frame][part][0 first key / 1 last key].
+    std::vector<std::vector<std::array<ColouredPolygon, 2>>> templ;
+};
+
+struct Candidate {
+    cv::Point2d centre;
+    double cost = 0;  // full-resolution colour cost under the track's key
+};
+
+//! What one direction's track found for one part on one frame.
+struct TrackStep {
+    cv::Point2d pick;
+    double pickCost = 0;
+    std::vector<Candidate> candidates;
+};
+
+struct PartTrack {
+    std::vector<TrackStep> steps;  // index f - firstKey (keys unused)
+    double costScale = 1;          // typical mismatch of this part (coarse map median)
+};
+
+int autoLevels(const PretrackParams& p, cv::Size size) {
+    if (p.pyramidLevels >= 0) return p.pyramidLevels;
+    int levels = 0;
+    while ((size.height >> (levels + 1)) >= 120) ++levels;
+    return levels;
+}
+
+//! Coarse level for a part whose template has @p minDim pixels across at full resolution.
+int partLevel(int maxLevels, double minDim) {
+    int level = 0;
+    while (level < maxLevels && minDim / double(1 << (level + 1)) >= 8.0) ++level;
+    return level;
+}
+
+//! Local minima of @p total (sorted, at least @p sep apart), at most @p k.
+std::vector<cv::Point> localMinima(const cv::Mat& total, int k, int sep) {
+    std::vector<std::pair<float, cv::Point>> all;
+    for (int y = 0; y < total.rows; ++y)
+        for (int x = 0; x < total.cols; ++x) {
+            const float v = total.at<float>(y, x);
+            bool isMin = true;
+            for (int dy = -1; dy <= 1 && isMin; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    const int yy = y + dy, xx = x + dx;
+                    if ((dx || dy) && yy >= 0 && xx >= 0 && yy < total.rows && xx < total.cols &&
+                        total.at<float>(yy, xx) < v) {
+                        isMin = false;
+                        break;
+                    }
+                }
+            if (isMin) all.push_back({v, {x, y}});
+        }
+    std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) {
+        if (a.first != b.first) return a.first < b.first;
+        return a.second.y != b.second.y ? a.second.y < b.second.y : a.second.x < b.second.x;
+    });
+    std::vector<cv::Point> out;
+    for (const auto& c : all) {
+        bool far = true;
+        for (const auto& o : out)
+            if (std::abs(o.x - c.second.x) < sep && std::abs(o.y - c.second.y) < sep) far = false;
+        if (far) out.push_back(c.second);
+        if (int(out.size()) >= k) break;
+    }
+    return out;
+}
+
+double priorPenalty(cv::Point2d p, const std::vector<cv::Point2d>& hyps, double sigma, double weight) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& h : hyps) {
+        const cv::Point2d d = p - h;
+        best = std::min(best, d.dot(d));
+    }
+    return weight * (1.0 - std::exp(-best / (2 * sigma * sigma)));
+}
+
+/** One direction of the robust search: frame by frame away from a key, parts in rig order, each
+part searched coarse to fine around its predictions (own velocity, parent's motion, standing still,
+the linear interpolation), with a bounded motion prior. */
+void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, const std::vector<int>& order,
+                    const std::vector<int>& parent, int levels, std::vector<PartTrack>& tracks) {
+    const int n = d.sub.numFrames();
+    const int np = int(order.size());
+    const int keyIdx = dir > 0 ? 0 : n - 1;
+    const cv::Mat& keyFrame = d.frames[size_t(keyIdx)];
+    (void)keyFrame;
+    const std::vector<Polygon>& keyPoly = dir > 0 ? d.keyPolyA : d.keyPolyB;
+    const double H = d.frames[0].rows;
+    const double sigma = params.priorSigma * H;
+    tracks.assign(size_t(np), PartTrack{});
+    std::vector<std::vector<cv::Point2d>> pos(static_cast<size_t>(np), std::vector<cv::Point2d>(static_cast<size_t>(n)));
+    for (int j = 0; j < np; ++j) {
+        tracks[size_t(j)].steps.resize(size_t(n));
+        pos[size_t(j)][size_t(keyIdx)] = vertexMean(keyPoly[size_t(j)]);
+        tracks[size_t(j)].costScale = -1;
+    }
+    for (int step = 1; step < n - 1; ++step) {
+        const int fi = keyIdx + dir * step;
+        const int prev = fi - dir;
+        for (int j : order) {
+            const Polygon& target = d.interp[size_t(fi)][size_t(j)];
+            const cv::Point2d interpC = vertexMean(target);
+            // Predictions.
+            std::vector<cv::Point2d> hyps;
+            const cv::Point2d last = pos[size_t(j)][size_t(prev)];
+            cv::Point2d vel;
+            if (step >= 2) vel = last - pos[size_t(j)][size_t(prev - dir)];
+            else vel = interpC - last;  // no measured velocity yet: the interpolation's
+            hyps.push_back(last + vel);
+            hyps.push_back(last);
+            hyps.push_back(interpC);
+            const int pj = parent[size_t(j)];
+            if (pj >= 0) {
+                const cv::Point2d pm = pos[size_t(pj)][size_t(fi)] - pos[size_t(pj)][size_t(prev)];
+                hyps.push_back(last + pm);
+                if (step >= 2) {
+                    // Child keeps its velocity relative to the parent.
+                    const cv::Point2d pv = pos[size_t(pj)][size_t(prev)] - pos[size_t(pj)][size_t(prev - dir)];
+                    hyps.push_back(last + pm + (vel - pv));
+                }
+            }
+            // Search region covering every prediction.
+            double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+            for (const auto& h : hyps) x0 = std::min(x0, h.x), y0 = std::min(y0, h.y), x1 = std::max(x1, h.x), y1 = std::max(y1, h.y);
+            const cv::Point2d mid((x0 + x1) / 2, (y0 + y1) / 2);
+            const double radiusFull = params.coarseRadius * H + std::max(x1 - x0, y1 - y0) / 2;
+            // Coarse level for this part.
+            const cv::Rect box = polygonBox(target);
+            const int level = partLevel(levels, std::min(box.width, box.height));
+            const ColouredPolygon coarseT = level == 0 ? d.templ[size_t(fi)][size_t(j)][dir > 0 ? 0 : 1]
+                                                       : affineColour(d.pyramids[size_t(keyIdx)][size_t(level)],
+                                                                      polyToLevel(keyPoly[size_t(j)], level),
+                                                                      polyToLevel(target, level));
+            const cv::Mat& frameL = d.pyramids[size_t(fi)][size_t(level)];
+            const int rL = int(std::ceil(radiusFull / double(1 << level)));
+            const cv::Point2d midL = toLevel(mid, level);
+            const cv::Point s0 = shiftFor(coarseT, midL);
+            cv::Mat cost = costMapAtShift(frameL, coarseT, s0, rL);
+            const cv::Point2d first = coarseT.centre + cv::Point2d(s0) - cv::Point2d(rL, rL);
+            PartTrack& tr = tracks[size_t(j)];
+            if (tr.costScale < 0) {
+                cv::Mat sorted = cost.reshape(1, 1).clone();
+                cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+                tr.costScale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
+            }
+            cv::Mat total(cost.size(), CV_32F);
+            for (int y = 0; y < cost.rows; ++y)
+                for (int x = 0; x < cost.cols; ++x) {
+                    const cv::Point2d pf = fromLevel(first + cv::Point2d(x, y), level);
+                    total.at<float>(y, x) = float(cost.at<float>(y, x) / tr.costScale +
+                                                  priorPenalty(pf, hyps, sigma, params.priorWeight));
+                }
+            const int sep = std::max(2, std::min(coarseT.image.cols, coarseT.image.rows) / 3);
+            const std::vector<cv::Point> mins = localMinima(total, std::max(1, params.candidates), sep);
+            // Refine at full resolution.
+            const ColouredPolygon& fullT = d.templ[size_t(fi)][size_t(j)][dir > 0 ? 0 : 1];
+            TrackStep& st = tr.steps[size_t(fi)];
+            double bestTotal = std::numeric_limits<double>::infinity();
+            for (const cv::Point& m : mins) {
+                const cv::Point2d guess = fromLevel(first + cv::Point2d(m), level);
+                const Match r = searchCentre(d.frames[size_t(fi)], fullT, guess, (1 << level) + 1);
+                Candidate c{r.centre, r.cost};
+                bool dup = false;
+                for (const auto& o : st.candidates)
+                    if (std::abs(o.centre.x - c.centre.x) < 1.0 && std::abs(o.centre.y - c.centre.y) < 1.0) dup = true;
+                if (dup) continue;
+                st.candidates.push_back(c);
+                const double t = c.cost / tr.costScale + priorPenalty(c.centre, hyps, sigma, params.priorWeight);
+                if (t < bestTotal) {
+                    bestTotal = t;
+                    st.pick = c.centre;
+                    st.pickCost = c.cost;
+                }
+            }
+            pos[size_t(j)][size_t(fi)] = st.pick;
+        }
+    }
+}
+
+struct Reconciled {
+    cv::Point2d centre;
+    double cost = 0;
+    int fromKey = 0;
+    double confidence = 0;
+};
+
+/** Picks one candidate per frame for one part: unary colour cost (better of the two keys' colourings)
+plus an acceleration penalty along the path from the first key's centre to the last key's, solved
+exactly by dynamic programming over pairs of consecutive candidates. */
+std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
+                                  const PretrackParams& params) {
+    const int n = d.sub.numFrames();
+    const double H = d.frames[0].rows;
+    const double scale = std::max(25.0, 0.5 * (fw.costScale + bw.costScale));
+    const double sa = params.accelerationSigma * H;
+    struct Node {
+        cv::Point2d c;
+        double unary = 0, costA = 0, costB = 0;
+    };
+    std::vector<std::vector<Node>> nodes(static_cast<size_t>(n));
+    nodes[0].push_back({vertexMean(d.keyPolyA[size_t(j)]), 0, 0, 0});
+    nodes[size_t(n - 1)].push_back({vertexMean(d.keyPolyB[size_t(j)]), 0, 0, 0});
+    for (int fi = 1; fi < n - 1; ++fi) {
+        std::vector<cv::Point2d> cs;
+        auto add = [&](cv::Point2d p) {
+            for (const auto& o : cs)
+                if (std::abs(o.x - p.x) < 1.0 && std::abs(o.y - p.y) < 1.0) return;
+            cs.push_back(p);
+        };
+        add(fw.steps[size_t(fi)].pick);
+        add(bw.steps[size_t(fi)].pick);
+        for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.centre);
+        for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.centre);
+        for (const auto& p : cs) {
+            Node nd;
+            nd.c = p;
+            nd.costA = matchCost(d.frames[size_t(fi)], d.templ[size_t(fi)][size_t(j)][0], p);
+            nd.costB = matchCost(d.frames[size_t(fi)], d.templ[size_t(fi)][size_t(j)][1], p);
+            nd.unary = std::min(nd.costA, nd.costB) / scale;
+            nodes[size_t(fi)].push_back(nd);
+        }
+    }
+    // DP over (previous, current) pairs.
+    auto acc = [&](cv::Point2d a, cv::Point2d b, cv::Point2d c) {
+        const cv::Point2d q = a - 2 * b + c;
+        return params.accelerationWeight * q.dot(q) / (sa * sa);
+    };
+    // cost[i][k]: best path ending with nodes i at fi-1 and k at fi.
+    std::vector<std::vector<std::vector<double>>> cost(size_t(n));
+    std::vector<std::vector<std::vector<int>>> back(size_t(n));
+    cost[1].assign(1, std::vector<double>(nodes[1].size()));
+    back[1].assign(1, std::vector<int>(nodes[1].size(), -1));
+    for (size_t k = 0; k < nodes[1].size(); ++k) cost[1][0][k] = nodes[1][k].unary;
+    for (int fi = 2; fi < n; ++fi) {
+        const auto& P = nodes[size_t(fi - 2)];
+        const auto& Q = nodes[size_t(fi - 1)];
+        const auto& R = nodes[size_t(fi)];
+        cost[size_t(fi)].assign(Q.size(), std::vector<double>(R.size(), std::numeric_limits<double>::infinity()));
+        back[size_t(fi)].assign(Q.size(), std::vector<int>(R.size(), -1));
+        for (size_t k = 0; k < Q.size(); ++k)
+            for (size_t m = 0; m < R.size(); ++m)
+                for (size_t i = 0; i < P.size(); ++i) {
+                    const double v = cost[size_t(fi - 1)][i][k] + acc(P[i].c, Q[k].c, R[m].c) + R[m].unary;
+                    if (v < cost[size_t(fi)][k][m]) {
+                        cost[size_t(fi)][k][m] = v;
+                        back[size_t(fi)][k][m] = int(i);
+                    }
+                }
+    }
+    // Backtrack from the last key (single node).
+    std::vector<int> choice(size_t(n), 0);
+    {
+        size_t bestK = 0;
+        double best = std::numeric_limits<double>::infinity();
+        for (size_t k = 0; k < nodes[size_t(n - 2)].size(); ++k)
+            if (cost[size_t(n - 1)][k][0] < best) best = cost[size_t(n - 1)][k][0], bestK = k;
+        choice[size_t(n - 1)] = 0;
+        choice[size_t(n - 2)] = int(bestK);
+        for (int fi = n - 1; fi >= 2; --fi)
+            choice[size_t(fi - 2)] = back[size_t(fi)][size_t(choice[size_t(fi - 1)])][size_t(choice[size_t(fi)])];
+    }
+    std::vector<Reconciled> out(size_t(n));
+    const double tol = std::max(1.5, params.agreeTolerance * H);
+    for (int fi = 1; fi < n - 1; ++fi) {
+        const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];
+        Reconciled r;
+        r.centre = nd.c;
+        r.cost = std::min(nd.costA, nd.costB);
+        r.fromKey = nd.costA <= nd.costB ? d.sub.firstKey : d.sub.lastKey;
+        // Confidence: both directions found the same place, the colours match, and no other
+        // candidate far away matches about as well.
+        const cv::Point2d df = fw.steps[size_t(fi)].pick - r.centre, db = bw.steps[size_t(fi)].pick - r.centre;
+        const bool fwAgrees = std::max(std::abs(df.x), std::abs(df.y)) <= tol;
+        const bool bwAgrees = std::max(std::abs(db.x), std::abs(db.y)) <= tol;
+        double ambiguity = 0;
+        for (const Node& o : nodes[size_t(fi)]) {
+            const cv::Point2d dd = o.c - nd.c;
+            if (std::max(std::abs(dd.x), std::abs(dd.y)) <= 2 * tol) continue;
+            // A rival within 20 % of the chosen cost (in scale units) is an ambiguity.
+            const double gap = o.unary - nd.unary;
+            ambiguity = std::max(ambiguity, 1.0 - std::min(1.0, std::max(0.0, gap / 0.2)));
+        }
+        const double agreement = (fwAgrees && bwAgrees) ? 1.0 : (fwAgrees || bwAgrees) ? 0.7 : 0.35;
+        const double colour = std::exp(-std::pow(nd.unary / 0.5, 2));
+        r.confidence = agreement * colour * (1.0 - 0.5 * ambiguity);
+        out[size_t(fi)] = r;
+    }
+    return out;
+}
+
+//! Paper mode on one frame and part: window around the interpolated centre, better of two keys.
+Reconciled paperSearch(const SubseqData& d, int fi, int j, int radius) {
+    const cv::Point2d c = vertexMean(d.interp[size_t(fi)][size_t(j)]);
+    const Match a = searchCentre(d.frames[size_t(fi)], d.templ[size_t(fi)][size_t(j)][0], c, radius);
+    const Match b = searchCentre(d.frames[size_t(fi)], d.templ[size_t(fi)][size_t(j)][1], c, radius);
+    const Match& w = a.cost <= b.cost ? a : b;
+    Reconciled r;
+    r.centre = w.centre;
+    r.cost = w.cost;
+    r.fromKey = a.cost <= b.cost ? d.sub.firstKey : d.sub.lastKey;
+    // The paper has no confidence; a minimum on the window border means the part was likely lost.
+    const double colour = std::exp(-std::pow(std::sqrt(w.cost) / 40.0, 2));
+    r.confidence = w.atBorder ? 0.2 * colour : colour;
+    return r;
+}
+
+}  // namespace
+
+Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
+                     const ProgressFn& progress) {
+    Centers out;
+    out.mode = searchModeName(params.mode);
+    out.parameters = params.toJson();
+    for (const auto& p : shot.rig.parts()) out.partNames.push_back(p.name);
+
+    const int np = shot.rig.numParts();
+    std::vector<int> order, parent;
+    rigOrder(shot, order, parent);
+    const auto subs = shot.subsequences();
+    int totalFrames = 0;
+    for (const auto& s : subs) totalFrames += std::max(0, s.numFrames() - 2);
+    int done = 0;
+    std::mutex progressMutex;
+
+    for (const auto& sub : subs) {
+        const int n = sub.numFrames();
+        if (n <= 2) continue;
+        SubseqData d;
+        d.sub = sub;
+        d.frames.resize(size_t(n));
+        cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+            for (int i = r.start; i < r.end; ++i) d.frames[size_t(i)] = frames(sub.firstKey + i);
+        });
+        const cv::Size size = d.frames[0].size();
+        const int levels = params.mode == SearchMode::Robust ? autoLevels(params, size) : 0;
+        const Positions& pa = shot.keyPositions.at(sub.firstKey);
+        const Positions& pb = shot.keyPositions.at(sub.lastKey);
+        for (int j = 0; j < np; ++j) {
+            d.keyPolyA.push_back(partPolygon(shot.rig.parts()[size_t(j)], pa));
+            d.keyPolyB.push_back(partPolygon(shot.rig.parts()[size_t(j)], pb));
+        }
+        d.interp.resize(size_t(n));
+        d.templ.resize(size_t(n));
+        d.pyramids.resize(size_t(n));
+        cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+            for (int i = r.start; i < r.end; ++i) {
+                auto& pyr = d.pyramids[size_t(i)];
+                pyr.push_back(d.frames[size_t(i)]);
+                for (int l = 1; l <= levels; ++l) {
+                    cv::Mat down;
+                    cv::pyrDown(pyr.back(), down);
+                    pyr.push_back(down);
+                }
+                if (i == 0 || i == n - 1) continue;
+                const double t = double(i) / double(n - 1);
+                d.interp[size_t(i)].resize(size_t(np));
+                d.templ[size_t(i)].resize(size_t(np));
+                for (int j = 0; j < np; ++j) {
+                    d.interp[size_t(i)][size_t(j)] = lerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t);
+                    d.templ[size_t(i)][size_t(j)][0] = affineColour(d.frames[0], d.keyPolyA[size_t(j)], d.interp[size_t(i)][size_t(j)]);
+                    d.templ[size_t(i)][size_t(j)][1] = affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], d.interp[size_t(i)][size_t(j)]);
+                }
+            }
+        });
+
+        std::vector<std::vector<Reconciled>> result(size_t(n), std::vector<Reconciled>(size_t(np)));
+        auto report = [&](int frames_, const std::string& what) {
+            if (!progress) return;
+            std::lock_guard<std::mutex> lock(progressMutex);
+            done += frames_;
+            progress(done, totalFrames, what);
+        };
+        if (params.mode == SearchMode::Paper) {
+            const int radius = params.windowFor(size) / 2;
+            cv::parallel_for_(cv::Range(1, n - 1), [&](const cv::Range& r) {
+                for (int i = r.start; i < r.end; ++i) {
+                    for (int j = 0; j < np; ++j) result[size_t(i)][size_t(j)] = paperSearch(d, i, j, radius);
+                    report(1, "frame " + std::to_string(sub.firstKey + i));
+                }
+            });
+        } else {
+            std::array<std::vector<PartTrack>, 2> tracks;
+            cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+                for (int k = r.start; k < r.end; ++k)
+                    trackDirection(d, k == 0 ? 1 : -1, params, order, parent, levels, tracks[size_t(k)]);
+            });
+            std::vector<std::vector<Reconciled>> perPart(size_t(np));
+            cv::parallel_for_(cv::Range(0, np), [&](const cv::Range& r) {
+                for (int j = r.start; j < r.end; ++j)
+                    perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params);
+            });
+            for (int i = 1; i < n - 1; ++i)
+                for (int j = 0; j < np; ++j) result[size_t(i)][size_t(j)] = perPart[size_t(j)][size_t(i)];
+            report(n - 2, "keys " + std::to_string(sub.firstKey) + "-" + std::to_string(sub.lastKey));
+        }
+        for (int i = 1; i < n - 1; ++i) {
+            std::vector<PartCenter> pcs(size_t(np));
+            for (int j = 0; j < np; ++j) {
+                const Reconciled& r = result[size_t(i)][size_t(j)];
+                PartCenter& pc = pcs[size_t(j)];
+                pc.xy = pc.pretracked = cv::Point2d(round6(r.centre.x), round6(r.centre.y));
+                pc.colorDifference = std::sqrt(std::max(0.0, r.cost));
+                pc.fromKey = r.fromKey;
+                pc.confidence = std::min(1.0, std::max(0.0, r.confidence));
+                pc.flagged = pc.confidence < params.flagBelow;
+            }
+            out.frames[sub.firstKey + i] = std::move(pcs);
+        }
+    }
+    return out;
+}
+
+}  // namespace ccap
+}  // namespace cv

@@ -1,1 +1,740 @@
-// snap: not written yet
+// Edge snapping (paper section 2.3): banded intelligent scissors, ridge features, sub-pixel
+// refinement, part outlines, mattes and SNAPPED.json.
+#include <opencv2/ccap/snap.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <functional>
+#include <limits>
+#include <map>
+#include <queue>
+#include <utility>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/imgproc/segmentation.hpp>
+
+#include <opencv2/ccap/error.hpp>
+
+namespace cv {
+namespace ccap {
+
+// ---------------------------------------------------------------------------------------------
+// Names
+
+std::string snapWeightsName(SnapWeights w) { return w == SnapWeights::Paper ? "paper" : "mb"; }
+SnapWeights parseSnapWeights(const std::string& name) {
+    if (name == "paper") return SnapWeights::Paper;
+    if (name == "mb" || name == "mortensen-barrett") return SnapWeights::MortensenBarrett;
+    throw InputError("", "--weights", "unknown weighting '" + name + "' (paper, mb)");
+}
+std::string snapFeatureName(SnapFeature f) { return f == SnapFeature::Edge ? "edge" : "ridge"; }
+SnapFeature parseSnapFeature(const std::string& name) {
+    if (name == "edge") return SnapFeature::Edge;
+    if (name == "ridge") return SnapFeature::Ridge;
+    throw InputError("", "--feature", "unknown feature '" + name + "' (edge, ridge)");
+}
+std::string snapSideName(SnapSide s) {
+    switch (s) {
+        case SnapSide::Left: return "left";
+        case SnapSide::Right: return "right";
+        default: return "centre";
+    }
+}
+SnapSide parseSnapSide(const std::string& name) {
+    if (name == "centre" || name == "center") return SnapSide::Centre;
+    if (name == "left") return SnapSide::Left;
+    if (name == "right") return SnapSide::Right;
+    throw InputError("", "--side", "unknown side '" + name + "' (centre, left, right)");
+}
+
+Json snapParamsToJson(const SnapParams& p) {
+    Json j;
+    j["engine"] = p.engine;
+    j["feature"] = snapFeatureName(p.feature);
+    j["weights"] = snapWeightsName(p.weights);
+    j["lineWidth"] = p.lineWidth;
+    j["bandPx"] = p.bandPx;
+    j["bandRel"] = p.bandRel;
+    j["bandMaxPx"] = p.bandMaxPx;
+    j["subpixel"] = p.subpixel;
+    j["side"] = snapSideName(p.side);
+    j["maxDeviation"] = p.maxDeviation;
+    j["minContrast"] = p.minContrast;
+    j["minSupport"] = p.minSupport;
+    return j;
+}
+
+double snapLineWidth(const SnapParams& params, int imageHeight) {
+    if (params.lineWidth > 0) return params.lineWidth;
+    return std::max(2.0, 3.0 * imageHeight / 540.0);
+}
+
+cv::Mat snapGrey(const cv::Mat& image) {
+    CV_Assert(!image.empty());
+    cv::Mat grey;
+    if (image.channels() == 1) grey = image;
+    else if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+    else if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+    else CV_Error(cv::Error::StsBadArg, "snapGrey: 1, 3 or 4 channels expected");
+    double scale = 1.0;
+    if (grey.depth() == CV_8U) scale = 1.0 / 255.0;
+    else if (grey.depth() == CV_16U) scale = 1.0 / 65535.0;
+    cv::Mat out;
+    grey.convertTo(out, CV_32F, scale);
+    if (image.depth() == CV_32F) cv::min(cv::max(out, 0.0), 1.0, out);
+    return out;
+}
+
+namespace {
+
+struct Weights {
+    double z, g, d;
+};
+Weights weightsOf(SnapWeights w) {
+    if (w == SnapWeights::Paper) return {0.43, 0.43, 0.14};
+    return {0.43, 0.14, 0.43};
+}
+
+double distanceToSegment(cv::Point2d p, cv::Point2d a, cv::Point2d b) {
+    const cv::Point2d ab = b - a;
+    const double len2 = ab.dot(ab);
+    double t = len2 > 0 ? (p - a).dot(ab) / len2 : 0.0;
+    t = std::min(1.0, std::max(0.0, t));
+    const cv::Point2d d = p - (a + t * ab);
+    return std::sqrt(d.dot(d));
+}
+
+float bilinear(const cv::Mat& m, double x, double y) {
+    x = std::min(std::max(x, 0.0), m.cols - 1.0);
+    y = std::min(std::max(y, 0.0), m.rows - 1.0);
+    const int x0 = std::min(static_cast<int>(x), m.cols - 2 < 0 ? 0 : m.cols - 2);
+    const int y0 = std::min(static_cast<int>(y), m.rows - 2 < 0 ? 0 : m.rows - 2);
+    const int x1 = std::min(x0 + 1, m.cols - 1), y1 = std::min(y0 + 1, m.rows - 1);
+    const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
+    const float v00 = m.at<float>(y0, x0), v01 = m.at<float>(y0, x1);
+    const float v10 = m.at<float>(y1, x0), v11 = m.at<float>(y1, x1);
+    return (v00 * (1 - fx) + v01 * fx) * (1 - fy) + (v10 * (1 - fx) + v11 * fx) * fy;
+}
+
+// Features of Eq. 13 on a crop: fZ (0/1), fG cost in [0, 1], unit contour direction.
+struct Features {
+    cv::Mat fz;   // CV_8U
+    cv::Mat fg;   // CV_32F
+    cv::Mat dir;  // CV_32FC2
+    bool signedDirection = true;  // edge directions have a sign (M-B), ridge directions do not
+};
+
+double maskedMax(const cv::Mat& m, const cv::Mat& mask) {
+    double mx = 0;
+    cv::minMaxLoc(m, nullptr, &mx, nullptr, nullptr, mask);
+    return mx;
+}
+
+Features edgeFeatures(const cv::Mat& crop, const cv::Mat& mask) {
+    Features f;
+    cv::Mat s, ix, iy, lap, mag;
+    cv::GaussianBlur(crop, s, cv::Size(0, 0), 1.0);
+    cv::Sobel(s, ix, CV_32F, 1, 0, 3, 0.125);
+    cv::Sobel(s, iy, CV_32F, 0, 1, 3, 0.125);
+    cv::Laplacian(s, lap, CV_32F, 3);
+    cv::magnitude(ix, iy, mag);
+    const double gmax = maskedMax(mag, mask);
+    f.fg = cv::Mat(crop.size(), CV_32F, cv::Scalar(1));
+    if (gmax > 1e-6) f.fg = 1.0 - mag / gmax;
+    f.fz = cv::Mat(crop.size(), CV_8U, cv::Scalar(1));
+    f.dir = cv::Mat(crop.size(), CV_32FC2, cv::Scalar(0, 0));
+    const float gmin = static_cast<float>(0.05 * gmax);
+    for (int y = 0; y < crop.rows; ++y)
+        for (int x = 0; x < crop.cols; ++x) {
+            const float g = mag.at<float>(y, x);
+            if (g > 1e-6f)
+                f.dir.at<cv::Vec2f>(y, x) = cv::Vec2f(iy.at<float>(y, x) / g, -ix.at<float>(y, x) / g);
+            if (g <= gmin) continue;
+            // Zero crossing: the Laplacian changes sign towards a 4-neighbour and this pixel is
+            // the one closer to zero (Mortensen and Barrett).
+            const float l = lap.at<float>(y, x);
+            const int dx[4] = {1, -1, 0, 0}, dy[4] = {0, 0, 1, -1};
+            for (int k = 0; k < 4; ++k) {
+                const int nx = x + dx[k], ny = y + dy[k];
+                if (nx < 0 || ny < 0 || nx >= crop.cols || ny >= crop.rows) continue;
+                const float ln = lap.at<float>(ny, nx);
+                if ((l > 0) != (ln > 0) && std::abs(l) <= std::abs(ln)) {
+                    f.fz.at<uchar>(y, x) = 0;
+                    break;
+                }
+            }
+        }
+    return f;
+}
+
+// Dark-ridge features. Orientation from the Hessian at a scale matched to the line width;
+// strength is two-sided: how much darker the pixel is than BOTH sides across the ridge, so a
+// step edge between two fills (dark on one side only) gives none.
+Features ridgeFeatures(const cv::Mat& crop, const cv::Mat& mask, double lineWidth, cv::Mat* strengthOut) {
+    Features f;
+    f.signedDirection = false;
+    const double sigma = std::max(0.8, 0.35 * lineWidth);
+    cv::Mat s, hxx, hyy, hxy;
+    cv::GaussianBlur(crop, s, cv::Size(0, 0), sigma);
+    cv::Sobel(s, hxx, CV_32F, 2, 0, 3, 0.25);
+    cv::Sobel(s, hyy, CV_32F, 0, 2, 3, 0.25);
+    cv::Sobel(s, hxy, CV_32F, 1, 1, 3, 0.25);
+    const double reach = 0.5 * lineWidth + 1.5 * sigma;
+    cv::Mat strength(crop.size(), CV_32F, cv::Scalar(0));
+    cv::Mat across(crop.size(), CV_32FC2, cv::Scalar(0, 0));
+    f.dir = cv::Mat(crop.size(), CV_32FC2, cv::Scalar(0, 0));
+    for (int y = 0; y < crop.rows; ++y)
+        for (int x = 0; x < crop.cols; ++x) {
+            if (!mask.at<uchar>(y, x)) continue;
+            const double a = hxx.at<float>(y, x), b = hxy.at<float>(y, x), c = hyy.at<float>(y, x);
+            const double theta = 0.5 * std::atan2(2 * b, a - c);  // direction of the larger eigenvalue
+            const double ux = std::cos(theta), uy = std::sin(theta);
+            across.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(ux), static_cast<float>(uy));
+            f.dir.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(-uy), static_cast<float>(ux));
+            const float centre = s.at<float>(y, x);
+            const float p = bilinear(s, x + reach * ux, y + reach * uy);
+            const float m = bilinear(s, x - reach * ux, y - reach * uy);
+            strength.at<float>(y, x) = std::max(0.0f, std::min(p, m) - centre);
+        }
+    const double rmax = maskedMax(strength, mask);
+    f.fg = cv::Mat(crop.size(), CV_32F, cv::Scalar(1));
+    if (rmax > 1e-6) f.fg = 1.0 - strength / rmax;
+    f.fz = cv::Mat(crop.size(), CV_8U, cv::Scalar(1));
+    const float floor = static_cast<float>(0.2 * rmax);
+    for (int y = 0; y < crop.rows; ++y)
+        for (int x = 0; x < crop.cols; ++x) {
+            const float r = strength.at<float>(y, x);
+            if (r <= floor || r <= 1e-6f) continue;
+            const cv::Vec2f u = across.at<cv::Vec2f>(y, x);
+            // Non-maximum suppression across the ridge: the centreline is one pixel thick.
+            if (r >= bilinear(strength, x + double(u[0]), y + double(u[1])) &&
+                r >= bilinear(strength, x - double(u[0]), y - double(u[1])))
+                f.fz.at<uchar>(y, x) = 0;
+        }
+    if (strengthOut) *strengthOut = strength;
+    return f;
+}
+
+// M-B gradient-direction cost fD(p, q) in [0, 1].
+double directionCost(const cv::Vec2f& dp, const cv::Vec2f& dq, int dx, int dy, bool signedDir) {
+    const double len = std::sqrt(static_cast<double>(dx * dx + dy * dy));
+    double lx = dx / len, ly = dy / len;
+    double a = dp[0] * lx + dp[1] * ly;
+    if (signedDir) {
+        if (a < 0) {
+            lx = -lx;
+            ly = -ly;
+            a = -a;
+        }
+    } else {
+        a = std::abs(a);
+    }
+    double b = lx * dq[0] + ly * dq[1];
+    if (!signedDir) b = std::abs(b);
+    a = std::min(1.0, std::max(-1.0, a));
+    b = std::min(1.0, std::max(-1.0, b));
+    return 2.0 / (3.0 * CV_PI) * (std::acos(a) + std::acos(b));
+}
+
+// Minimum-cost 8-connected path from s to t over the masked pixels (Dijkstra; ties broken by
+// pixel index, so the result is deterministic).
+std::vector<cv::Point> bandDijkstra(const Features& f, const cv::Mat& mask, cv::Point s, cv::Point t, Weights w) {
+    const int W = mask.cols, H = mask.rows, N = W * H;
+    std::vector<double> dist(N, std::numeric_limits<double>::infinity());
+    std::vector<int> prev(N, -1);
+    std::vector<char> done(N, 0);
+    using Item = std::pair<double, int>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    const int si = s.y * W + s.x, ti = t.y * W + t.x;
+    dist[si] = 0;
+    queue.push({0.0, si});
+    const int dxs[8] = {1, 1, 0, -1, -1, -1, 0, 1}, dys[8] = {0, 1, 1, 1, 0, -1, -1, -1};
+    while (!queue.empty()) {
+        const auto [d, i] = queue.top();
+        queue.pop();
+        if (done[i]) continue;
+        done[i] = 1;
+        if (i == ti) break;
+        const int x = i % W, y = i / W;
+        const cv::Vec2f dp = f.dir.at<cv::Vec2f>(y, x);
+        for (int k = 0; k < 8; ++k) {
+            const int nx = x + dxs[k], ny = y + dys[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H || !mask.at<uchar>(ny, nx)) continue;
+            const int j = ny * W + nx;
+            if (done[j]) continue;
+            const double len = (dxs[k] != 0 && dys[k] != 0) ? std::sqrt(2.0) : 1.0;
+            // Cost per unit length, so diagonal steps are not favoured.
+            const double local = w.z * f.fz.at<uchar>(ny, nx) + w.g * f.fg.at<float>(ny, nx) +
+                                 w.d * directionCost(dp, f.dir.at<cv::Vec2f>(ny, nx), dxs[k], dys[k], f.signedDirection);
+            const double nd = d + len * local;
+            if (nd < dist[j]) {
+                dist[j] = nd;
+                prev[j] = i;
+                queue.push({nd, j});
+            }
+        }
+    }
+    std::vector<cv::Point> path;
+    if (prev[ti] < 0 && ti != si) return path;
+    for (int i = ti; i >= 0; i = prev[i]) {
+        path.emplace_back(i % W, i / W);
+        if (i == si) break;
+    }
+    std::reverse(path.begin(), path.end());
+    return path;
+}
+
+// Profile across the line at a vertex: finds the dark run nearest the vertex and its two
+// half-depth crossings (offsets along the left normal, px).
+struct Crossing {
+    bool ok = false;
+    double depth = 0;
+    double centre = 0, left = 0, right = 0;
+};
+Crossing crossLine(const cv::Mat& img, cv::Point2d p, cv::Point2d nL, double halfSpan) {
+    const double step = 0.5;
+    const int K = static_cast<int>(std::ceil(halfSpan / step));
+    std::vector<float> prof(2 * K + 1);
+    for (int k = -K; k <= K; ++k)
+        prof[k + K] = bilinear(img, p.x + k * step * nL.x, p.y + k * step * nL.y);
+    int m = K;
+    for (bool moved = true; moved;) {
+        moved = false;
+        if (m > 0 && prof[m - 1] < prof[m]) {
+            --m;
+            moved = true;
+        } else if (m < 2 * K && prof[m + 1] < prof[m]) {
+            ++m;
+            moved = true;
+        }
+    }
+    Crossing c;
+    if (m == 0 || m == 2 * K) return c;
+    float maxNeg = prof[m], maxPos = prof[m];
+    for (int k = 0; k < m; ++k) maxNeg = std::max(maxNeg, prof[k]);
+    for (int k = m + 1; k <= 2 * K; ++k) maxPos = std::max(maxPos, prof[k]);
+    c.depth = std::min(maxNeg, maxPos) - prof[m];
+    if (c.depth <= 0) return c;
+    const float hPos = 0.5f * (prof[m] + maxPos), hNeg = 0.5f * (prof[m] + maxNeg);
+    double tPos = 0, tNeg = 0;
+    for (int k = m + 1; k <= 2 * K; ++k)
+        if (prof[k] >= hPos) {
+            const double frac = (hPos - prof[k - 1]) / std::max(1e-9f, prof[k] - prof[k - 1]);
+            tPos = ((k - 1 - K) + frac) * step;
+            break;
+        }
+    for (int k = m - 1; k >= 0; --k)
+        if (prof[k] >= hNeg) {
+            const double frac = (hNeg - prof[k + 1]) / std::max(1e-9f, prof[k] - prof[k + 1]);
+            tNeg = ((k + 1 - K) - frac) * step;
+            break;
+        }
+    c.ok = true;
+    c.left = tPos;
+    c.right = tNeg;
+    c.centre = 0.5 * (tPos + tNeg);
+    return c;
+}
+
+class SnapperImpl : public Snapper {
+public:
+    explicit SnapperImpl(const SnapParams& p) : p_(p) {
+        require(p.engine == "band" || p.engine == "opencv", "", "engine", "unknown snap engine '" + p.engine + "' (band, opencv)");
+        require(p.bandPx > 0 && p.bandRel >= 0 && p.bandMaxPx >= p.bandPx, "", "band",
+                "band half-width must be positive and bandMaxPx >= bandPx");
+        require(p.maxDeviation > 0, "", "maxDeviation", "must be positive");
+    }
+    const SnapParams& params() const override { return p_; }
+
+    SegmentSnap snap(const cv::Mat& grey, cv::Point2d a, cv::Point2d b) const override {
+        CV_Assert(grey.type() == CV_32F);
+        SegmentSnap out;
+        out.path = {a, b};
+        const double len = std::sqrt((b - a).dot(b - a));
+        const cv::Rect image(0, 0, grey.cols, grey.rows);
+        auto inside = [&](cv::Point2d q) { return q.x >= 0 && q.y >= 0 && q.x <= grey.cols - 1 && q.y <= grey.rows - 1; };
+        if (len < 2.0) return out;  // nothing to snap: the chord is the curve
+        if (!inside(a) || !inside(b)) {
+            out.fallback = true;
+            out.reason = "endpoint outside the image";
+            return out;
+        }
+        const double w = snapLineWidth(p_, grey.rows);
+        const double r = std::min(p_.bandMaxPx, p_.bandPx + p_.bandRel * len);
+        const int pad = static_cast<int>(std::ceil(r + 2 * w + 4));
+        cv::Rect roi(cv::Point(static_cast<int>(std::floor(std::min(a.x, b.x))) - pad,
+                               static_cast<int>(std::floor(std::min(a.y, b.y))) - pad),
+                     cv::Point(static_cast<int>(std::ceil(std::max(a.x, b.x))) + pad + 1,
+                               static_cast<int>(std::ceil(std::max(a.y, b.y))) + pad + 1));
+        roi &= image;
+        const cv::Mat crop = grey(roi);
+        const cv::Point2d o(roi.x, roi.y);
+        const cv::Point2d la = a - o, lb = b - o;
+        cv::Mat mask(crop.size(), CV_8U, cv::Scalar(0));
+        for (int y = 0; y < crop.rows; ++y)
+            for (int x = 0; x < crop.cols; ++x)
+                if (distanceToSegment(cv::Point2d(x, y), la, lb) <= r) mask.at<uchar>(y, x) = 1;
+        const cv::Point s(cvRound(la.x), cvRound(la.y)), t(cvRound(lb.x), cvRound(lb.y));
+        mask.at<uchar>(s) = 1;
+        mask.at<uchar>(t) = 1;
+
+        std::vector<cv::Point> pix;
+        if (p_.engine == "opencv") {
+            pix = opencvPath(crop, s, t);
+        } else {
+            const Features f = p_.feature == SnapFeature::Edge ? edgeFeatures(crop, mask)
+                                                               : ridgeFeatures(crop, mask, w, nullptr);
+            pix = bandDijkstra(f, mask, s, t, weightsOf(p_.weights));
+        }
+        if (pix.size() < 2) {
+            out.fallback = true;
+            out.reason = "no path inside the band";
+            return out;
+        }
+        // Pixel path with exact endpoints.
+        std::vector<cv::Point2d> path;
+        path.reserve(pix.size());
+        path.push_back(la);
+        for (size_t i = 1; i + 1 < pix.size(); ++i) path.emplace_back(pix[i].x, pix[i].y);
+        path.push_back(lb);
+        for (const auto& q : path) out.deviation = std::max(out.deviation, distanceToSegment(q, la, lb));
+
+        // Across-line profiles: support (is there an ink line?) and sub-pixel positions.
+        cv::Mat smooth;
+        cv::GaussianBlur(crop, smooth, cv::Size(0, 0), 0.7);
+        const int n = static_cast<int>(path.size());
+        std::vector<cv::Point2d> refined = path;
+        std::vector<char> moved(n, 0);
+        int supported = 0, interior = 0;
+        for (int i = 1; i + 1 < n; ++i) {
+            cv::Point2d tan = path[std::min(i + 2, n - 1)] - path[std::max(i - 2, 0)];
+            const double tl = std::sqrt(tan.dot(tan));
+            if (tl < 1e-9) continue;
+            tan *= 1.0 / tl;
+            const cv::Point2d nL(tan.y, -tan.x);
+            const Crossing c = crossLine(smooth, path[i], nL, w + 3.0);
+            ++interior;
+            if (c.ok && c.depth >= p_.minContrast) ++supported;
+            if (!p_.subpixel || !c.ok || c.depth < 0.5 * p_.minContrast) continue;
+            const double off = p_.side == SnapSide::Left ? c.left : p_.side == SnapSide::Right ? c.right : c.centre;
+            if (std::abs(off) > w + 1.5) continue;
+            refined[i] = path[i] + off * nL;
+            moved[i] = 1;
+        }
+        out.support = interior > 0 ? static_cast<double>(supported) / interior : 1.0;
+        if (p_.subpixel) {
+            // Light smoothing of the measured positions along the path; endpoints stay.
+            std::vector<cv::Point2d> sm = refined;
+            const double kw[5] = {1, 2, 3, 2, 1};
+            for (int i = 1; i + 1 < n; ++i) {
+                cv::Point2d acc(0, 0);
+                double ws = 0;
+                for (int k = -2; k <= 2; ++k) {
+                    const int j = i + k;
+                    if (j < 1 || j > n - 2) continue;
+                    acc += kw[k + 2] * refined[j];
+                    ws += kw[k + 2];
+                }
+                if (ws > 0) sm[i] = acc * (1.0 / ws);
+            }
+            refined = sm;
+        }
+        if (out.deviation > p_.maxDeviation * r) {
+            out.fallback = true;
+            out.reason = cv::format("strays %.1f px from the chord (limit %.1f)", out.deviation, p_.maxDeviation * r);
+            return out;
+        }
+        if (interior >= 3 && out.support < p_.minSupport) {
+            out.fallback = true;
+            out.reason = cv::format("no ink line along the segment (%.0f%% supported)", 100.0 * out.support);
+            return out;
+        }
+        out.path.clear();
+        out.path.reserve(refined.size());
+        for (const auto& q : refined) out.path.push_back(q + o);
+        out.path.front() = a;
+        out.path.back() = b;
+        return out;
+    }
+
+private:
+    std::vector<cv::Point> opencvPath(const cv::Mat& crop, cv::Point s, cv::Point t) const {
+        cv::Mat crop8;
+        crop.convertTo(crop8, CV_8U, 255.0);
+        const Weights w = weightsOf(p_.weights);
+        cv::segmentation::IntelligentScissorsMB tool;
+        tool.setWeights(static_cast<float>(w.z), static_cast<float>(w.d), static_cast<float>(w.g));
+        tool.setEdgeFeatureZeroCrossingParameters(2.0f);
+        tool.applyImage(crop8);
+        tool.buildMap(s);
+        std::vector<cv::Point> contour;
+        tool.getContour(t, contour, false);
+        if (!contour.empty() && contour.front() != s) std::reverse(contour.begin(), contour.end());
+        return contour;
+    }
+
+    SnapParams p_;
+};
+
+}  // namespace
+
+cv::Ptr<Snapper> Snapper::create(const SnapParams& params) { return cv::makePtr<SnapperImpl>(params); }
+
+// ---------------------------------------------------------------------------------------------
+// Frames and outlines
+
+std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments) {
+    const auto& pts = rig.parts().at(part).points;
+    const auto& segs = rig.segments();
+    CV_Assert(segments.size() == segs.size());
+    std::map<std::pair<int, int>, int> index;
+    for (int i = 0; i < static_cast<int>(segs.size()); ++i) index[std::minmax(segs[i].a, segs[i].b)] = i;
+    std::vector<cv::Point2d> outline;
+    const size_t k = pts.size();
+    for (size_t i = 0; i < k; ++i) {
+        const int a = pts[i], b = pts[(i + 1) % k];
+        const int si = index.at(std::minmax(a, b));
+        const auto& path = segments[si].path;
+        const bool forward = segs[si].a == a;
+        // Each segment's last vertex is the next one's first: leave it out.
+        if (forward)
+            outline.insert(outline.end(), path.begin(), path.end() - 1);
+        else
+            outline.insert(outline.end(), path.rbegin(), path.rend() - 1);
+    }
+    return outline;
+}
+
+SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy) {
+    CV_Assert(static_cast<int>(xy.size()) == rig.numPoints());
+    SnappedFrame f;
+    for (const auto& s : rig.segments()) f.segments.push_back(snapper.snap(grey, xy[s.a], xy[s.b]));
+    for (int p = 0; p < rig.numParts(); ++p) f.outlines.push_back(partOutline(rig, p, f.segments));
+    return f;
+}
+
+std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig, const std::map<int, Positions>& positions,
+                                       const std::function<cv::Mat(int)>& loadGrey,
+                                       const std::function<void(int, const SnappedFrame&)>& perFrame,
+                                       const ProgressFn& progress) {
+    std::vector<int> frames;
+    for (const auto& kv : positions) frames.push_back(kv.first);
+    const int n = static_cast<int>(frames.size());
+    std::vector<SnappedFrame> slots(n);
+    std::vector<std::exception_ptr> errors(n);
+    std::atomic<int> done{0};
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+        for (int i = range.start; i < range.end; ++i) {
+            const int frame = frames[i];
+            try {
+                const cv::Mat grey = loadGrey(frame);
+                slots[i] = snapFrame(snapper, grey, rig, positions.at(frame));
+                if (perFrame) perFrame(frame, slots[i]);
+            } catch (...) {
+                errors[i] = std::current_exception();
+            }
+            const int d = ++done;
+            if (progress) progress(d, n, "frame " + std::to_string(frame));
+        }
+    });
+    for (const auto& e : errors)
+        if (e) std::rethrow_exception(e);
+    std::map<int, SnappedFrame> out;
+    for (int i = 0; i < n; ++i) out.emplace(frames[i], std::move(slots[i]));
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Mattes
+
+namespace {
+// Rasterises polygons into a supersampled buffer covering @p box (full-pixel rectangle).
+void fillSupersampled(cv::Mat& buf, const std::vector<cv::Point2d>& polygon, cv::Rect box, int S) {
+    constexpr int shift = 8;
+    std::vector<cv::Point> pts;
+    pts.reserve(polygon.size());
+    for (const auto& p : polygon) {
+        // Pixel i spans [i - 0.5, i + 0.5]; subsample u of it sits at (u + 0.5) / S - 0.5.
+        const double u = ((p.x - box.x) + 0.5) * S - 0.5, v = ((p.y - box.y) + 0.5) * S - 0.5;
+        pts.emplace_back(cvRound(u * (1 << shift)), cvRound(v * (1 << shift)));
+    }
+    const cv::Point* ptr = pts.data();
+    const int count = static_cast<int>(pts.size());
+    cv::fillPoly(buf, &ptr, &count, 1, cv::Scalar(255), cv::LINE_8, shift);
+}
+
+cv::Rect polygonBox(const std::vector<cv::Point2d>& polygon, cv::Size size) {
+    if (polygon.empty()) return {};
+    double x0 = polygon[0].x, x1 = x0, y0 = polygon[0].y, y1 = y0;
+    for (const auto& p : polygon) {
+        x0 = std::min(x0, p.x);
+        x1 = std::max(x1, p.x);
+        y0 = std::min(y0, p.y);
+        y1 = std::max(y1, p.y);
+    }
+    cv::Rect r(cv::Point(static_cast<int>(std::floor(x0)) - 1, static_cast<int>(std::floor(y0)) - 1),
+               cv::Point(static_cast<int>(std::ceil(x1)) + 2, static_cast<int>(std::ceil(y1)) + 2));
+    return r & cv::Rect(0, 0, size.width, size.height);
+}
+
+cv::Mat coverageOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Size size, int S) {
+    CV_Assert(S >= 1 && S <= 16);
+    cv::Mat out(size, CV_32F, cv::Scalar(0));
+    cv::Rect box;
+    for (const auto& poly : polygons) {
+        if (poly.size() < 3) continue;
+        const cv::Rect b = polygonBox(poly, size);
+        box = box.area() == 0 ? b : (box | b);
+    }
+    if (box.area() == 0) return out;
+    cv::Mat buf(box.height * S, box.width * S, CV_8U, cv::Scalar(0));
+    for (const auto& poly : polygons)
+        if (poly.size() >= 3) fillSupersampled(buf, poly, box, S);
+    cv::Mat small;
+    cv::resize(buf, small, box.size(), 0, 0, cv::INTER_AREA);
+    // INTER_AREA on 8-bit rounds; average exactly in float instead.
+    cv::Mat bufF;
+    buf.convertTo(bufF, CV_32F, 1.0 / 255.0);
+    cv::resize(bufF, small, box.size(), 0, 0, cv::INTER_AREA);
+    small.copyTo(out(box));
+    return out;
+}
+}  // namespace
+
+cv::Mat renderCoverage(const std::vector<cv::Point2d>& polygon, cv::Size size, int supersample) {
+    return coverageOf({polygon}, size, supersample);
+}
+
+std::vector<std::string> matteChannelNames(const Rig& rig) {
+    std::vector<std::string> names{"A"};
+    for (const auto& p : rig.parts()) names.push_back(p.name + ".A");
+    return names;
+}
+
+cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample) {
+    CV_Assert(static_cast<int>(frame.outlines.size()) == rig.numParts());
+    std::vector<cv::Mat> channels;
+    channels.push_back(coverageOf(frame.outlines, size, supersample));
+    for (const auto& outline : frame.outlines) channels.push_back(coverageOf({outline}, size, supersample));
+    cv::Mat out;
+    cv::merge(channels, out);
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// SNAPPED.json
+
+namespace {
+double round3(double v) { return std::round(v * 1000.0) / 1000.0; }
+Json polyToJson(const std::vector<cv::Point2d>& pts) {
+    Json a = Json::array();
+    for (const auto& p : pts) a.push_back(Json::array({round3(p.x), round3(p.y)}));
+    return a;
+}
+std::vector<cv::Point2d> polyFromJson(const Json& j) {
+    std::vector<cv::Point2d> pts;
+    for (const auto& p : j) pts.emplace_back(p.at(0).get<double>(), p.at(1).get<double>());
+    return pts;
+}
+}  // namespace
+
+Json snappedToJson(const Snapped& s, const std::string& path) {
+    Json j;
+    j["ccap"] = "snapped";
+    j["version"] = kSnappedVersion;
+    j["solved"] = relativeTo(path, s.solvedPath);
+    j["shot"] = relativeTo(path, s.shotPath);
+    j["plates"] = relativeTo(path, s.plates);
+    j["imageSize"] = Json::array({s.imageSize.width, s.imageSize.height});
+    if (!s.mattes.empty()) j["mattes"] = relativeTo(path, s.mattes);
+    if (!s.svg.empty()) j["svg"] = relativeTo(path, s.svg);
+    if (!s.overlay.empty()) j["overlay"] = relativeTo(path, s.overlay);
+    j["options"] = s.options.is_null() ? Json::object() : s.options;
+    j["parts"] = s.partNames;
+    Json segs = Json::array();
+    for (const auto& sg : s.segments) segs.push_back(Json::array({sg[0], sg[1]}));
+    j["segments"] = segs;
+    Json fallbacks = Json::array();
+    Json frames = Json::object();
+    for (const auto& [frame, f] : s.frames) {
+        Json fj;
+        Json sj = Json::array();
+        for (size_t i = 0; i < f.segments.size(); ++i) {
+            const auto& sg = f.segments[i];
+            Json e;
+            e["path"] = polyToJson(sg.path);
+            e["fallback"] = sg.fallback;
+            if (sg.fallback) {
+                e["reason"] = sg.reason;
+                fallbacks.push_back(Json{{"frame", frame}, {"segment", i}, {"reason", sg.reason}});
+            }
+            e["deviation"] = std::round(sg.deviation * 100.0) / 100.0;
+            e["support"] = std::round(sg.support * 1000.0) / 1000.0;
+            sj.push_back(e);
+        }
+        fj["segments"] = sj;
+        Json pj = Json::array();
+        for (size_t p = 0; p < f.outlines.size(); ++p)
+            pj.push_back(Json{{"name", p < s.partNames.size() ? s.partNames[p] : std::string()},
+                              {"outline", polyToJson(f.outlines[p])}});
+        fj["parts"] = pj;
+        frames[std::to_string(frame)] = fj;
+    }
+    j["fallbacks"] = fallbacks;
+    j["frames"] = frames;
+    return j;
+}
+
+void writeSnappedFile(const std::string& path, const Snapped& snapped) {
+    writeJsonAtomic(path, snappedToJson(snapped, path));
+}
+
+Snapped readSnappedFile(const std::string& path) {
+    const Json j = readJsonFile(path, "snapped", kSnappedVersion);
+    Snapped s;
+    s.solvedPath = resolveRelativeTo(path, j.at("solved").get<std::string>());
+    s.shotPath = resolveRelativeTo(path, j.at("shot").get<std::string>());
+    s.plates = resolveRelativeTo(path, j.at("plates").get<std::string>());
+    s.imageSize = cv::Size(j.at("imageSize").at(0).get<int>(), j.at("imageSize").at(1).get<int>());
+    if (j.contains("mattes")) s.mattes = resolveRelativeTo(path, j["mattes"].get<std::string>());
+    if (j.contains("svg")) s.svg = resolveRelativeTo(path, j["svg"].get<std::string>());
+    if (j.contains("overlay")) s.overlay = resolveRelativeTo(path, j["overlay"].get<std::string>());
+    s.options = j.at("options");
+    s.partNames = j.at("parts").get<std::vector<std::string>>();
+    for (const auto& sg : j.at("segments")) s.segments.push_back({sg.at(0).get<int>(), sg.at(1).get<int>()});
+    for (const auto& [key, fj] : j.at("frames").items()) {
+        const std::string where = "/frames/" + key;
+        int frame = 0;
+        try {
+            size_t used = 0;
+            frame = std::stoi(key, &used);
+            require(used == key.size(), path, where, "frame key is not an integer");
+        } catch (const std::logic_error&) {
+            throw InputError(path, where, "frame key is not an integer");
+        }
+        SnappedFrame f;
+        require(fj.at("segments").size() == s.segments.size(), path, where + "/segments",
+                "has " + std::to_string(fj.at("segments").size()) + " segments; the file lists " +
+                    std::to_string(s.segments.size()));
+        for (const auto& e : fj.at("segments")) {
+            SegmentSnap sg;
+            sg.path = polyFromJson(e.at("path"));
+            sg.fallback = e.at("fallback").get<bool>();
+            sg.reason = e.value("reason", std::string());
+            sg.deviation = e.value("deviation", 0.0);
+            sg.support = e.value("support", 0.0);
+            f.segments.push_back(std::move(sg));
+        }
+        require(fj.at("parts").size() == s.partNames.size(), path, where + "/parts",
+                "has " + std::to_string(fj.at("parts").size()) + " parts; the file lists " +
+                    std::to_string(s.partNames.size()));
+        for (const auto& pj : fj.at("parts")) f.outlines.push_back(polyFromJson(pj.at("outline")));
+        s.frames.emplace(frame, std::move(f));
+    }
+    return s;
+}
+
+}  // namespace ccap
+}  // namespace cv

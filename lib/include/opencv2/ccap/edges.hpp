@@ -24,9 +24,12 @@ Prefilter parsePrefilter(const std::string& name);
 
 struct EdgeParams {
     Prefilter prefilter = Prefilter::MeanShift;  //!< default set by the pretrack issue's measurements
-    double spatialRadius = 8.0;   //!< mean shift sp
+    double spatialRadius = 8.0;   //!< mean shift sp (full-resolution pixels; halved for MeanShiftPyramid)
     double colorRadius = 16.0;    //!< mean shift sr
     int meanShiftLevels = 1;      //!< pyrMeanShiftFiltering maxLevel
+    int bilateralDiameter = 7;    //!< cv::bilateralFilter d
+    double bilateralSigmaColor = 32.0;
+    double bilateralSigmaSpace = 4.0;
     double cannyLow = 50.0;
     double cannyHigh = 150.0;
     int cannyAperture = 3;
@@ -37,8 +40,12 @@ cv::Mat prefilterFrame(const cv::Mat& bgr, const EdgeParams& params);
 //! Canny edge map (CV_8U, 255 on edges) of a working image, prefilter included.
 cv::Mat detectEdges(const cv::Mat& bgr, const EdgeParams& params);
 //! Manhattan (L1) distance from each pixel to the nearest non-zero pixel of @p edges (CV_32F).
-//! An image with no edge pixel gives the distance to the far image corner everywhere.
+//! An image with no edge pixel gives the distance to the far image corner everywhere
+//! (the constant (W - 1) + (H - 1), the largest L1 distance inside the image).
 cv::Mat l1DistanceField(const cv::Mat& edges);
+
+//! Parameters as image metadata ("ccap:prefilter", "ccap:canny_low", ...), values as text.
+ImageMetadata edgeParamsMetadata(const EdgeParams& params);
 
 //! DIR/distance.FRAME.exr (frame zero-padded to 4 digits).
 std::string distanceFieldPath(const std::string& dir, int frame);
@@ -51,7 +58,12 @@ cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize);
 
 /** @brief The paper's continuous extension of D (Eqs. 11, 12): the minimum over the 4 surrounding
 pixels of D plus the L1 distance to that pixel. Coordinates outside the image are clamped to the
-border and pay @p outsidePenalty per pixel outside (finite, documented in docs/formats.md). */
+border and pay @p outsidePenalty per pixel outside (finite, documented in docs/formats.md).
+
+Precisely: xc = clamp(x, 0, W-1), yc = clamp(y, 0, H-1); x^I = floor(xc) but at most W-2 (so the
+right neighbour exists; W = 1 uses column 0 twice), x^F = xc - x^I in [0, 1]; the same for y; the
+result is Eq. 12 at (xc, yc) plus outsidePenalty * (|x - xc| + |y - yc|). On integer coordinates
+inside the image it equals D there (D is 1-Lipschitz in L1). */
 double paperDistance(const cv::Mat& field, double x, double y, double outsidePenalty = 1.0);
 
 }  // namespace ccap

@@ -28,7 +28,10 @@ std::vector<std::string> schemaKinds();
 
 //! Writes bytes to path atomically: a temporary file in the same folder, then rename.
 void writeFileAtomic(const std::string& path, const std::string& bytes);
-//! Serialises (2-space indent, stable key order, trailing newline) and writes atomically.
+//! ccap's JSON layout: 2-space indent, keys in insertion order, arrays of scalars and of
+//! coordinate pairs on one line, trailing newline. Deterministic.
+std::string formatJson(const Json& doc);
+//! Serialises with formatJson and writes atomically.
 void writeJsonAtomic(const std::string& path, const Json& doc);
 //! Creates a folder and its parents; InputError if it exists and is not a folder.
 void ensureDirectory(const std::string& dir);
@@ -44,6 +47,8 @@ Positions positionsFromJson(const Json& j);
 
 // RIG.json (input of ccap-label), version 1, format of shared/PIPELINE.md.
 RigLabels readRigFile(const std::string& path);
+//! Reads only plates, frames and keys of a RIG.json (labels come from elsewhere, e.g. SVG).
+RigLabels readRigHeader(const std::string& path);
 Json rigToJson(const RigLabels& labels);
 
 // SHOT.json (output of ccap-label), version 1, docs/formats.md.

@@ -2,6 +2,7 @@
 #ifndef OPENCV_CCAP_PRETRACK_HPP
 #define OPENCV_CCAP_PRETRACK_HPP
 
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -9,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include <opencv2/ccap/files.hpp>
+#include <opencv2/ccap/progress.hpp>
 #include <opencv2/ccap/shot.hpp>
 
 namespace cv {
@@ -18,7 +20,7 @@ namespace ccap {
 struct PartCenter {
     cv::Point2d xy;              //!< the centre the solve uses (the pretracked one unless a person moved it)
     cv::Point2d pretracked;      //!< what ccap-pretrack found; xy != pretracked means a person edited it
-    double colorDifference = 0;  //!< mean colour difference over the part's pixels at the found position
+    double colorDifference = 0;  //!< RMS colour difference (8-bit BGR units) over the part's pixels at the found position
     int fromKey = 0;             //!< key frame whose affine colouring won
     double confidence = 1;       //!< 0..1
     bool flagged = false;        //!< a person should look at it
@@ -31,6 +33,7 @@ struct Centers {
     std::string fieldsDir;                         //!< absolute, the distance fields
     std::string mode;                              //!< search mode name
     Json parameters;                               //!< pretrack parameters, for the record
+    std::vector<std::string> partNames;            //!< rig part names, in rig order (checked on read)
     std::map<int, std::vector<PartCenter>> frames; //!< intermediate frame -> one centre per part
 };
 constexpr int kCentersVersion = 1;
@@ -38,6 +41,103 @@ Centers readCentersFile(const std::string& path, const Shot& shot);
 //! Reads without checking against a shot (still schema-validated).
 Centers readCentersFile(const std::string& path);
 void writeCentersFile(const std::string& path, const Centers& centers);
+
+//! True when a person changed this centre: the flag is set or xy differs from pretracked.
+bool isEdited(const PartCenter& c);
+
+/** @brief Carries edits from @p previous into @p fresh: every centre of @p previous that isEdited()
+keeps its xy (and is marked edited) when the same frame and part exist in @p fresh; pretracked,
+confidence and the rest come from the fresh run. Returns the number of centres kept. */
+int keepEdits(Centers& fresh, const Centers& previous);
+
+// ---------------------------------------------------------------------------------------------
+// Algorithm 1 and the masked search.
+
+//! Least-squares 2x3 affine T with T * [from; 1] ~ to (Algorithm 1, step 1). Needs >= 3 points.
+cv::Matx23d fitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to);
+
+//! A polygon coloured from a source image: the template of the centre search.
+struct ColouredPolygon {
+    cv::Mat image;       //!< CV_8UC3, the polygon's bounding box (pixels outside the mask are 0)
+    cv::Mat mask;        //!< CV_8U, 255 inside the polygon
+    cv::Mat direct;      //!< CV_8U, 255 where the colour came from the source (step 2), 0 where filled (step 3)
+    cv::Point origin;    //!< image coordinates of image(0, 0)
+    cv::Point2d centre;  //!< vertex mean of the polygon (paper's centre), image coordinates
+    int pixels = 0;      //!< pixels inside the mask
+};
+
+/** @brief Algorithm 1: colours @p target from @p source. T is fitted from the target polygon to the
+source polygon; each target pixel p takes the source colour at T p (bilinear) when T p lies inside
+the source polygon and inside the image; the remaining pixels take the colour of the nearest
+coloured pixel (cv::distanceTransform with DIST_LABEL_PIXEL). Both polygons have the same vertex
+count. */
+ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
+                             const std::vector<cv::Point2d>& targetPolygon);
+
+//! One position tried by the search.
+struct Match {
+    cv::Point2d centre;     //!< where the template's centre goes (sub-pixel)
+    double cost = 0;        //!< mean squared colour difference per pixel (sum over B, G, R)
+    bool atBorder = false;  //!< the minimum lies on the border of the search window
+};
+
+/** @brief Masked SSD map (cv::matchTemplate TM_SQDIFF with mask) of @p templ placed with its centre
+at every integer offset (dx, dy), |dx|, |dy| <= radius, from @p around (rounded). cost(r + dy, r + dx)
+is the mean squared colour difference per pixel. Parts of the frame outside the image are
+replicated from the border. */
+cv::Mat matchCostMap(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius);
+
+//! Best position of @p templ within +-radius of @p around (sub-pixel by a parabola through the minimum).
+Match searchCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d around, int radius);
+
+//! Cost of @p templ with its centre at @p centre (rounded to the nearest pixel).
+double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d centre);
+
+// ---------------------------------------------------------------------------------------------
+// The pretrack of a whole shot.
+
+enum class SearchMode {
+    Paper,  //!< the paper: one window around the linearly interpolated centre, better of two keys
+    Robust  //!< propagation from each key with prediction, pyramid, rig order, reconciliation
+};
+std::string searchModeName(SearchMode m);
+//! "paper" or "robust"; InputError otherwise.
+SearchMode parseSearchMode(const std::string& name);
+
+struct PretrackParams {
+    SearchMode mode = SearchMode::Robust;
+    /** Search window side in pixels (paper: 100 x 100). 0: the paper's 100 px scaled with the plate
+    height, taken as 480 lines for the paper's footage (112 px at 540 lines, 225 at 1080). */
+    int window = 0;
+    // Robust mode.
+    int pyramidLevels = -1;         //!< coarse levels above full resolution; -1: so the coarse height is >= 120 px
+    double coarseRadius = 0.25;     //!< coarse search radius as a fraction of the plate height
+    double priorSigma = 0.06;       //!< spread of the motion prior as a fraction of the plate height
+    double priorWeight = 1.0;       //!< weight of the motion prior against the normalised colour cost
+    int candidates = 4;             //!< candidates kept per frame and direction for the reconciliation
+    double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
+    double accelerationWeight = 0.5;//!< weight of the acceleration penalty in the reconciliation
+    double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
+    double flagBelow = 0.5;         //!< centres with confidence below this are flagged
+
+    //! Window side in pixels for plates of this size.
+    int windowFor(cv::Size imageSize) const;
+    Json toJson() const;
+};
+
+//! A frame source: the working image (CV_8UC3) of a frame. Must be safe to call from threads.
+using FrameLoader = std::function<cv::Mat(int frame)>;
+
+/** @brief Centres for every intermediate frame of the shot (Centers::frames; the path fields are left
+empty). Subsequences and search directions run in parallel with cv::parallel_for_; the result does
+not depend on the thread count. */
+Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
+                     const ProgressFn& progress = {});
+
+/** @brief The order in which robust mode places parts and the parent of each: breadth first over
+parts sharing control points, starting from the part with the largest key-frame area. parent[j] is
+-1 for a root. */
+void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& parent);
 
 }  // namespace ccap
 }  // namespace cv

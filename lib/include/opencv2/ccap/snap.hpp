@@ -1,3 +1,153 @@
+// Edge snapping: each segment becomes the minimum-cost path along the drawn line (paper 2.3,
+// after Mortensen and Barrett 1995), then per-part outlines, mattes and SNAPPED.json.
 #ifndef OPENCV_CCAP_SNAP_HPP
 #define OPENCV_CCAP_SNAP_HPP
+
+#include <array>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include <opencv2/ccap/files.hpp>
+#include <opencv2/ccap/progress.hpp>
+#include <opencv2/ccap/rig.hpp>
+
+namespace cv {
+namespace ccap {
+
+/** Weights of Eq. 13, l(p,q) = wZ fZ(q) + wG fG(q) + wD fD(p,q). The paper prints wZ=wG=0.43,
+wD=0.14 and attributes them to Mortensen and Barrett, whose paper gives wZ=wD=0.43, wG=0.14. */
+enum class SnapWeights {
+    Paper,             //!< wZ=0.43, wG=0.43, wD=0.14 (Zhou and Xiao 2010, section 2.3)
+    MortensenBarrett,  //!< wZ=0.43, wG=0.14, wD=0.43 (Mortensen and Barrett 1995)
+};
+std::string snapWeightsName(SnapWeights w);
+//! Parses "paper" or "mb"; throws InputError otherwise.
+SnapWeights parseSnapWeights(const std::string& name);
+
+/** What the features fZ, fG, fD of Eq. 13 are computed on. */
+enum class SnapFeature {
+    /** Mortensen and Barrett's step-edge features: fZ Laplacian zero crossings, fG gradient
+    magnitude, fD smoothness of the gradient direction. On an ink line the path follows one of
+    the line's two sides. */
+    Edge,
+    /** The same equation on the dark ridge of the ink line: fZ is 0 on the ridge centreline
+    (non-maximum suppressed Hessian ridge strength), fG is 1 - ridge strength / its maximum, fD
+    uses the ridge direction. The path follows the centre of the line. */
+    Ridge,
+};
+std::string snapFeatureName(SnapFeature f);
+SnapFeature parseSnapFeature(const std::string& name);  //!< "edge" or "ridge"
+
+/** Which contour of the ink line the final path follows. Left and Right are the two sides of
+the line (half-depth crossings) seen walking from a to b (screen coordinates, y down). */
+enum class SnapSide { Centre, Left, Right };
+std::string snapSideName(SnapSide s);
+SnapSide parseSnapSide(const std::string& name);  //!< "centre", "left", "right"
+
+/** Parameters of segment snapping. The defaults are the measured best on synthetic shots with
+exact drawn curves (docs/snap.md). */
+struct SnapParams {
+    SnapFeature feature = SnapFeature::Ridge;
+    SnapWeights weights = SnapWeights::Paper;
+    /** "band": ccap's banded Dijkstra over a capsule around the chord (default).
+    "opencv": cv::segmentation::IntelligentScissorsMB (zero crossings, the library's own features)
+    on an ROI crop around the segment; kept as the faithful reference. */
+    std::string engine = "band";
+    double lineWidth = 0;      //!< ink line width in px; 0: 3 px per 540 lines of image height
+    double bandPx = 6;         //!< band half-width = bandPx + bandRel * chord length, at most bandMaxPx
+    double bandRel = 0.25;
+    double bandMaxPx = 80;
+    bool subpixel = true;      //!< refine each path vertex across the line (half-depth crossings)
+    SnapSide side = SnapSide::Centre;
+    /** Fallback to the chord when the path goes further from the chord than this share of the
+    band half-width (it found a wrong edge, or was held back only by the band). */
+    double maxDeviation = 0.75;
+    double minContrast = 0.06; //!< an ink line is at least this much darker than its surround (grey 0..1)
+    double minSupport = 0.5;   //!< share of the path on an ink line below which it falls back
+};
+
+//! The snapped form of one segment.
+struct SegmentSnap {
+    std::vector<cv::Point2d> path;  //!< from a to b; first and last vertex are exactly a and b
+    bool fallback = false;          //!< the path is the chord
+    std::string reason;             //!< why it fell back (empty otherwise)
+    double deviation = 0;           //!< largest distance of the search path from the chord, px
+    double support = 0;             //!< share of the path lying on an ink line
+};
+
+/** @brief Snaps segments of one image. Create with create(); thread-safe (const). */
+class Snapper {
+public:
+    virtual ~Snapper() = default;
+    //! Throws InputError on an unknown engine or a non-positive band.
+    static cv::Ptr<Snapper> create(const SnapParams& params = {});
+    virtual const SnapParams& params() const = 0;
+    /** @brief Snaps the segment a-b on @p grey (CV_32F in [0, 1], see snapGrey). Endpoints are
+    kept exactly; a segment shorter than 2 px or leaving the image is its chord. */
+    virtual SegmentSnap snap(const cv::Mat& grey, cv::Point2d a, cv::Point2d b) const = 0;
+};
+
+//! Grey working image for snapping: CV_32F in [0, 1] from 8U/16U/32F grey, BGR or BGRA.
+cv::Mat snapGrey(const cv::Mat& image);
+//! The line width the snapper uses for an image of this height (params.lineWidth or the default).
+double snapLineWidth(const SnapParams& params, int imageHeight);
+
+//! One frame's snapped curves: per segment (Rig::segments() order) and per part.
+struct SnappedFrame {
+    std::vector<SegmentSnap> segments;
+    std::vector<std::vector<cv::Point2d>> outlines;  //!< per part, closed (last vertex not repeated)
+};
+
+/** @brief The closed outline of part @p part: its segments' paths concatenated in the part's
+drawing order, each reversed where the segment runs against it. */
+std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments);
+
+//! Snaps every segment of a frame and builds the part outlines.
+SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy);
+
+/** @brief Anti-aliased coverage (CV_32F, 0..1) of a closed polygon, by @p supersample^2 samples
+per pixel (pixel centres at integer coordinates). */
+cv::Mat renderCoverage(const std::vector<cv::Point2d>& polygon, cv::Size size, int supersample = 4);
+/** @brief The matte of a frame: channel 0 is the union of all parts ("A"), then one channel per
+part in rig order ("<part>.A", the OpenEXR layer convention that Nuke reads as layer <part>,
+channel alpha). CV_32FC(1 + parts). */
+cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample = 4);
+std::vector<std::string> matteChannelNames(const Rig& rig);
+
+//! SNAPPED.json, version 1 (docs/formats/snapped.md).
+struct Snapped {
+    std::string solvedPath, shotPath, plates;  //!< absolute (relative in the file)
+    cv::Size imageSize;
+    Json options;                              //!< the snap options, for the record
+    std::vector<std::string> partNames;        //!< rig order
+    std::vector<std::array<int, 2>> segments;  //!< point indices a, b of Rig::segments()
+    std::map<int, SnappedFrame> frames;
+    std::string mattes, svg, overlay;          //!< absolute output patterns/folders; empty if not written
+};
+constexpr int kSnappedVersion = 1;
+Json snappedToJson(const Snapped& snapped, const std::string& path);
+void writeSnappedFile(const std::string& path, const Snapped& snapped);
+Snapped readSnappedFile(const std::string& path);
+
+//! SnapParams as JSON (for the record in SNAPPED.json).
+Json snapParamsToJson(const SnapParams& params);
+
+/** @brief Snaps many frames in parallel (cv::parallel_for_); results are per-frame slots, so
+the output does not depend on the thread count. @p loadGrey returns the snap grey image of a
+frame and may be called from worker threads; @p perFrame (optional) is called from the worker
+with each finished frame (to write mattes, SVG, overlays). The first failing frame's exception
+(lowest frame number) is rethrown after all frames finish. */
+std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig,
+                                       const std::map<int, Positions>& positions,
+                                       const std::function<cv::Mat(int)>& loadGrey,
+                                       const std::function<void(int, const SnappedFrame&)>& perFrame = {},
+                                       const ProgressFn& progress = {});
+
+}  // namespace ccap
+}  // namespace cv
+
 #endif
