@@ -402,7 +402,7 @@ void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& paren
     std::vector<double> area(static_cast<size_t>(np));
     for (int j = 0; j < np; ++j) area[size_t(j)] = std::abs(signedArea(partPolygon(shot.rig.parts()[size_t(j)], key)));
     // Shared control points make parts neighbours; more shared points, stronger link.
-    std::vector<std::vector<int>> shared(size_t(np), std::vector<int>(size_t(np), 0));
+    std::vector<std::vector<int>> shared(static_cast<size_t>(np), std::vector<int>(size_t(np), 0));
     for (int a = 0; a < np; ++a)
         for (int b = a + 1; b < np; ++b) {
             int n = 0;
@@ -410,7 +410,7 @@ void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& paren
                 for (int q : shot.rig.parts()[size_t(b)].points) n += p == q;
             shared[size_t(a)][size_t(b)] = shared[size_t(b)][size_t(a)] = n;
         }
-    std::vector<bool> placed(size_t(np), false);
+    std::vector<bool> placed(static_cast<size_t>(np), false);
     while (int(order.size()) < np) {
         int root = -1;
         for (int j = 0; j < np; ++j)
@@ -701,8 +701,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         return params.accelerationWeight * q.dot(q) / (sa * sa);
     };
     // cost[i][k]: best path ending with nodes i at fi-1 and k at fi.
-    std::vector<std::vector<std::vector<double>>> cost(size_t(n));
-    std::vector<std::vector<std::vector<int>>> back(size_t(n));
+    std::vector<std::vector<std::vector<double>>> cost(static_cast<size_t>(n));
+    std::vector<std::vector<std::vector<int>>> back(static_cast<size_t>(n));
     cost[1].assign(1, std::vector<double>(nodes[1].size()));
     back[1].assign(1, std::vector<int>(nodes[1].size(), -1));
     for (size_t k = 0; k < nodes[1].size(); ++k) cost[1][0][k] = nodes[1][k].unary;
@@ -723,7 +723,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
                 }
     }
     // Backtrack from the last key (single node).
-    std::vector<int> choice(size_t(n), 0);
+    std::vector<int> choice(static_cast<size_t>(n), 0);
     {
         size_t bestK = 0;
         double best = std::numeric_limits<double>::infinity();
@@ -734,7 +734,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (int fi = n - 1; fi >= 2; --fi)
             choice[size_t(fi - 2)] = back[size_t(fi)][size_t(choice[size_t(fi - 1)])][size_t(choice[size_t(fi)])];
     }
-    std::vector<Reconciled> out(size_t(n));
+    std::vector<Reconciled> out(static_cast<size_t>(n));
     const double tol = std::max(1.5, params.agreeTolerance * H);
     for (int fi = 1; fi < n - 1; ++fi) {
         const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];
@@ -838,7 +838,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             }
         });
 
-        std::vector<std::vector<Reconciled>> result(size_t(n), std::vector<Reconciled>(size_t(np)));
+        std::vector<std::vector<Reconciled>> result(static_cast<size_t>(n), std::vector<Reconciled>(size_t(np)));
         auto report = [&](int frames_, const std::string& what) {
             if (!progress) return;
             std::lock_guard<std::mutex> lock(progressMutex);
@@ -859,7 +859,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 for (int k = r.start; k < r.end; ++k)
                     trackDirection(d, k == 0 ? 1 : -1, params, order, parent, levels, tracks[size_t(k)]);
             });
-            std::vector<std::vector<Reconciled>> perPart(size_t(np));
+            std::vector<std::vector<Reconciled>> perPart(static_cast<size_t>(np));
             cv::parallel_for_(cv::Range(0, np), [&](const cv::Range& r) {
                 for (int j = r.start; j < r.end; ++j)
                     perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params);
@@ -869,7 +869,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             report(n - 2, "keys " + std::to_string(sub.firstKey) + "-" + std::to_string(sub.lastKey));
         }
         for (int i = 1; i < n - 1; ++i) {
-            std::vector<PartCenter> pcs(size_t(np));
+            std::vector<PartCenter> pcs(static_cast<size_t>(np));
             for (int j = 0; j < np; ++j) {
                 const Reconciled& r = result[size_t(i)][size_t(j)];
                 PartCenter& pc = pcs[size_t(j)];
