@@ -1,2 +1,228 @@
-#include <cstdio>
-int main() { std::fputs("ccap-pretrack: not written yet\n", stderr); return 1; }
+// ccap-pretrack SHOT.json -o CENTERS.json --fields DIR [--overlay DIR]: the distance fields D_i and
+// the rough part centres of every intermediate frame (paper section 2.2.1), editable before the solve.
+#include <atomic>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include <opencv2/ccap.hpp>
+#include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/core/utility.hpp>
+
+#include "tool_common.hpp"
+
+namespace fs = std::filesystem;
+using namespace cv::ccap;
+
+namespace {
+
+std::string fmt(double v, int decimals = 1) {
+    std::ostringstream s;
+    s.setf(std::ios::fixed);
+    s.precision(decimals);
+    s << v;
+    return s.str();
+}
+
+cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& centers, int frame) {
+    cv::Mat canvas = plates.readWorking(frame);
+    const OverlayStyle style;
+    const double lw = styleLineWidth(canvas, style), fs_ = styleFontScale(canvas, style);
+    if (shot.isKey(frame)) {
+        drawRig(canvas, shot.rig, shot.keyPositions.at(frame), style);
+        drawTitle(canvas, "ccap-pretrack  key frame " + std::to_string(frame));
+        return canvas;
+    }
+    const Positions interp = shot.interpolate(frame);
+    const auto& pcs = centers.frames.at(frame);
+    int flagged = 0, edited = 0;
+    for (int j = 0; j < shot.rig.numParts(); ++j) {
+        const auto& part = shot.rig.parts()[size_t(j)];
+        const PartCenter& pc = pcs[size_t(j)];
+        const cv::Scalar colour = partColour(j);
+        std::vector<cv::Point2d> poly = partPolygon(part, interp);
+        const cv::Point2d c0 = vertexMean(poly);
+        // Thin: the linear interpolation; thick: the same polygon moved to the found centre.
+        drawPolyline(canvas, poly, true, colour, std::max(1.0, lw * 0.5));
+        std::vector<cv::Point2d> moved = poly;
+        for (auto& p : moved) p += pc.xy - c0;
+        drawPolyline(canvas, moved, true, colour, lw);
+        const bool fromFirst = pc.fromKey == shot.subsequenceOf(frame).firstKey;
+        drawMarker(canvas, pc.xy, fromFirst ? Marker::Circle : Marker::Square, colour, 5 * lw, lw);
+        drawMarker(canvas, pc.xy, Marker::Dot, colour, lw, lw);
+        std::string label = part.name.empty() ? std::to_string(j) : part.name;
+        label += fromFirst ? " <" + std::to_string(pc.fromKey) : " >" + std::to_string(pc.fromKey);
+        if (pc.flagged) {
+            drawMarker(canvas, pc.xy, Marker::Diamond, cv::Scalar(0, 0, 255), 9 * lw, lw);
+            label += " ? " + fmt(pc.confidence, 2);
+            ++flagged;
+        }
+        if (isEdited(pc)) {
+            drawMarker(canvas, pc.xy, Marker::Cross, cv::Scalar(255, 255, 255), 7 * lw, lw);
+            if (cv::norm(pc.xy - pc.pretracked) > 0.5)
+                drawMarker(canvas, pc.pretracked, Marker::Cross, cv::Scalar(128, 128, 128), 4 * lw, lw * 0.5);
+            label += " edited";
+            ++edited;
+        }
+        drawLabel(canvas, label, pc.xy + cv::Point2d(6 * lw, -6 * lw), colour, fs_ * 0.8);
+    }
+    drawTitle(canvas, "ccap-pretrack " + centers.mode + "  frame " + std::to_string(frame) +
+                          "  circle: from first key, square: from last key, red diamond: flagged (" +
+                          std::to_string(flagged) + ")" + (edited ? ", white cross: edited (" + std::to_string(edited) + ")" : ""));
+    return canvas;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app("Distance fields of the frames' edges and rough part centres for every intermediate frame "
+                 "(CENTERS.json, editable before ccap-solve).",
+                 "ccap-pretrack");
+    ccap_tool::CommonOptions common;
+    std::string shotPath, outPath, fieldsDir, overlayDir, mode = "robust", prefilter;
+    PretrackParams pp;
+    EdgeParams ep;
+    bool writeEdges = false, overwriteEdits = false;
+    prefilter = prefilterName(ep.prefilter);
+    app.add_option("shot", shotPath, "SHOT.json (from ccap-label)")->required();
+    app.add_option("-o,--output", outPath, "CENTERS.json to write (its edited centres are kept on re-run)")->required();
+    app.add_option("--fields", fieldsDir, "Folder for the distance fields distance.FRAME.exr")->required();
+    app.add_option("--overlay", overlayDir, "Write pretrack.FRAME.png per frame and a contact sheet per subsequence");
+    app.add_option("--mode", mode, "Centre search: robust (default: propagation from both keys, pyramid, rig order, "
+                                   "reconciliation) or paper (one window around the interpolated centre)")
+        ->check(CLI::IsMember({"robust", "paper"}));
+    app.add_option("--window", pp.window, "Search window side in px (0: paper's 100 px scaled with plate height / 480)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--prefilter", prefilter, "Noise filter before Canny: meanshift (paper), meanshift-pyramid, bilateral, none")
+        ->check(CLI::IsMember({"meanshift", "meanshift-pyramid", "bilateral", "none"}))
+        ->capture_default_str();
+    app.add_option("--sp", ep.spatialRadius, "Mean shift spatial radius")->capture_default_str();
+    app.add_option("--sr", ep.colorRadius, "Mean shift colour radius")->capture_default_str();
+    app.add_option("--canny-low", ep.cannyLow, "Canny low threshold")->capture_default_str();
+    app.add_option("--canny-high", ep.cannyHigh, "Canny high threshold")->capture_default_str();
+    app.add_flag("--edges", writeEdges, "Also write the edge maps edges.FRAME.png into the fields folder");
+    app.add_flag("--overwrite-edits", overwriteEdits, "Replace centres a person edited in an existing CENTERS.json");
+
+    return ccap_tool::runTool(app, common, argc, argv, [&]() {
+        pp.mode = parseSearchMode(mode);
+        ep.prefilter = parsePrefilter(prefilter);
+        const Shot shot = readShotFile(shotPath);
+        PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+        plates.checkAll();
+        require(plates.size() == shot.imageSize, shotPath, "/image",
+                "plates are " + std::to_string(plates.size().width) + "x" + std::to_string(plates.size().height) +
+                    ", SHOT.json says " + std::to_string(shot.imageSize.width) + "x" + std::to_string(shot.imageSize.height));
+
+        // Edits in an existing output are read (and its problems reported) before anything is written.
+        Centers previous;
+        bool havePrevious = false;
+        std::error_code ec;
+        if (!overwriteEdits && fs::exists(outPath, ec)) {
+            try {
+                previous = readCentersFile(outPath);
+            } catch (const InputError& e) {
+                throw InputError(e.file(), e.where(), e.message() + " (existing output; --overwrite-edits replaces it)");
+            }
+            std::vector<std::string> names;
+            for (const auto& p : shot.rig.parts()) names.push_back(p.name);
+            require(previous.partNames == names, outPath, "/parts",
+                    "existing output was made for other parts; --overwrite-edits replaces it");
+            havePrevious = true;
+        }
+        ensureDirectory(fieldsDir);
+        if (!overlayDir.empty()) ensureDirectory(overlayDir);
+
+        // Distance fields, one frame per task.
+        {
+            ccap_tool::Progress progress(common, "fields");
+            std::atomic<int> done{0};
+            const int n = shot.numFrames();
+            ImageMetadata meta = edgeParamsMetadata(ep);
+            cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+                for (int i = r.start; i < r.end; ++i) {
+                    const int frame = shot.firstFrame + i;
+                    const cv::Mat img = plates.readWorking(frame);
+                    const cv::Mat edges = detectEdges(img, ep);
+                    ImageMetadata m = meta;
+                    m["ccap:plate"] = plates.framePath(frame);
+                    m["ccap:frame"] = std::to_string(frame);
+                    writeDistanceField(distanceFieldPath(fieldsDir, frame), l1DistanceField(edges), m);
+                    if (writeEdges) writeImageAtomic(edgeMapPath(fieldsDir, frame), edges, m);
+                    progress.report(++done, n, "frame " + std::to_string(frame));
+                }
+            });
+        }
+
+        Centers centers;
+        {
+            ccap_tool::Progress progress(common, "centres");
+            centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.callback());
+        }
+        centers.shotPath = fs::absolute(shotPath).lexically_normal().string();
+        centers.fieldsDir = fs::absolute(fieldsDir).lexically_normal().string();
+        Json params = centers.parameters;
+        params["edges"] = Json::object();
+        for (const auto& kv : edgeParamsMetadata(ep)) params["edges"][kv.first.substr(5)] = kv.second;
+        centers.parameters = params;
+        int kept = 0, dropped = 0;
+        if (havePrevious) {
+            kept = keepEdits(centers, previous);
+            for (const auto& [frame, pcs] : previous.frames)
+                for (const auto& pc : pcs)
+                    if (isEdited(pc) && !centers.frames.count(frame)) ++dropped;
+        }
+        writeCentersFile(outPath, centers);
+
+        int total = 0, flagged = 0;
+        for (const auto& kv : centers.frames)
+            for (const auto& pc : kv.second) {
+                ++total;
+                flagged += pc.flagged;
+            }
+        ccap_tool::info(common, std::to_string(total) + " centres on " + std::to_string(centers.frames.size()) +
+                                    " intermediate frames (" + centers.mode + "), " + std::to_string(flagged) +
+                                    " flagged for review; fields in " + fieldsDir);
+        if (havePrevious)
+            ccap_tool::info(common, "kept " + std::to_string(kept) + " edited centre" + (kept == 1 ? "" : "s") +
+                                        " from " + outPath + (dropped ? "; dropped " + std::to_string(dropped) +
+                                                                            " on frames that are no longer intermediate"
+                                                                      : ""));
+
+        if (!overlayDir.empty()) {
+            ccap_tool::Progress progress(common, "overlay");
+            const int n = shot.numFrames();
+            std::vector<cv::Mat> images(static_cast<size_t>(n));
+            std::atomic<int> done{0};
+            cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+                for (int i = r.start; i < r.end; ++i) {
+                    const int frame = shot.firstFrame + i;
+                    images[size_t(i)] = drawFrame(plates, shot, centers, frame);
+                    writeImageAtomic(framePngPath(overlayDir, "pretrack", frame), images[size_t(i)]);
+                    progress.report(++done, n, "frame " + std::to_string(frame));
+                }
+            });
+            for (const auto& sub : shot.subsequences()) {
+                std::vector<cv::Mat> sheet;
+                std::vector<std::string> captions;
+                for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+                    sheet.push_back(images[size_t(f - shot.firstFrame)]);
+                    std::string cap = std::to_string(f);
+                    if (shot.isKey(f)) cap += " key";
+                    else {
+                        int nf = 0;
+                        for (const auto& pc : centers.frames.at(f)) nf += pc.flagged;
+                        if (nf) cap += "  " + std::to_string(nf) + " flagged";
+                    }
+                    captions.push_back(cap);
+                }
+                writeImageAtomic((fs::path(overlayDir) / ("pretrack.sheet." + std::to_string(sub.firstKey) + "-" +
+                                                          std::to_string(sub.lastKey) + ".png"))
+                                     .string(),
+                                 contactSheet(sheet, captions, 4, 480));
+            }
+            ccap_tool::info(common, "overlays in " + overlayDir);
+        }
+        return ccap_tool::kOk;
+    });
+}
