@@ -190,6 +190,11 @@ ceres::CostFunction* createCurvatureCost(double weight) {
         new CurvatureResidual{std::sqrt(weight)});
 }
 
+ceres::CostFunction* createLocalCurvatureCost(double weight) {
+    return new ceres::AutoDiffCostFunction<LocalCurvatureResidual, 2, 2, 2, 2, 2, 2, 2>(
+        new LocalCurvatureResidual{std::sqrt(weight)});
+}
+
 ceres::CostFunction* createAreaCost(int numVertices, double weight) {
     CV_Assert(numVertices >= 3);
     auto* f = new ceres::DynamicAutoDiffCostFunction<AreaResidual, 4>(new AreaResidual{numVertices, std::sqrt(weight)});

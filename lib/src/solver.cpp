@@ -53,6 +53,7 @@ Json SolveOptions::toJson() const {
         j["edgeLossScale"] = edgeLossScale;
         j["regionLossScale"] = regionLossScale;
         j["confidenceWeights"] = confidenceWeights;
+        j["localCurvature"] = localCurvature;
     }
     if (subsequence >= 0) j["subsequence"] = subsequence;
     return j;
@@ -67,6 +68,7 @@ SolveOptions paperOptions() {
     o.edgeLossScale = 0;
     o.regionLossScale = 0;
     o.confidenceWeights = false;
+    o.localCurvature = false;
     return o;
 }
 
@@ -107,6 +109,7 @@ struct TermConfig {
     const std::map<int, DistanceSampler>* fields = nullptr;  // intermediate frame -> field
     double edgeLoss = 0, regionLoss = 0;                      // robust scales in residual units (px), 0: none
     bool confidence = false;
+    bool localCurvature = false;
 };
 
 struct BuiltProblem {
@@ -140,7 +143,8 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
             if (w.curvature > 0)
                 for (int p = 0; p < rig.numPoints(); ++p)
                     bp.ids[kCurvature].push_back(pr.AddResidualBlock(
-                        createCurvatureCost(w.curvature), nullptr, blocks.at(f, p), blocks.at(f, nb[p][0]),
+                        cfg.localCurvature ? createLocalCurvatureCost(w.curvature) : createCurvatureCost(w.curvature),
+                        nullptr, blocks.at(f, p), blocks.at(f, nb[p][0]),
                         blocks.at(f, nb[p][1]), blocks.at(g, p), blocks.at(g, nb[p][0]), blocks.at(g, nb[p][1])));
             if (w.area > 0)
                 for (const Part& part : rig.parts()) {
@@ -316,6 +320,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
             base.edgeLoss = o.edgeLossScale * scale;
             base.regionLoss = o.regionLossScale * scale;
             base.confidence = o.confidenceWeights;
+            base.localCurvature = o.localCurvature;
             if (o.centreStart && !fromInit && in.centers) {
                 TermConfig cfg = base;
                 cfg.edge = false;

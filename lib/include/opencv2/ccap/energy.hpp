@@ -69,6 +69,33 @@ struct CurvatureResidual {
     }
 };
 
+/** @brief Rotation-invariant variant of Eq. 3 (ccap's improved mode): f_C of Eq. 4 expressed in the frame
+of the chord u = c_{a1} - c_{a2}, i.e. (f.u, f x u) / |u|. The paper's f_C is a screen-space vector, so
+a part that merely rotates pays for it; this one only pays for bending. Same blocks as CurvatureResidual. */
+struct LocalCurvatureResidual {
+    double scale = 1;
+    template <typename T>
+    static void local(const T* c, const T* n1, const T* n2, T* g) {
+        using std::sqrt;
+        T f[2];
+        discreteCurvature(c, n1, n2, f);
+        const T ux = n1[0] - n2[0], uy = n1[1] - n2[1];
+        const T inv = T(1) / sqrt(ux * ux + uy * uy + T(1e-12));
+        g[0] = (f[0] * ux + f[1] * uy) * inv;
+        g[1] = (f[0] * uy - f[1] * ux) * inv;
+    }
+    template <typename T>
+    bool operator()(const T* c0, const T* n10, const T* n20, const T* c1, const T* n11, const T* n21,
+                    T* r) const {
+        T g0[2], g1[2];
+        local(c0, n10, n20, g0);
+        local(c1, n11, n21, g1);
+        r[0] = T(scale) * (g0[0] - g1[0]);
+        r[1] = T(scale) * (g0[1] - g1[1]);
+        return true;
+    }
+};
+
 //! Shoelace signed area of n vertices given as n 2-vector blocks (same sign convention as signedArea()).
 template <typename T>
 inline T shoelaceArea(T const* const* v, int n) {
@@ -177,6 +204,8 @@ double segmentDistance(const DistanceSampler& field, cv::Point2d a, cv::Point2d 
 // the term weight w; residuals are scaled by sqrt(w).
 ceres::CostFunction* createLengthCost(double weight);
 ceres::CostFunction* createCurvatureCost(double weight);
+//! LocalCurvatureResidual (rotation-invariant curvature change).
+ceres::CostFunction* createLocalCurvatureCost(double weight);
 ceres::CostFunction* createAreaCost(int numVertices, double weight);
 ceres::CostFunction* createVelocityCost(double weight);
 ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight);

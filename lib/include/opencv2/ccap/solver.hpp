@@ -95,6 +95,7 @@ struct SolveOptions {
     double edgeLossScale = 4.0;      //!< Huber scale on each edge sample (px); 0: no robust loss
     double regionLossScale = 12.0;   //!< Cauchy scale on the centre offset (px); 0: none
     bool confidenceWeights = false;  //!< multiply the region weight by each centre's confidence
+    bool localCurvature = true;      //!< rotation-invariant curvature term instead of Eq. 3's screen-space one
 
     int subsequence = -1;            //!< solve only this subsequence index (-1: all)
 
