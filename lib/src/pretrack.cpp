@@ -2,6 +2,8 @@
 #include <opencv2/ccap/pretrack.hpp>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -735,6 +737,15 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             choice[size_t(fi - 2)] = back[size_t(fi)][size_t(choice[size_t(fi - 1)])][size_t(choice[size_t(fi)])];
     }
     std::vector<Reconciled> out(static_cast<size_t>(n));
+    static const bool debug = std::getenv("CCAP_PRETRACK_DEBUG") != nullptr;
+    if (debug)
+        for (int fi = 1; fi < n - 1; ++fi) {
+            std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f) bw (%.1f,%.1f) choice %d scale %.1f:", j, d.sub.firstKey + fi,
+                         fw.steps[size_t(fi)].pick.x, fw.steps[size_t(fi)].pick.y, bw.steps[size_t(fi)].pick.x,
+                         bw.steps[size_t(fi)].pick.y, choice[size_t(fi)], scale);
+            for (const Node& o : nodes[size_t(fi)]) std::fprintf(stderr, " (%.1f,%.1f u%.3f)", o.c.x, o.c.y, o.unary);
+            std::fprintf(stderr, "\n");
+        }
     const double tol = std::max(1.5, params.agreeTolerance * H);
     for (int fi = 1; fi < n - 1; ++fi) {
         const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];

@@ -112,8 +112,8 @@ struct PretrackParams {
     // Robust mode.
     int pyramidLevels = -1;         //!< coarse levels above full resolution; -1: so the coarse height is >= 120 px
     double coarseRadius = 0.25;     //!< coarse search radius as a fraction of the plate height
-    double priorSigma = 0.06;       //!< spread of the motion prior as a fraction of the plate height
-    double priorWeight = 1.0;       //!< weight of the motion prior against the normalised colour cost
+    double priorSigma = 0.08;       //!< spread of the motion prior as a fraction of the plate height
+    double priorWeight = 0.25;      //!< weight of the motion prior against the normalised colour cost
     int candidates = 4;             //!< candidates kept per frame and direction for the reconciliation
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.5;//!< weight of the acceleration penalty in the reconciliation

@@ -1,0 +1,295 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "support.hpp"
+#include "support_pretrack.hpp"
+
+using namespace cv::ccap;
+using ccap_test::drawToy;
+using ccap_test::toyPositions;
+using ccap_test::toyRig;
+
+namespace {
+
+// A smooth texture with an analytic value at any real point.
+cv::Vec3d texture(double x, double y) {
+    return {100 + 60 * std::sin(x * 0.11) + 30 * std::cos(y * 0.07), 120 + 50 * std::cos((x + y) * 0.05),
+            90 + 40 * std::sin(y * 0.09 - x * 0.03)};
+}
+
+cv::Mat textureImage(cv::Size s) {
+    cv::Mat img(s, CV_8UC3);
+    for (int y = 0; y < s.height; ++y)
+        for (int x = 0; x < s.width; ++x) {
+            const cv::Vec3d t = texture(x, y);
+            img.at<cv::Vec3b>(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(t[0]), cv::saturate_cast<uchar>(t[1]),
+                                                cv::saturate_cast<uchar>(t[2]));
+        }
+    return img;
+}
+
+cv::Point2d apply(const cv::Matx23d& T, cv::Point2d p) {
+    return {T(0, 0) * p.x + T(0, 1) * p.y + T(0, 2), T(1, 0) * p.x + T(1, 1) * p.y + T(1, 2)};
+}
+
+double dist(cv::Point2d a, cv::Point2d b) { return std::hypot(a.x - b.x, a.y - b.y); }
+
+}  // namespace
+
+TEST(Pretrack, FitAffineRecoversKnownMap) {
+    const cv::Matx23d T(0.9, -0.3, 12.5, 0.25, 1.1, -4.0);
+    std::vector<cv::Point2d> from{{10, 10}, {80, 15}, {70, 90}, {5, 60}, {40, 40}}, to;
+    for (const auto& p : from) to.push_back(apply(T, p));
+    const cv::Matx23d got = fitAffine(from, to);
+    for (int r = 0; r < 2; ++r)
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(got(r, c), T(r, c), 1e-9);
+}
+
+TEST(Pretrack, AffineColouringReproducesTextureUnderKnownMap) {
+    const cv::Mat source = textureImage({200, 160});
+    // Target polygon B; the source polygon is A = T(B) for a known T (rotation, shear, scale, shift).
+    const double a = 0.35;
+    const cv::Matx23d T(1.1 * std::cos(a), -std::sin(a), 70.0, 0.9 * std::sin(a), 1.05 * std::cos(a), -10.0);
+    const std::vector<cv::Point2d> B{{20, 30}, {90, 25}, {100, 80}, {55, 110}, {15, 85}};
+    std::vector<cv::Point2d> A;
+    for (const auto& p : B) A.push_back(apply(T, p));
+    const ColouredPolygon cp = affineColour(source, A, B);
+    ASSERT_EQ(cp.image.type(), CV_8UC3);
+    EXPECT_NEAR(cp.centre.x, vertexMean(B).x, 1e-12);
+    EXPECT_GT(cp.pixels, 4000);
+    // Every pixel whose map lands inside A (all but a rim) is coloured directly, with the texture at T p.
+    EXPECT_GT(cv::countNonZero(cp.direct), 0.97 * cp.pixels);
+    double worst = 0;
+    int checked = 0;
+    for (int y = 0; y < cp.image.rows; ++y)
+        for (int x = 0; x < cp.image.cols; ++x) {
+            if (!cp.direct.at<uchar>(y, x)) continue;
+            const cv::Point2d q = apply(T, cv::Point2d(x + cp.origin.x, y + cp.origin.y));
+            const cv::Vec3d want = texture(q.x, q.y);
+            const cv::Vec3b got = cp.image.at<cv::Vec3b>(y, x);
+            for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(want[c] - got[c]));
+            ++checked;
+        }
+    EXPECT_GT(checked, 4000);
+    EXPECT_LT(worst, 2.5);  // 8-bit rounding of the source plus bilinear interpolation of a smooth texture
+    // Nothing outside the polygon.
+    cv::Mat outside;
+    cv::bitwise_not(cp.mask, outside);
+    EXPECT_EQ(cv::norm(cp.image, cv::NORM_L1, outside), 0.0);
+}
+
+TEST(Pretrack, AffineColouringFillsTheRestFromNearestColouredPixel) {
+    // The source polygon hangs off the left edge of the image: those target pixels are filled (step 3).
+    cv::Mat source(100, 100, CV_8UC3, cv::Scalar(0, 0, 0));
+    for (int x = 0; x < 100; ++x) source.col(x).setTo(cv::Scalar(x * 2, 255 - x * 2, 100));
+    const std::vector<cv::Point2d> A{{-30, 20}, {50, 20}, {50, 70}, {-30, 70}};
+    const std::vector<cv::Point2d> B{{10, 10}, {90, 10}, {90, 60}, {10, 60}};  // A shifted by (40, -10)
+    const ColouredPolygon cp = affineColour(source, A, B);
+    const int filled = cp.pixels - cv::countNonZero(cp.direct);
+    EXPECT_GT(filled, 30 * 45);
+    // Filled pixels left of the image edge take the colour of the nearest coloured column (x = 0 in the source).
+    for (int y = 0; y < cp.image.rows; ++y)
+        for (int x = 0; x < cp.image.cols; ++x)
+            if (cp.mask.at<uchar>(y, x) && !cp.direct.at<uchar>(y, x)) {
+                const cv::Vec3b v = cp.image.at<cv::Vec3b>(y, x);
+                EXPECT_LE(std::abs(int(v[0]) - 0), 2);
+                EXPECT_LE(std::abs(int(v[1]) - 255), 2);
+            }
+}
+
+TEST(Pretrack, SearchRecoversKnownShift) {
+    const cv::Size size(240, 180);
+    const Rig rig = toyRig();
+    const Positions p0 = toyPositions({60, 70});
+    const cv::Point2d shift(13.0, -7.0);
+    const Positions p1 = toyPositions(cv::Point2d(60, 70) + shift);
+    const cv::Mat f0 = drawToy(size, rig, p0), f1 = drawToy(size, rig, p1);
+    for (int j = 0; j < rig.numParts(); ++j) {
+        const auto poly0 = partPolygon(rig.parts()[size_t(j)], p0);
+        const ColouredPolygon t = affineColour(f0, poly0, poly0);
+        const Match m = searchCentre(f1, t, t.centre, 25);
+        EXPECT_LT(dist(m.centre, t.centre + shift), 0.5) << "part " << j;
+        EXPECT_FALSE(m.atBorder);
+        EXPECT_LT(matchCost(f1, t, t.centre + shift), matchCost(f1, t, t.centre) * 0.2);
+        // The cost map has its minimum at the shift.
+        const cv::Mat map = matchCostMap(f1, t, cv::Point(t.centre + shift), 3);
+        cv::Point at;
+        cv::minMaxLoc(map, nullptr, nullptr, &at, nullptr);
+        EXPECT_LE(std::abs(at.x - 3) + std::abs(at.y - 3), 1);
+    }
+}
+
+TEST(Pretrack, SearchRecoversShiftOfPartlyCoveredPart) {
+    const cv::Size size(240, 180);
+    const Rig rig = toyRig();
+    const Positions p0 = toyPositions({60, 70});
+    const cv::Point2d shift(-9.0, 11.0);
+    const Positions p1 = toyPositions(cv::Point2d(60, 70) + shift);
+    const cv::Mat f0 = drawToy(size, rig, p0);
+    cv::Mat f1 = drawToy(size, rig, p1);
+    // An opaque grey card over the lower third of the body and part of the arm.
+    const auto body1 = partPolygon(rig.parts()[0], p1);
+    cv::rectangle(f1, cv::Point(0, int(body1[0].y + 34)), cv::Point(239, 179), cv::Scalar(128, 128, 128), cv::FILLED);
+    const auto body0 = partPolygon(rig.parts()[0], p0);
+    const ColouredPolygon t = affineColour(f0, body0, body0);
+    const Match m = searchCentre(f1, t, t.centre, 25);
+    EXPECT_LT(dist(m.centre, t.centre + shift), 1.0);
+}
+
+namespace {
+
+// The toy on a half-circle path: far from the straight line between the keys in the middle frames.
+struct ArcShot {
+    cv::Size size{320, 240};
+    int first = 1, last = 10;
+    double radius = 70;
+    cv::Point2d start{50, 130};
+    cv::Point2d at(int f) const {
+        const double t = double(f - first) / double(last - first);
+        return start + cv::Point2d(radius * (1 - std::cos(CV_PI * t)) * 1.4, -radius * std::sin(CV_PI * t));
+    }
+    Positions positions(int f) const { return toyPositions(at(f), 6 * std::sin(CV_PI * double(f - first) / 9)); }
+    Shot shot() const { return ccap_test::toyShot(size, first, last, positions(first), positions(last)); }
+    cv::Mat frame(int f) const { return drawToy(size, toyRig(), positions(f)); }
+};
+
+}  // namespace
+
+TEST(Pretrack, RobustFollowsPathThatCurvesFarFromTheLineBetweenKeys) {
+    const ArcShot arc;
+    const Shot shot = arc.shot();
+    // Half way the path is ~70 px from the straight line: outside the paper's window here.
+    const auto loader = [&](int f) { return arc.frame(f); };
+    PretrackParams robust;
+    const Centers rc = pretrackShot(shot, loader, robust);
+    PretrackParams paper;
+    paper.mode = SearchMode::Paper;
+    const Centers pc = pretrackShot(shot, loader, paper);
+    ASSERT_EQ(rc.frames.size(), 8u);
+    int robustGood = 0, paperGood = 0, total = 0, lostButUnflagged = 0;
+    for (const auto& [f, centres] : rc.frames) {
+        const Positions truth = arc.positions(f);
+        for (int j = 0; j < shot.rig.numParts(); ++j) {
+            const cv::Point2d tc = vertexMean(partPolygon(shot.rig.parts()[size_t(j)], truth));
+            const double er = dist(centres[size_t(j)].xy, tc), ep = dist(pc.frames.at(f)[size_t(j)].xy, tc);
+            robustGood += er < 2.0;
+            paperGood += ep < 2.0;
+            lostButUnflagged += er >= 5.0 && !centres[size_t(j)].flagged;
+            ++total;
+            EXPECT_EQ(centres[size_t(j)].xy, centres[size_t(j)].pretracked);
+            EXPECT_TRUE(centres[size_t(j)].fromKey == 1 || centres[size_t(j)].fromKey == 10);
+        }
+    }
+    EXPECT_EQ(robustGood, total);
+    EXPECT_EQ(lostButUnflagged, 0);
+    EXPECT_LT(paperGood, total / 2);  // the paper's fixed window loses the middle of the arc
+}
+
+TEST(Pretrack, ResultDoesNotDependOnThreadCount) {
+    const ArcShot arc;
+    const Shot shot = arc.shot();
+    const auto loader = [&](int f) { return arc.frame(f); };
+    const int before = cv::getNumThreads();
+    cv::setNumThreads(1);
+    const Centers one = pretrackShot(shot, loader, {});
+    cv::setNumThreads(4);
+    const Centers four = pretrackShot(shot, loader, {});
+    cv::setNumThreads(before);
+    ccap_test::ScratchDir dir("pretrack_threads");
+    writeCentersFile(dir / "a.json", one);
+    writeCentersFile(dir / "b.json", four);
+    EXPECT_EQ(ccap_test::readFile(dir / "a.json"), ccap_test::readFile(dir / "b.json"));
+}
+
+TEST(Pretrack, RigOrderStartsAtLargestPartAndFollowsSharedPoints) {
+    const ArcShot arc;
+    std::vector<int> order, parent;
+    rigOrder(arc.shot(), order, parent);
+    EXPECT_EQ(order, (std::vector<int>{0, 1, 2}));  // body (largest), then arm and head sharing its points
+    EXPECT_EQ(parent, (std::vector<int>{-1, 0, 0}));
+}
+
+TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
+    ccap_test::ScratchDir dir("pretrack_centers");
+    const ArcShot arc;
+    Shot shot = arc.shot();
+    shot.path = dir / "shot.json";
+    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, {});
+    c.shotPath = dir / "shot.json";
+    c.fieldsDir = dir / "fields";
+    writeCentersFile(dir / "centers.json", c);
+    Json doc = Json::parse(ccap_test::readFile(dir / "centers.json"));
+    EXPECT_EQ(doc["shot"], "shot.json");
+    EXPECT_EQ(doc["fields"], "fields");
+    EXPECT_EQ(doc["parts"], Json({"body", "arm", "head"}));
+
+    const Centers back = readCentersFile(dir / "centers.json", shot);
+    EXPECT_EQ(back.shotPath, c.shotPath);
+    EXPECT_EQ(back.mode, "robust");
+    for (const auto& [f, pcs] : back.frames)
+        for (const auto& pc : pcs) EXPECT_FALSE(isEdited(pc));
+
+    // A person moves one centre (xy only, no flag) and a script writes another without "pretracked".
+    doc["frames"]["5"][1]["xy"] = {123.5, 45.25};
+    doc["frames"]["7"][2].erase("pretracked");
+    ccap_test::writeFile(dir / "edited.json", doc.dump(2));
+    const Centers edited = readCentersFile(dir / "edited.json", shot);
+    EXPECT_TRUE(isEdited(edited.frames.at(5)[1]));
+    EXPECT_TRUE(isEdited(edited.frames.at(7)[2]));
+    EXPECT_FALSE(isEdited(edited.frames.at(5)[0]));
+
+    Centers fresh = pretrackShot(shot, [&](int f) { return arc.frame(f); }, {});
+    EXPECT_EQ(keepEdits(fresh, edited), 2);
+    EXPECT_EQ(fresh.frames.at(5)[1].xy, cv::Point2d(123.5, 45.25));
+    EXPECT_TRUE(isEdited(fresh.frames.at(5)[1]));
+    EXPECT_EQ(fresh.frames.at(5)[1].pretracked, c.frames.at(5)[1].pretracked);
+    // Written and read again, the edit is still detected.
+    fresh.shotPath = c.shotPath;
+    fresh.fieldsDir = c.fieldsDir;
+    writeCentersFile(dir / "again.json", fresh);
+    EXPECT_TRUE(isEdited(readCentersFile(dir / "again.json", shot).frames.at(5)[1]));
+}
+
+TEST(Pretrack, CentersFileRefusesBadInput) {
+    ccap_test::ScratchDir dir("pretrack_centers_bad");
+    const ArcShot arc;
+    const Shot shot = arc.shot();
+    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, {});
+    c.shotPath = dir / "shot.json";
+    c.fieldsDir = dir / "fields";
+    writeCentersFile(dir / "centers.json", c);
+    const Json good = Json::parse(ccap_test::readFile(dir / "centers.json"));
+    auto refuses = [&](const Json& bad, const std::string& fragment) {
+        ccap_test::writeFile(dir / "bad.json", bad.dump());
+        try {
+            readCentersFile(dir / "bad.json", shot);
+            ADD_FAILURE() << "accepted: " << fragment;
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+        }
+    };
+    Json newer = good;
+    newer["version"] = 2;
+    refuses(newer, "version");
+    Json missing = good;
+    missing["frames"].erase("4");
+    refuses(missing, "/frames/4");
+    Json fewer = good;
+    fewer["frames"]["6"].erase(2);
+    refuses(fewer, "/frames/6");
+    Json key = good;
+    key["frames"]["10"] = good["frames"]["6"];
+    refuses(key, "/frames/10");
+    Json names = good;
+    names["parts"][0] = "torso";
+    refuses(names, "/parts/0");
+    Json noXy = good;
+    noXy["frames"]["3"][0].erase("xy");
+    refuses(noXy, "xy");
+}
