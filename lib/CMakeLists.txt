@@ -18,14 +18,14 @@ add_custom_command(
   DEPENDS ${schema_files} ${PROJECT_SOURCE_DIR}/cmake/embed_schemas.cmake
   COMMENT "Embedding JSON Schemas")
 
-add_library(ccap ${sources} ${schema_cpp})
+add_library(ccap SHARED ${sources} ${schema_cpp})
 add_library(ccap::ccap ALIAS ccap)
 target_include_directories(ccap PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(ccap
   PUBLIC ${OpenCV_LIBS} nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO Ceres::ceres valijson $<BUILD_INTERFACE:ccap_warnings>)
+  PRIVATE OpenImageIO::OpenImageIO Ceres::ceres $<BUILD_INTERFACE:valijson> $<BUILD_INTERFACE:ccap_warnings>)
 target_compile_definitions(ccap PRIVATE CCAP_VERSION="${PROJECT_VERSION}")
 set_target_properties(ccap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 

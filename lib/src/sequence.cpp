@@ -63,19 +63,25 @@ bool isSceneLinearFormat(const std::string& path) {
 }
 
 // Reads a file into a float buffer covering exactly its display window (outside the data window: 0).
+// ImageInput, not ImageBuf(filename): the latter goes through OpenImageIO's shared ImageCache, which
+// would hand back stale pixels for a file rewritten under the same name (every re-run does that).
 OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (" + who + ")");
-    OIIO::ImageBuf buf(path);
-    if (!buf.read(0, 0, true, OIIO::TypeDesc::FLOAT)) {
-        std::string err = buf.geterror();
+    auto in = OIIO::ImageInput::open(path);
+    auto fail = [&](std::string err) {
         std::replace(err.begin(), err.end(), '\n', ' ');
         throw InputError(path, where, "unreadable: " + err);
-    }
-    const OIIO::ROI full = buf.roi_full();
-    if (buf.roi() == full) return buf;
-    OIIO::ImageBuf out = OIIO::ImageBufAlgo::crop(buf, full);
-    if (out.has_error()) throw InputError(path, where, "cannot crop to display window: " + out.geterror());
+    };
+    if (!in) fail(OIIO::geterror());
+    OIIO::ImageSpec spec = in->spec();
+    spec.set_format(OIIO::TypeDesc::FLOAT);
+    OIIO::ImageBuf data(spec);
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, data.localpixels())) fail(in->geterror());
+    in->close();
+    const OIIO::ROI full = data.roi_full();
+    OIIO::ImageBuf out = data.roi() == full ? std::move(data) : OIIO::ImageBufAlgo::crop(data, full);
+    if (out.has_error()) throw InputError(path, where, "cannot crop to the display window: " + out.geterror());
     // Place the display window's origin at pixel (0, 0).
     out.set_origin(0, 0);
     out.set_full(0, full.width(), 0, full.height(), 0, 1);
@@ -193,9 +199,15 @@ void writeImageAtomic(const std::string& path, const cv::Mat& image, const Image
         case CV_32F: type = OIIO::TypeDesc::FLOAT; break;
         default: throw std::invalid_argument("writeImageAtomic: unsupported depth for " + path);
     }
-    cv::Mat pixels = image;
-    if (image.channels() == 3) cv::cvtColor(image, pixels, cv::COLOR_BGR2RGB);
-    if (image.channels() == 4) cv::cvtColor(image, pixels, cv::COLOR_BGRA2RGBA);
+    // OpenCV colour order to file order, into a new buffer (never in place: the caller's image is const);
+    // named channels are written as given.
+    cv::Mat pixels;
+    if (channelNames.empty() && image.channels() == 3)
+        cv::cvtColor(image, pixels, cv::COLOR_BGR2RGB);
+    else if (channelNames.empty() && image.channels() == 4)
+        cv::cvtColor(image, pixels, cv::COLOR_BGRA2RGBA);
+    else
+        pixels = image;
     OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
     if (!channelNames.empty()) {
         CV_Assert(static_cast<int>(channelNames.size()) == image.channels());

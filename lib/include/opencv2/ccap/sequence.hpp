@@ -58,7 +58,8 @@ using ImageMetadata = std::map<std::string, std::string>;
 
 /** @brief Writes an image through OpenImageIO atomically (temp file in the same folder + rename).
 @param image CV_8U/CV_16U/CV_32F, 1 to 4 channels; 3 and 4 channel images are BGR(A) as in OpenCV and
-are written as RGB(A). @param channelNames optional names (in file order) for EXR. */
+are written as RGB(A). @param channelNames optional names for EXR; with names, channels are
+written in the Mat's order, unswapped. */
 void writeImageAtomic(const std::string& path, const cv::Mat& image, const ImageMetadata& metadata = {},
                       const std::vector<std::string>& channelNames = {});
 

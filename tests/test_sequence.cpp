@@ -1,0 +1,135 @@
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "support.hpp"
+
+using namespace cv::ccap;
+using ccap_test::ScratchDir;
+namespace OIIO = OIIO_NAMESPACE;
+
+namespace {
+std::string errorOf(const std::function<void()>& fn) {
+    try {
+        fn();
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    return "";
+}
+
+// Writes a float RGB EXR whose data window is a sub-rectangle of a larger display window.
+void writeWindowedExr(const std::string& path, cv::Size display, cv::Rect data, float value, OIIO::TypeDesc type,
+                      const std::string& compression) {
+    OIIO::ImageSpec spec(data.width, data.height, 3, type);
+    spec.x = data.x;
+    spec.y = data.y;
+    spec.full_x = 0;
+    spec.full_y = 0;
+    spec.full_width = display.width;
+    spec.full_height = display.height;
+    spec.attribute("compression", compression);
+    std::vector<float> pixels(static_cast<size_t>(data.area()) * 3, value);
+    auto out = OIIO::ImageOutput::create(path);
+    ASSERT_TRUE(out && out->open(path, spec));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()));
+    out->close();
+}
+}  // namespace
+
+TEST(Sequence, FramePatterns) {
+    EXPECT_EQ(expandFramePattern("a/shot.####.png", 7), "a/shot.0007.png");
+    EXPECT_EQ(expandFramePattern("shot.#.png", 7), "shot.7.png");
+    EXPECT_EQ(expandFramePattern("shot.######.exr", 1001), "shot.001001.exr");
+    EXPECT_EQ(expandFramePattern("shot.%04d.png", 12), "shot.0012.png");
+    EXPECT_EQ(expandFramePattern("shot.%d.png", 12), "shot.12.png");
+    EXPECT_EQ(expandFramePattern("shot.####.png", 12345), "shot.12345.png");
+    EXPECT_EQ(expandFramePattern("still.png", 3), "still.png");
+    EXPECT_TRUE(hasFrameToken("x.%03d.tif"));
+    EXPECT_FALSE(hasFrameToken("x.tif"));
+    EXPECT_EQ(resolveColorSpace("auto", "a.EXR"), "linear");
+    EXPECT_EQ(resolveColorSpace("auto", "a.png"), "sRGB");
+    EXPECT_EQ(resolveColorSpace("ACEScg", "a.png"), "ACEScg");
+}
+
+TEST(Sequence, ReadsEveryFormatAndChannelLayout) {
+    ScratchDir dir("seq_formats");
+    cv::Mat bgr(24, 32, CV_8UC3, cv::Scalar(10, 120, 240));  // B G R
+    cv::Mat grey(24, 32, CV_8UC1, cv::Scalar(77));
+    cv::Mat bgra(24, 32, CV_8UC4, cv::Scalar(10, 120, 240, 255));
+    cv::Mat bgr16;
+    bgr.convertTo(bgr16, CV_16UC3, 257.0);
+    writeImageAtomic(dir / "rgb.0001.png", bgr);
+    writeImageAtomic(dir / "grey.0001.png", grey);
+    writeImageAtomic(dir / "rgba.0001.png", bgra);
+    writeImageAtomic(dir / "rgb16.0001.png", bgr16);
+    writeImageAtomic(dir / "rgb.0001.tif", bgr);
+    writeImageAtomic(dir / "rgb.0001.jpg", bgr);
+    for (const char* name : {"rgb.####.png", "rgba.####.png", "rgb16.####.png", "rgb.####.tif"}) {
+        const cv::Mat w = PlateSequence(dir / name, 1, 1).readWorking(1);
+        ASSERT_EQ(w.type(), CV_8UC3) << name;
+        EXPECT_EQ(w.at<cv::Vec3b>(5, 5), cv::Vec3b(10, 120, 240)) << name;
+    }
+    const cv::Vec3b jpg = PlateSequence(dir / "rgb.####.jpg", 1, 1).readWorking(1).at<cv::Vec3b>(5, 5);
+    EXPECT_NEAR(jpg[2], 240, 6);
+    EXPECT_EQ(PlateSequence(dir / "grey.####.png", 1, 1).readWorking(1).at<cv::Vec3b>(3, 3), cv::Vec3b(77, 77, 77));
+}
+
+TEST(Sequence, ExrDisplayWindowAndLinearToSrgb) {
+    ScratchDir dir("seq_exr");
+    // 0.18 scene-linear is about 118/255 in sRGB.
+    writeWindowedExr(dir / "half.0001.exr", {40, 30}, {10, 5, 20, 10}, 0.18f, OIIO::TypeDesc::HALF, "piz");
+    writeWindowedExr(dir / "float.0001.exr", {40, 30}, {10, 5, 20, 10}, 0.18f, OIIO::TypeDesc::FLOAT, "zip");
+    for (const char* name : {"half.####.exr", "float.####.exr"}) {
+        PlateSequence seq(dir / name, 1, 1);
+        EXPECT_EQ(seq.size(), cv::Size(40, 30));
+        const cv::Mat w = seq.readWorking(1);
+        ASSERT_EQ(w.size(), cv::Size(40, 30));
+        EXPECT_EQ(w.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 0)) << "outside the data window is black";
+        EXPECT_NEAR(w.at<cv::Vec3b>(5 + 3, 10 + 3)[1], 118, 2);
+        EXPECT_EQ(w.at<cv::Vec3b>(4, 12), cv::Vec3b(0, 0, 0));
+        EXPECT_NE(w.at<cv::Vec3b>(5, 12), cv::Vec3b(0, 0, 0));
+        // Asked to treat it as sRGB, values are taken as they are.
+        const cv::Mat raw = PlateSequence(dir / name, 1, 1, "sRGB").readWorking(1);
+        EXPECT_NEAR(raw.at<cv::Vec3b>(8, 13)[0], 46, 1);
+    }
+}
+
+TEST(Sequence, MissingAndMismatchedFramesAreNamed) {
+    ScratchDir dir("seq_bad");
+    writeImageAtomic(dir / "s.0001.png", cv::Mat(20, 30, CV_8UC3, cv::Scalar::all(9)));
+    writeImageAtomic(dir / "s.0002.png", cv::Mat(20, 31, CV_8UC3, cv::Scalar::all(9)));
+    ccap_test::writeFile(dir / "s.0004.png", "not a png");
+    PlateSequence seq(dir / "s.####.png", 1, 4);
+    const std::string size = errorOf([&] { seq.checkAll(); });
+    EXPECT_NE(size.find("s.0002.png: frame 2: is 31x20; frame 1 is 30x20"), std::string::npos) << size;
+    EXPECT_NE(errorOf([&] { seq.readWorking(3); }).find("s.0003.png: frame 3: missing"), std::string::npos);
+    EXPECT_NE(errorOf([&] { seq.readWorking(4); }).find("frame 4: unreadable"), std::string::npos);
+    EXPECT_NE(errorOf([&] { seq.readWorking(2); }).find("frame 2"), std::string::npos);
+}
+
+TEST(Sequence, WriteImageRoundTripWithChannelNamesAndMetadata) {
+    ScratchDir dir("seq_write");
+    cv::Mat m(8, 9, CV_32FC3);
+    cv::randu(m, 0.0, 1.0);
+    writeImageAtomic(dir / "m.exr", m, {{"ccap/what", "test"}}, {"head", "arm", "A"});
+    std::vector<std::string> names;
+    ImageMetadata meta;
+    const cv::Mat back = readImageFloat(dir / "m.exr", &names, &meta);
+    // EXR keeps channels sorted by name; each named channel must hold what was written under that name.
+    std::vector<std::string> sorted = names;
+    std::sort(sorted.begin(), sorted.end());
+    EXPECT_EQ(sorted, (std::vector<std::string>{"A", "arm", "head"}));
+    EXPECT_EQ(meta["ccap/what"], "test");
+    const std::vector<std::string> written = {"head", "arm", "A"};
+    for (int c = 0; c < 3; ++c) {
+        const int at = static_cast<int>(std::find(names.begin(), names.end(), written[c]) - names.begin());
+        cv::Mat a, b;
+        cv::extractChannel(m, a, c);
+        cv::extractChannel(back, b, at);
+        EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << written[c];
+    }
+    EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{"m.exr"}));
+}

@@ -1,0 +1,78 @@
+#include <gtest/gtest.h>
+
+#include "support.hpp"
+
+using namespace cv::ccap;
+using ccap_test::ScratchDir;
+
+TEST(ToolLabel, WritesShotSummaryAndOverlays) {
+    ScratchDir dir("tool_label");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 6, {1, 4, 6});
+    const auto run = ccap_test::runTool("ccap-label", {rig, "-o", dir / "shot.json", "--overlay", dir / "ov"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    EXPECT_NE(run.err.find("2 parts, 5 points, 6 segments"), std::string::npos) << run.err;
+    EXPECT_NE(run.err.find("2 subsequences"), std::string::npos) << run.err;
+    const Shot shot = readShotFile(dir / "shot.json");
+    EXPECT_EQ(shot.imageSize, cv::Size(160, 120));
+    EXPECT_EQ(ccap_test::listDir(dir / "ov"),
+              (std::vector<std::string>{"label.0001.png", "label.0004.png", "label.0006.png", "label.keys.png"}));
+    // The overlay is the plate with the labels drawn on it: the plate size, and not the plate itself.
+    const cv::Mat overlay = PlateSequence(dir / "ov/label.####.png", 1, 1).readWorking(1);
+    const cv::Mat plate = PlateSequence(shot.plates, 1, 6).readWorking(1);
+    EXPECT_EQ(overlay.size(), plate.size());
+    EXPECT_GT(cv::norm(overlay, plate, cv::NORM_L1), 1000.0);
+
+    const auto quiet = ccap_test::runTool("ccap-label", {"-q", rig, "-o", dir / "shot2.json"});
+    ASSERT_EQ(quiet.status, 0);
+    EXPECT_EQ(quiet.err, "");
+    EXPECT_EQ(ccap_test::readFile(dir / "shot.json"), ccap_test::readFile(dir / "shot2.json"));
+}
+
+TEST(ToolLabel, BadInputExitsTwoWithOneLineAndWritesNothing) {
+    ScratchDir dir("tool_label_bad");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 4, {1, 4});
+    Json doc = Json::parse(ccap_test::readFile(rig));
+    auto check = [&](const Json& bad, const std::string& fragment, const std::string& file = "bad.json") {
+        ccap_test::writeFile(dir / "bad.json", bad.dump());
+        const auto run = ccap_test::runTool("ccap-label", {dir / "bad.json", "-o", dir / "out.json"});
+        EXPECT_EQ(run.status, 2) << fragment;
+        EXPECT_NE(run.err.find(fragment), std::string::npos) << run.err;
+        EXPECT_NE(run.err.find(file), std::string::npos) << run.err;
+        EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+        EXPECT_FALSE(ccap_test::fileExists(dir / "out.json"));
+    };
+    Json keys = doc;
+    keys["keys"] = {1, 3};
+    check(keys, "must include the last frame 4");
+    Json tooFew = doc;
+    tooFew["parts"][1]["points"] = {1, 4};
+    check(tooFew, "/parts/1/points");
+    Json degenerate = doc;
+    degenerate["positions"]["1"][4] = degenerate["positions"]["1"][1];
+    check(degenerate, "/positions/1");
+    Json plates = doc;
+    plates["plates"] = "plates/other.####.png";
+    check(plates, "frame 1: missing plate", "other.0001.png");
+
+    // A pre-existing output is left untouched on bad input.
+    ccap_test::writeFile(dir / "out.json", "precious");
+    ccap_test::writeFile(dir / "bad.json", keys.dump());
+    EXPECT_EQ(ccap_test::runTool("ccap-label", {dir / "bad.json", "-o", dir / "out.json"}).status, 2);
+    EXPECT_EQ(ccap_test::readFile(dir / "out.json"), "precious");
+
+    const auto usage = ccap_test::runTool("ccap-label", {rig});
+    EXPECT_EQ(usage.status, 2);
+    const auto version = ccap_test::runTool("ccap-label", {"--version"});
+    EXPECT_EQ(version.status, 0);
+    EXPECT_NE(version.out.find("ccap-label"), std::string::npos);
+}
+
+TEST(ToolLabel, LabelsTheRealFootage) {
+    ScratchDir dir("tool_label_real");
+    const auto run = ccap_test::runTool(
+        "ccap-label", {std::string(CCAP_SHARED_DIR) + "/real/copying_bowtie/rig.json", "-o", dir / "shot.json"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    const Shot shot = readShotFile(dir / "shot.json");
+    EXPECT_EQ(shot.rig.numPoints(), 14);
+    EXPECT_EQ(shot.imageSize, cv::Size(640, 360));
+}
