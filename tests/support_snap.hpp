@@ -9,6 +9,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <opencv2/ccap/rig.hpp>
+
 namespace snaptest {
 
 using Poly = std::vector<cv::Point2d>;
@@ -164,6 +166,51 @@ inline cv::Mat renderShapes(cv::Size size, const std::vector<Shape>& shapes, dou
         img += n;
     }
     return img;
+}
+
+/** A two-part rig ("body", a quad, and "arm", a quad sharing body's right edge) with a drawn
+curve per segment, for frame-level and tool tests. */
+struct RigScene {
+    cv::ccap::Rig rig;
+    cv::ccap::Positions xy;
+    std::vector<Poly> curves;  //!< per rig segment, from point a to point b
+    std::vector<Poly> outlines;  //!< per part, true closed outline
+    cv::Mat grey;              //!< CV_32F plate
+};
+inline RigScene makeRigScene(cv::Size size, cv::Point2d offset, double width, double noise, uint64_t seed) {
+    RigScene s;
+    s.rig = cv::ccap::Rig({"", "", "", "", "", ""}, {{"body", {0, 1, 2, 3}}, {"arm", {1, 4, 5, 2}}}, "scene");
+    const double k = size.height / 360.0;
+    s.xy = {{60, 60}, {200, 70}, {190, 260}, {70, 250}, {330, 120}, {320, 220}};
+    for (auto& p : s.xy) p = p * k + offset;
+    cv::RNG rng(seed);
+    for (const auto& seg : s.rig.segments()) {
+        const cv::Point2d a = s.xy[seg.a], b = s.xy[seg.b];
+        const double len = std::sqrt((b - a).dot(b - a));
+        s.curves.push_back(bulge(a, b, len * rng.uniform(-0.08, 0.1), len * rng.uniform(-0.03, 0.03)));
+    }
+    for (const auto& part : s.rig.parts()) {
+        Poly o;
+        for (size_t i = 0; i < part.points.size(); ++i) {
+            const int a = part.points[i], b = part.points[(i + 1) % part.points.size()];
+            for (size_t j = 0; j < s.rig.segments().size(); ++j) {
+                const auto& seg = s.rig.segments()[j];
+                if (seg.a == a && seg.b == b) o.insert(o.end(), s.curves[j].begin(), s.curves[j].end() - 1);
+                else if (seg.a == b && seg.b == a) o.insert(o.end(), s.curves[j].rbegin(), s.curves[j].rend() - 1);
+            }
+        }
+        s.outlines.push_back(o);
+    }
+    s.grey = cv::Mat(size, CV_32F, cv::Scalar(0.9));
+    paintFill(s.grey, s.outlines[0], 0.6f);
+    paintFill(s.grey, s.outlines[1], 0.75f);
+    for (const auto& c : s.curves) paintInk(s.grey, c, width);
+    if (noise > 0) {
+        cv::Mat n(size, CV_32F);
+        rng.fill(n, cv::RNG::NORMAL, 0, noise);
+        s.grey += n;
+    }
+    return s;
 }
 
 }  // namespace snaptest

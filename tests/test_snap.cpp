@@ -4,6 +4,8 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 #include <opencv2/core/utility.hpp>
@@ -234,4 +236,203 @@ TEST(Snap, DISABLED_Report) {
                         total.segments);
         }
     }
+}
+
+// ---- frames, outlines, mattes, files ----------------------------------------------------------
+
+namespace {
+std::filesystem::path tempDir(const std::string& name) {
+    const auto d = std::filesystem::temp_directory_path() / ("ccap_test_snap_" + name + "_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(d);
+    std::filesystem::create_directories(d);
+    return d;
+}
+}  // namespace
+
+TEST(SnapFrame, OutlinesFollowTheDrawnPartContours) {
+    const auto scene = snaptest::makeRigScene(cv::Size(640, 360), {0, 0}, 3.0, 0.01, 3);
+    const SnappedFrame f = snapFrame(*Snapper::create(), scene.grey, scene.rig, scene.xy);
+    ASSERT_EQ(f.segments.size(), scene.rig.segments().size());
+    ASSERT_EQ(f.outlines.size(), 2u);
+    for (size_t i = 0; i < f.segments.size(); ++i) {
+        EXPECT_FALSE(f.segments[i].fallback) << f.segments[i].reason;
+        EXPECT_EQ(f.segments[i].path.front(), scene.xy[scene.rig.segments()[i].a]);
+        EXPECT_EQ(f.segments[i].path.back(), scene.xy[scene.rig.segments()[i].b]);
+    }
+    for (int p = 0; p < 2; ++p) {
+        Poly closed = f.outlines[p];
+        closed.push_back(closed.front());
+        Poly truth = scene.outlines[p];
+        truth.push_back(truth.front());
+        const auto e = snaptest::curveError(closed, truth);
+        EXPECT_LT(e.mean, 0.3) << scene.rig.parts()[p].name;
+        EXPECT_GT(e.within1, 0.97) << scene.rig.parts()[p].name;
+        // The outline starts at the part's first control point and passes every one in order.
+        EXPECT_EQ(f.outlines[p].front(), scene.xy[scene.rig.parts()[p].points[0]]);
+    }
+}
+
+TEST(SnapFrame, OutlineReversesSegmentsRunningAgainstThePart) {
+    const Rig rig({"", "", "", "", ""}, {{"a", {0, 1, 2, 3}}, {"b", {2, 1, 4}}});
+    std::vector<SegmentSnap> segs(rig.segments().size());
+    const Positions xy{{0, 0}, {10, 0}, {10, 10}, {0, 10}, {20, 5}};
+    for (size_t i = 0; i < segs.size(); ++i) {
+        const auto& s = rig.segments()[i];
+        segs[i].path = {xy[s.a], 0.5 * (xy[s.a] + xy[s.b]) + cv::Point2d(0.1 * static_cast<double>(i), 0), xy[s.b]};
+    }
+    const auto outline = partOutline(rig, 1, segs);
+    ASSERT_EQ(outline.size(), 6u);
+    EXPECT_EQ(outline[0], xy[2]);
+    EXPECT_EQ(outline[2], xy[1]);
+    EXPECT_EQ(outline[4], xy[4]);
+    // Segment 1-2 belongs to part a in the order 1 -> 2; part b walks it backwards.
+    EXPECT_EQ(outline[1], segs[1].path[1]);
+}
+
+TEST(SnapMatte, AreaMatchesThePolygonArea) {
+    std::vector<cv::Point2d> circle;
+    for (int i = 0; i < 200; ++i) {
+        const double t = 2 * CV_PI * i / 200;
+        circle.emplace_back(100.3 + 61.7 * std::cos(t), 80.6 + 43.2 * std::sin(t));
+    }
+    const double area = std::abs(signedArea(circle));
+    for (int S : {4, 8}) {
+        const cv::Mat m = renderCoverage(circle, cv::Size(220, 170), S);
+        ASSERT_EQ(m.type(), CV_32F);
+        EXPECT_NEAR(cv::sum(m)[0], area, 0.002 * area) << "supersample " << S;
+        double mn, mx;
+        cv::minMaxLoc(m, &mn, &mx);
+        EXPECT_GE(mn, 0.0);
+        EXPECT_LE(mx, 1.0);
+    }
+    // A unit square centred on pixel centres covers exactly its area.
+    const std::vector<cv::Point2d> sq{{9.5, 9.5}, {19.5, 9.5}, {19.5, 14.5}, {9.5, 14.5}};
+    const cv::Mat m = renderCoverage(sq, cv::Size(30, 30), 4);
+    EXPECT_NEAR(cv::sum(m)[0], 50.0, 1e-3);
+    EXPECT_NEAR(m.at<float>(12, 15), 1.0f, 1e-6);
+    EXPECT_NEAR(m.at<float>(9, 15), 0.0f, 1e-6);
+}
+
+TEST(SnapMatte, MultiChannelExrReadsBackWithPartNames) {
+    const auto scene = snaptest::makeRigScene(cv::Size(400, 300), {0, 0}, 3.0, 0.0, 4);
+    const SnappedFrame f = snapFrame(*Snapper::create(), scene.grey, scene.rig, scene.xy);
+    const cv::Mat mattes = renderMattes(f, scene.rig, scene.grey.size());
+    ASSERT_EQ(mattes.channels(), 3);
+    const auto names = matteChannelNames(scene.rig);
+    EXPECT_EQ(names, (std::vector<std::string>{"A", "body.A", "arm.A"}));
+    const auto dir = tempDir("exr");
+    const std::string path = (dir / "matte.0001.exr").string();
+    cv::Mat half;
+    mattes.convertTo(half, CV_16F);
+    writeImageAtomic(path, half, {}, names);
+    std::vector<std::string> readNames;
+    const cv::Mat back = readImageFloat(path, &readNames);
+    ASSERT_EQ(back.channels(), 3);
+    std::vector<std::string> sortedRead = readNames, sortedNames = names;
+    std::sort(sortedRead.begin(), sortedRead.end());
+    std::sort(sortedNames.begin(), sortedNames.end());
+    EXPECT_EQ(sortedRead, sortedNames);
+    std::vector<cv::Mat> in, out;
+    cv::split(mattes, in);
+    cv::split(back, out);
+    for (size_t c = 0; c < names.size(); ++c) {
+        const auto it = std::find(readNames.begin(), readNames.end(), names[c]);
+        ASSERT_NE(it, readNames.end());
+        const cv::Mat& got = out[static_cast<size_t>(it - readNames.begin())];
+        EXPECT_LT(cv::norm(got, in[c], cv::NORM_INF), 1e-3) << names[c];
+        if (c > 0) {
+            const double area = std::abs(signedArea(f.outlines[c - 1]));
+            EXPECT_NEAR(cv::sum(got)[0], area, 0.003 * area) << names[c];
+        }
+    }
+    // The union covers both parts once: body + arm - overlap (they only share an edge).
+    EXPECT_NEAR(cv::sum(in[0])[0], cv::sum(in[1])[0] + cv::sum(in[2])[0], 0.01 * cv::sum(in[0])[0]);
+    std::filesystem::remove_all(dir);
+}
+
+TEST(SnapFile, SnappedJsonRoundTrip) {
+    const auto scene = snaptest::makeRigScene(cv::Size(400, 300), {0, 0}, 3.0, 0.0, 5);
+    const auto dir = tempDir("json");
+    Snapped s;
+    s.solvedPath = (dir / "solve" / "SOLVED.json").string();
+    s.shotPath = (dir / "SHOT.json").string();
+    s.plates = (dir / "plates" / "shot.####.png").string();
+    s.imageSize = scene.grey.size();
+    s.options = snapParamsToJson(SnapParams{});
+    s.partNames = {"body", "arm"};
+    for (const auto& sg : scene.rig.segments()) s.segments.push_back({sg.a, sg.b});
+    s.frames[1001] = snapFrame(*Snapper::create(), scene.grey, scene.rig, scene.xy);
+    s.frames[1001].segments[2].fallback = true;
+    s.frames[1001].segments[2].reason = "test";
+    s.frames[1001].segments[2].path = {scene.xy[scene.rig.segments()[2].a], scene.xy[scene.rig.segments()[2].b]};
+    s.mattes = (dir / "mattes" / "matte.####.exr").string();
+    const std::string path = (dir / "out" / "SNAPPED.json").string();
+    std::filesystem::create_directories(dir / "out");
+    writeSnappedFile(path, s);
+    const Json j = readJsonFile(path, "snapped", kSnappedVersion);
+    EXPECT_EQ(j["solved"], "../solve/SOLVED.json");
+    EXPECT_EQ(j["fallbacks"].size(), 1u);
+    const Snapped r = readSnappedFile(path);
+    EXPECT_EQ(r.solvedPath, s.solvedPath);
+    EXPECT_EQ(r.plates, s.plates);
+    EXPECT_EQ(r.mattes, s.mattes);
+    EXPECT_EQ(r.partNames, s.partNames);
+    EXPECT_EQ(r.segments, s.segments);
+    ASSERT_EQ(r.frames.count(1001), 1u);
+    const auto& a = s.frames.at(1001);
+    const auto& b = r.frames.at(1001);
+    ASSERT_EQ(a.segments.size(), b.segments.size());
+    for (size_t i = 0; i < a.segments.size(); ++i) {
+        ASSERT_EQ(a.segments[i].path.size(), b.segments[i].path.size());
+        for (size_t k = 0; k < a.segments[i].path.size(); ++k)
+            EXPECT_LT(cv::norm(a.segments[i].path[k] - b.segments[i].path[k]), 1e-3);
+        EXPECT_EQ(a.segments[i].fallback, b.segments[i].fallback);
+        EXPECT_EQ(a.segments[i].reason, b.segments[i].reason);
+    }
+    ASSERT_EQ(b.outlines.size(), 2u);
+    EXPECT_EQ(a.outlines[1].size(), b.outlines[1].size());
+    // Written twice: byte-identical.
+    const std::string path2 = (dir / "out" / "SNAPPED2.json").string();
+    writeSnappedFile(path2, r);
+    std::ifstream f1(path), f2(path2);
+    std::stringstream b1, b2;
+    b1 << f1.rdbuf();
+    b2 << f2.rdbuf();
+    EXPECT_EQ(b1.str(), b2.str());
+    std::filesystem::remove_all(dir);
+}
+
+TEST(SnapFrames, IdenticalForAnyThreadCount) {
+    std::map<int, Positions> positions;
+    std::map<int, cv::Mat> images;
+    for (int f = 1; f <= 4; ++f) {
+        const auto scene = snaptest::makeRigScene(cv::Size(400, 300), {5.0 * f, 3.0 * f}, 3.0, 0.02, 10 + f);
+        positions[f] = scene.xy;
+        images[f] = scene.grey;
+    }
+    const Rig rig = snaptest::makeRigScene(cv::Size(400, 300), {0, 0}, 3.0, 0.0, 1).rig;
+    const auto snapper = Snapper::create();
+    auto run = [&](int threads) {
+        const int old = cv::getNumThreads();
+        cv::setNumThreads(threads);
+        std::vector<int> progressed;
+        auto r = snapFrames(*snapper, rig, positions, [&](int f) { return images.at(f); }, {},
+                            [&](int done, int total, const std::string&) {
+                                EXPECT_EQ(total, 4);
+                                EXPECT_GE(done, 1);
+                            });
+        cv::setNumThreads(old);
+        return r;
+    };
+    const auto a = run(1), b = run(4);
+    ASSERT_EQ(a.size(), 4u);
+    for (const auto& [f, fa] : a)
+        for (size_t i = 0; i < fa.segments.size(); ++i) EXPECT_EQ(fa.segments[i].path, b.at(f).segments[i].path);
+    // A failing frame is reported after the others finish, lowest frame first.
+    EXPECT_THROW(snapFrames(*snapper, rig, positions,
+                            [&](int f) -> cv::Mat {
+                                if (f >= 3) throw InputError("plate." + std::to_string(f), "", "broken");
+                                return images.at(f);
+                            }),
+                 InputError);
 }

@@ -1,2 +1,153 @@
-#include <cstdio>
-int main() { std::fputs("ccap-snap: not written yet\n", stderr); return 1; }
+// ccap-snap SOLVED.json -o SNAPPED.json [--mattes DIR] [--overlay DIR] [--svg DIR]: replaces every
+// segment by the path along the drawn line (paper section 2.3) and writes what a compositor uses.
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+
+#include <opencv2/ccap.hpp>
+
+#include "tool_common.hpp"
+
+namespace fs = std::filesystem;
+using namespace cv::ccap;
+
+namespace {
+std::string framePath(const std::string& dir, const std::string& stem, int frame, const std::string& ext) {
+    return (fs::path(dir) / cv::format("%s.%04d.%s", stem.c_str(), frame, ext.c_str())).string();
+}
+std::string absolute(const std::string& p) { return fs::absolute(p).lexically_normal().string(); }
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app("Snap solved segments to the drawn lines; write SNAPPED.json, mattes, SVG and overlays.", "ccap-snap");
+    ccap_tool::CommonOptions common;
+    std::string solvedPath, outPath, mattesDir, overlayDir, svgDir;
+    std::string weights, feature, engine, side;
+    SnapParams params;
+    weights = snapWeightsName(params.weights);
+    feature = snapFeatureName(params.feature);
+    engine = params.engine;
+    side = snapSideName(params.side);
+    bool noSubpixel = false;
+    int supersample = 4;
+    app.add_option("solved", solvedPath, "SOLVED.json from ccap-solve")->required();
+    app.add_option("-o,--output", outPath, "SNAPPED.json to write")->required();
+    app.add_option("--mattes", mattesDir, "Write DIR/matte.FRAME.exr: alpha 'A' (all parts) and '<part>.A' per part");
+    app.add_option("--overlay", overlayDir, "Write DIR/snap.FRAME.png: snapped curves on the plate");
+    app.add_option("--svg", svgDir, "Write DIR/snapped.FRAME.svg: one closed path per part, id = part name");
+    app.add_option("--weights", weights, "Eq. 13 weights: paper (wZ=wG=.43, wD=.14) or mb (wZ=wD=.43, wG=.14)")->capture_default_str();
+    app.add_option("--feature", feature, "Cost features: ridge (centre of the ink line) or edge (Mortensen-Barrett)")->capture_default_str();
+    app.add_option("--engine", engine, "Search: band (banded Dijkstra) or opencv (IntelligentScissorsMB on a crop)")->capture_default_str();
+    app.add_option("--side", side, "Which contour of the ink: centre, left or right (of each segment, point a to b)")->capture_default_str();
+    app.add_option("--line-width", params.lineWidth, "Ink line width in px (0: 3 px per 540 lines)")->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--band", params.bandPx, "Band half-width around the chord: this many px ...")->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    app.add_option("--band-rel", params.bandRel, "... plus this share of the segment length")->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--max-deviation", params.maxDeviation,
+                   "Fall back to the chord beyond this share of the band half-width from it")->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    app.add_option("--min-contrast", params.minContrast, "Darkness of an ink line against its surround (0..1)")->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--min-support", params.minSupport, "Share of a path on an ink line below which it falls back")->capture_default_str()
+        ->check(CLI::Range(0.0, 1.0));
+    app.add_flag("--no-subpixel", noSubpixel, "Keep pixel-centre paths (no refinement across the line)");
+    app.add_option("--supersample", supersample, "Matte anti-aliasing: samples per pixel side")->capture_default_str()
+        ->check(CLI::Range(1, 16));
+
+    return ccap_tool::runTool(app, common, argc, argv, [&]() {
+        params.weights = parseSnapWeights(weights);
+        params.feature = parseSnapFeature(feature);
+        params.side = parseSnapSide(side);
+        params.engine = engine;
+        params.subpixel = !noSubpixel;
+        const auto snapper = Snapper::create(params);
+
+        // Validate every input before writing anything.
+        const Solved solved = readSolvedFile(solvedPath);
+        require(!solved.shotPath.empty(), solvedPath, "/shot", "the solve does not name its SHOT.json");
+        const Shot shot = readShotFile(solved.shotPath);
+        const Rig& rig = shot.rig;
+        require(!solved.frames.empty(), solvedPath, "/frames", "no solved frames");
+        std::map<int, Positions> positions;
+        for (const auto& [frame, sf] : solved.frames) {
+            const std::string where = "/frames/" + std::to_string(frame);
+            require(frame >= shot.firstFrame && frame <= shot.lastFrame, solvedPath, where,
+                    "frame is outside the shot " + std::to_string(shot.firstFrame) + ".." + std::to_string(shot.lastFrame));
+            require(static_cast<int>(sf.xy.size()) == rig.numPoints(), solvedPath, where + "/xy",
+                    "has " + std::to_string(sf.xy.size()) + " positions; the rig has " + std::to_string(rig.numPoints()));
+            for (size_t i = 0; i < sf.xy.size(); ++i)
+                require(std::isfinite(sf.xy[i].x) && std::isfinite(sf.xy[i].y), solvedPath,
+                        where + "/xy/" + std::to_string(i), "non-finite coordinate");
+            positions[frame] = sf.xy;
+        }
+        const PlateSequence plates(shot.plates, solved.frames.begin()->first, solved.frames.rbegin()->first,
+                                   shot.colorSpace);
+        plates.checkAll();
+        const cv::Size size = plates.size();
+        require(size == shot.imageSize, shot.plates, "", "plates are " + std::to_string(size.width) + "x" +
+                                                            std::to_string(size.height) + ", SHOT.json says " +
+                                                            std::to_string(shot.imageSize.width) + "x" +
+                                                            std::to_string(shot.imageSize.height));
+        if (rig.numParts() + 1 > 16)
+            require(mattesDir.empty(), "--mattes", "", "mattes hold at most 15 parts per EXR in this version");
+
+        for (const auto* dir : {&mattesDir, &overlayDir, &svgDir})
+            if (!dir->empty()) ensureDirectory(*dir);
+
+        std::vector<std::string> partNames;
+        for (const auto& p : rig.parts()) partNames.push_back(p.name);
+        const std::vector<std::string> channels = matteChannelNames(rig);
+        auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
+            if (!mattesDir.empty()) {
+                cv::Mat matte = renderMattes(f, rig, size, supersample), half;
+                matte.convertTo(half, CV_16F);
+                writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), half,
+                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}}, channels);
+            }
+            if (!svgDir.empty()) {
+                const std::string svgPath = framePath(svgDir, "snapped", frame, "svg");
+                SvgWriteOptions opt;
+                opt.plateHref = fs::relative(fs::absolute(plates.framePath(frame)), fs::absolute(svgDir)).string();
+                opt.title = "frame " + std::to_string(frame);
+                writeSvgFile(svgPath, partNames, f.outlines, size, opt);
+            }
+            if (!overlayDir.empty())
+                writeImageAtomic(framePngPath(overlayDir, "snap", frame),
+                                 snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)));
+        };
+        ccap_tool::Progress progress(common, "snap");
+        Snapped out;
+        out.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); }, perFrame,
+                                progress.callback());
+
+        out.solvedPath = absolute(solvedPath);
+        out.shotPath = solved.shotPath;
+        out.plates = shot.plates;
+        out.imageSize = size;
+        out.options = snapParamsToJson(params);
+        out.options["supersample"] = supersample;
+        out.partNames = partNames;
+        for (const auto& s : rig.segments()) out.segments.push_back({s.a, s.b});
+        if (!mattesDir.empty()) out.mattes = absolute((fs::path(mattesDir) / "matte.####.exr").string());
+        if (!svgDir.empty()) out.svg = absolute((fs::path(svgDir) / "snapped.####.svg").string());
+        if (!overlayDir.empty()) out.overlay = absolute((fs::path(overlayDir) / "snap.####.png").string());
+        writeSnappedFile(outPath, out);
+
+        int segments = 0, fallbacks = 0;
+        for (const auto& [frame, f] : out.frames)
+            for (size_t i = 0; i < f.segments.size(); ++i) {
+                ++segments;
+                if (!f.segments[i].fallback) continue;
+                if (++fallbacks <= 10)
+                    ccap_tool::info(common, "frame " + std::to_string(frame) + " segment " + std::to_string(i) + " (" +
+                                                rig.pointLabel(rig.segments()[i].a) + " - " +
+                                                rig.pointLabel(rig.segments()[i].b) + "): " + f.segments[i].reason);
+            }
+        ccap_tool::info(common, std::to_string(out.frames.size()) + " frames, " + std::to_string(segments) +
+                                    " segments snapped, " + std::to_string(fallbacks) + " fell back to the chord; wrote " +
+                                    outPath);
+        return ccap_tool::kOk;
+    });
+}

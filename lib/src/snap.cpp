@@ -16,6 +16,7 @@
 #include <opencv2/imgproc/segmentation.hpp>
 
 #include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/render.hpp>
 
 namespace cv {
 namespace ccap {
@@ -516,8 +517,8 @@ SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& r
 }
 
 std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig, const std::map<int, Positions>& positions,
-                                       const std::function<cv::Mat(int)>& loadGrey,
-                                       const std::function<void(int, const SnappedFrame&)>& perFrame,
+                                       const std::function<cv::Mat(int)>& loadImage,
+                                       const std::function<void(int, const SnappedFrame&, const cv::Mat&)>& perFrame,
                                        const ProgressFn& progress) {
     std::vector<int> frames;
     for (const auto& kv : positions) frames.push_back(kv.first);
@@ -529,9 +530,9 @@ std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig, c
         for (int i = range.start; i < range.end; ++i) {
             const int frame = frames[i];
             try {
-                const cv::Mat grey = loadGrey(frame);
-                slots[i] = snapFrame(snapper, grey, rig, positions.at(frame));
-                if (perFrame) perFrame(frame, slots[i]);
+                const cv::Mat image = loadImage(frame);
+                slots[i] = snapFrame(snapper, snapGrey(image), rig, positions.at(frame));
+                if (perFrame) perFrame(frame, slots[i], image);
             } catch (...) {
                 errors[i] = std::current_exception();
             }
@@ -550,55 +551,53 @@ std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig, c
 // Mattes
 
 namespace {
-// Rasterises polygons into a supersampled buffer covering @p box (full-pixel rectangle).
-void fillSupersampled(cv::Mat& buf, const std::vector<cv::Point2d>& polygon, cv::Rect box, int S) {
-    constexpr int shift = 8;
-    std::vector<cv::Point> pts;
-    pts.reserve(polygon.size());
-    for (const auto& p : polygon) {
-        // Pixel i spans [i - 0.5, i + 0.5]; subsample u of it sits at (u + 0.5) / S - 0.5.
-        const double u = ((p.x - box.x) + 0.5) * S - 0.5, v = ((p.y - box.y) + 0.5) * S - 0.5;
-        pts.emplace_back(cvRound(u * (1 << shift)), cvRound(v * (1 << shift)));
-    }
-    const cv::Point* ptr = pts.data();
-    const int count = static_cast<int>(pts.size());
-    cv::fillPoly(buf, &ptr, &count, 1, cv::Scalar(255), cv::LINE_8, shift);
-}
-
-cv::Rect polygonBox(const std::vector<cv::Point2d>& polygon, cv::Size size) {
-    if (polygon.empty()) return {};
-    double x0 = polygon[0].x, x1 = x0, y0 = polygon[0].y, y1 = y0;
-    for (const auto& p : polygon) {
-        x0 = std::min(x0, p.x);
-        x1 = std::max(x1, p.x);
-        y0 = std::min(y0, p.y);
-        y1 = std::max(y1, p.y);
-    }
-    cv::Rect r(cv::Point(static_cast<int>(std::floor(x0)) - 1, static_cast<int>(std::floor(y0)) - 1),
-               cv::Point(static_cast<int>(std::ceil(x1)) + 2, static_cast<int>(std::ceil(y1)) + 2));
-    return r & cv::Rect(0, 0, size.width, size.height);
-}
-
+// Exact point sampling: S x S samples per pixel, sample (u, v) of the supersampled grid at
+// ((u + 0.5) / S - 0.5, (v + 0.5) / S - 0.5) in pixel-centre coordinates. Each polygon is filled
+// even-odd on its own and the union of all polygons' spans is taken, so overlapping parts count
+// once. (cv::fillPoly also paints boundary pixels, which inflates areas by half a sample along
+// the perimeter.)
 cv::Mat coverageOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Size size, int S) {
     CV_Assert(S >= 1 && S <= 16);
     cv::Mat out(size, CV_32F, cv::Scalar(0));
-    cv::Rect box;
-    for (const auto& poly : polygons) {
-        if (poly.size() < 3) continue;
-        const cv::Rect b = polygonBox(poly, size);
-        box = box.area() == 0 ? b : (box | b);
-    }
-    if (box.area() == 0) return out;
-    cv::Mat buf(box.height * S, box.width * S, CV_8U, cv::Scalar(0));
+    double y0 = 1e300, y1 = -1e300;
     for (const auto& poly : polygons)
-        if (poly.size() >= 3) fillSupersampled(buf, poly, box, S);
-    cv::Mat small;
-    cv::resize(buf, small, box.size(), 0, 0, cv::INTER_AREA);
-    // INTER_AREA on 8-bit rounds; average exactly in float instead.
-    cv::Mat bufF;
-    buf.convertTo(bufF, CV_32F, 1.0 / 255.0);
-    cv::resize(bufF, small, box.size(), 0, 0, cv::INTER_AREA);
-    small.copyTo(out(box));
+        for (const auto& p : poly) {
+            y0 = std::min(y0, p.y);
+            y1 = std::max(y1, p.y);
+        }
+    if (y1 < y0) return out;
+    const int W = size.width * S;
+    const int v0 = std::max(0, static_cast<int>(std::floor((y0 + 0.5) * S - 0.5)));
+    const int v1 = std::min(size.height * S - 1, static_cast<int>(std::ceil((y1 + 0.5) * S - 0.5)));
+    const float w = 1.0f / static_cast<float>(S * S);
+    std::vector<double> xs;
+    std::vector<std::pair<int, int>> spans;
+    for (int v = v0; v <= v1; ++v) {
+        const double y = (v + 0.5) / S - 0.5;
+        spans.clear();
+        for (const auto& poly : polygons) {
+            if (poly.size() < 3) continue;
+            xs.clear();
+            for (size_t i = 0; i < poly.size(); ++i) {
+                const cv::Point2d& p = poly[i];
+                const cv::Point2d& q = poly[(i + 1) % poly.size()];
+                if ((p.y <= y) != (q.y <= y)) xs.push_back(p.x + (y - p.y) * (q.x - p.x) / (q.y - p.y));
+            }
+            std::sort(xs.begin(), xs.end());
+            for (size_t i = 0; i + 1 < xs.size(); i += 2) {
+                const int u0 = std::max(0, static_cast<int>(std::ceil((xs[i] + 0.5) * S - 0.5)));
+                const int u1 = std::min(W - 1, static_cast<int>(std::ceil((xs[i + 1] + 0.5) * S - 0.5)) - 1);
+                if (u1 >= u0) spans.emplace_back(u0, u1);
+            }
+        }
+        std::sort(spans.begin(), spans.end());
+        float* row = out.ptr<float>(v / S);
+        int filledTo = -1;  // union of spans: never count a sample twice
+        for (const auto& [a, b] : spans) {
+            for (int u = std::max(a, filledTo + 1); u <= b; ++u) row[u / S] += w;
+            filledTo = std::max(filledTo, b);
+        }
+    }
     return out;
 }
 }  // namespace
@@ -621,6 +620,28 @@ cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, i
     cv::Mat out;
     cv::merge(channels, out);
     return out;
+}
+
+cv::Mat snapOverlay(const cv::Mat& plate, const Rig& rig, const Positions& xy, const SnappedFrame& frame,
+                    const std::string& title) {
+    CV_Assert(plate.type() == CV_8UC3 && frame.segments.size() == rig.segments().size());
+    cv::Mat canvas = plate.clone();
+    const double w = styleLineWidth(canvas, {});
+    for (int p = 0; p < rig.numParts(); ++p)
+        drawPolyline(canvas, partPolygon(rig.parts()[p], xy), true, cv::Scalar(150, 150, 150), std::max(1.0, 0.5 * w));
+    int fallbacks = 0;
+    for (size_t i = 0; i < frame.segments.size(); ++i) {
+        const auto& sg = frame.segments[i];
+        const cv::Scalar colour = sg.fallback ? cv::Scalar(0, 0, 255) : partColour(rig.segments()[i].parts.front());
+        drawPolyline(canvas, sg.path, false, colour, sg.fallback ? 1.5 * w : w);
+        if (sg.fallback) {
+            ++fallbacks;
+            drawMarker(canvas, 0.5 * (sg.path.front() + sg.path.back()), Marker::Cross, colour, 4 * w, w);
+        }
+    }
+    for (const auto& q : xy) drawMarker(canvas, q, Marker::Dot, cv::Scalar(255, 255, 255), 1.5 * w, w);
+    drawTitle(canvas, title + cv::format("  |  %zu segments, %d fell back to the chord (red)", frame.segments.size(), fallbacks));
+    return canvas;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -647,7 +668,7 @@ Json snappedToJson(const Snapped& s, const std::string& path) {
     j["solved"] = relativeTo(path, s.solvedPath);
     j["shot"] = relativeTo(path, s.shotPath);
     j["plates"] = relativeTo(path, s.plates);
-    j["imageSize"] = Json::array({s.imageSize.width, s.imageSize.height});
+    j["image"] = Json{{"width", s.imageSize.width}, {"height", s.imageSize.height}};
     if (!s.mattes.empty()) j["mattes"] = relativeTo(path, s.mattes);
     if (!s.svg.empty()) j["svg"] = relativeTo(path, s.svg);
     if (!s.overlay.empty()) j["overlay"] = relativeTo(path, s.overlay);
@@ -697,7 +718,7 @@ Snapped readSnappedFile(const std::string& path) {
     s.solvedPath = resolveRelativeTo(path, j.at("solved").get<std::string>());
     s.shotPath = resolveRelativeTo(path, j.at("shot").get<std::string>());
     s.plates = resolveRelativeTo(path, j.at("plates").get<std::string>());
-    s.imageSize = cv::Size(j.at("imageSize").at(0).get<int>(), j.at("imageSize").at(1).get<int>());
+    s.imageSize = cv::Size(j.at("image").at("width").get<int>(), j.at("image").at("height").get<int>());
     if (j.contains("mattes")) s.mattes = resolveRelativeTo(path, j["mattes"].get<std::string>());
     if (j.contains("svg")) s.svg = resolveRelativeTo(path, j["svg"].get<std::string>());
     if (j.contains("overlay")) s.overlay = resolveRelativeTo(path, j["overlay"].get<std::string>());

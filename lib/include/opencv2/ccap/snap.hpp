@@ -118,6 +118,11 @@ channel alpha). CV_32FC(1 + parts). */
 cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample = 4);
 std::vector<std::string> matteChannelNames(const Rig& rig);
 
+/** @brief The overlay of a frame: on the plate (BGR 8-bit), the solved polygon thin and grey, each
+snapped segment in its part's colour, fallbacks red with a cross, control points, a title. */
+cv::Mat snapOverlay(const cv::Mat& plate, const Rig& rig, const Positions& xy, const SnappedFrame& frame,
+                    const std::string& title);
+
 //! SNAPPED.json, version 1 (docs/formats/snapped.md).
 struct Snapped {
     std::string solvedPath, shotPath, plates;  //!< absolute (relative in the file)
@@ -137,14 +142,15 @@ Snapped readSnappedFile(const std::string& path);
 Json snapParamsToJson(const SnapParams& params);
 
 /** @brief Snaps many frames in parallel (cv::parallel_for_); results are per-frame slots, so
-the output does not depend on the thread count. @p loadGrey returns the snap grey image of a
-frame and may be called from worker threads; @p perFrame (optional) is called from the worker
-with each finished frame (to write mattes, SVG, overlays). The first failing frame's exception
-(lowest frame number) is rethrown after all frames finish. */
+the output does not depend on the thread count. @p loadImage returns a frame's image (anything
+snapGrey takes, e.g. the plate's working image) and may be called from worker threads;
+@p perFrame (optional) is called from the worker with each finished frame and its image (to write
+mattes, SVG, overlays). The exception of the lowest failing frame is rethrown after all frames
+finish. */
 std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig,
                                        const std::map<int, Positions>& positions,
-                                       const std::function<cv::Mat(int)>& loadGrey,
-                                       const std::function<void(int, const SnappedFrame&)>& perFrame = {},
+                                       const std::function<cv::Mat(int)>& loadImage,
+                                       const std::function<void(int, const SnappedFrame&, const cv::Mat&)>& perFrame = {},
                                        const ProgressFn& progress = {});
 
 }  // namespace ccap
