@@ -1,2 +1,205 @@
-#include <cstdio>
-int main() { std::fputs("ccap-solve: not written yet\n", stderr); return 1; }
+// ccap-solve SHOT.json --centers CENTERS.json --fields DIR -o SOLVED.json [--pins PINS.json]
+// [--init SOLVED.json] [--overlay DIR]: the control points of every intermediate frame, by minimising
+// the space-time energy of paper section 2.2 (docs/solve.md).
+#include <atomic>
+#include <filesystem>
+#include <sstream>
+
+#include <opencv2/ccap.hpp>
+#include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/solver.hpp>
+#include <opencv2/core/utility.hpp>
+
+#include "tool_common.hpp"
+
+namespace fs = std::filesystem;
+using namespace cv::ccap;
+
+namespace {
+
+std::string absolute(const std::string& p) { return p.empty() ? "" : fs::absolute(p).lexically_normal().string(); }
+
+std::string fmt(double v, int decimals) {
+    std::ostringstream s;
+    s.setf(std::ios::fixed);
+    s.precision(decimals);
+    s << v;
+    return s.str();
+}
+
+cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& centers, const Solved& solved,
+                  int frame, const std::string& mode) {
+    cv::Mat canvas = plates.readWorking(frame);
+    const OverlayStyle style;
+    const double lw = styleLineWidth(canvas, style);
+    const SolvedFrame& sf = solved.frames.at(frame);
+    drawRig(canvas, shot.rig, sf.xy, style);
+    int pins = 0;
+    for (size_t p = 0; p < sf.xy.size(); ++p)
+        if (sf.state[p] == PointState::Pin) {
+            drawMarker(canvas, sf.xy[p], Marker::Circle, cv::Scalar(255, 255, 255), 6 * lw, lw);
+            ++pins;
+        }
+    auto it = centers.frames.find(frame);
+    if (it != centers.frames.end())
+        for (int j = 0; j < shot.rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
+            const cv::Scalar colour = partColour(j);
+            const cv::Point2d target = it->second[static_cast<size_t>(j)].xy;
+            const cv::Point2d centre = vertexMean(partPolygon(shot.rig.parts()[static_cast<size_t>(j)], sf.xy));
+            // Cross: the CENTERS.json centre the region term pulls to; dot: the solved part centre.
+            drawMarker(canvas, target, Marker::Cross, colour, 5 * lw, lw);
+            drawMarker(canvas, centre, Marker::Dot, colour, 1.5 * lw, lw);
+            drawPolyline(canvas, {centre, target}, false, colour, std::max(1.0, 0.5 * lw));
+        }
+    std::string title = "ccap-solve " + mode + "  frame " + std::to_string(frame);
+    title += shot.isKey(frame) ? "  key" : "  cross: centre target, dot: solved centre";
+    if (pins) title += ", white circle: pin (" + std::to_string(pins) + ")";
+    drawTitle(canvas, title);
+    return canvas;
+}
+
+std::vector<double> parseWeights(const std::string& s) {
+    std::vector<double> w;
+    std::stringstream ss(s);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+        try {
+            size_t used = 0;
+            w.push_back(std::stod(item, &used));
+            if (used != item.size()) throw std::invalid_argument(item);
+        } catch (const std::exception&) {
+            throw InputError("option", "--weights", "'" + item + "' is not a number");
+        }
+        require(w.back() >= 0, "option", "--weights", "weights must not be negative");
+    }
+    require(w.size() == 6, "option", "--weights", "needs 6 comma-separated weights wL,wC,wA,wV,wE,wR");
+    return w;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app("Tracks the control points on every intermediate frame by minimising the paper's space-time energy "
+                 "(Levenberg-Marquardt, keys and pins fixed) and writes SOLVED.json.",
+                 "ccap-solve");
+    ccap_tool::CommonOptions common;
+    std::string shotPath, centersPath, fieldsDir, outPath, pinsPath, initPath, overlayDir;
+    std::string energy = "improved", interpolation, weights, backend = "eigen";
+    bool noTiming = false;
+    SolveOptions opt;
+    int samples = -1, maxIterations = -1;
+    app.add_option("shot", shotPath, "SHOT.json (from ccap-label)")->required();
+    app.add_option("--centers", centersPath, "CENTERS.json (from ccap-pretrack, possibly edited)")->required();
+    app.add_option("--fields", fieldsDir, "Folder of the distance fields distance.FRAME.exr")->required();
+    app.add_option("-o,--output", outPath, "SOLVED.json to write")->required();
+    app.add_option("--pins", pinsPath, "PINS.json: points moved by hand on intermediate frames (hard constraints)");
+    app.add_option("--init", initPath, "Start from this SOLVED.json (re-solve after pinning)");
+    app.add_option("--overlay", overlayDir, "Write solve.FRAME.png per solved frame");
+    app.add_option("--energy", energy, "paper: the paper's energy exactly; improved (default): ccap's staged, "
+                                       "robust solve (docs/solve.md)")
+        ->check(CLI::IsMember({"paper", "improved"}));
+    app.add_option("--subsequence", opt.subsequence, "Solve only this subsequence index (0-based)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--samples", samples, "t: points sampled per segment in the edge term (Eq. 7; default 5)")
+        ->check(CLI::Range(2, 100));
+    app.add_option("--interpolation", interpolation, "Distance field between pixels: paper (Eq. 12, default), "
+                                                     "bilinear, bicubic")
+        ->check(CLI::IsMember({"paper", "bilinear", "bicubic"}));
+    app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: the mode's, paper 8,9,3,4,4,32)");
+    app.add_option("--max-iterations", maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
+        ->check(CLI::PositiveNumber);
+    app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
+        ->check(CLI::IsMember({"eigen", "suitesparse"}));
+    app.add_flag("--no-timing", noTiming, "Do not write the timing sidecar SOLVED.timing.json");
+
+    return ccap_tool::runTool(app, common, argc, argv, [&]() {
+        const int subsequence = opt.subsequence;
+        opt = parseEnergyMode(energy) == EnergyMode::Paper ? paperOptions() : SolveOptions();
+        opt.subsequence = subsequence;
+        if (samples > 0) opt.edgeSamples = samples;
+        if (!interpolation.empty()) opt.interpolation = parseInterpolation(interpolation);
+        if (maxIterations > 0) opt.maxIterations = maxIterations;
+        opt.backend = backend == "suitesparse" ? SparseBackend::SuiteSparse : SparseBackend::EigenSparse;
+        if (!weights.empty()) {
+            const std::vector<double> w = parseWeights(weights);
+            opt.weights = {w[0], w[1], w[2], w[3], w[4], w[5]};
+        }
+
+        // Every input is read and checked before anything is written.
+        const Shot shot = readShotFile(shotPath);
+        const Centers centers = readCentersFile(centersPath, shot);
+        SolveInputs in;
+        in.shot = &shot;
+        in.centers = &centers;
+        if (!pinsPath.empty()) in.pins = readPinsFile(pinsPath, shot);
+        Solved init;
+        if (!initPath.empty()) {
+            init = readSolvedFile(initPath);
+            for (const auto& [f, sf] : init.frames) {
+                require(f >= shot.firstFrame && f <= shot.lastFrame, initPath, "/frames/" + std::to_string(f),
+                        "frame is outside the shot");
+                require(static_cast<int>(sf.xy.size()) == shot.rig.numPoints(), initPath,
+                        "/frames/" + std::to_string(f) + "/xy",
+                        "has " + std::to_string(sf.xy.size()) + " points, the shot has " +
+                            std::to_string(shot.rig.numPoints()));
+            }
+            in.init = &init;
+            in.initFile = initPath;
+        }
+        in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
+
+        Solved solved;
+        {
+            ccap_tool::Progress progress(common, "solve");
+            solved = solveShot(in, opt, progress.callback());
+        }
+        solved.shotPath = absolute(shotPath);
+        solved.centersPath = absolute(centersPath);
+        solved.fieldsDir = absolute(fieldsDir);
+        solved.pinsPath = absolute(pinsPath);
+        solved.initPath = absolute(initPath);
+
+        std::unique_ptr<PlateSequence> plates;
+        if (!overlayDir.empty()) {
+            plates = std::make_unique<PlateSequence>(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+            plates->checkAll();
+            ensureDirectory(overlayDir);
+        }
+        writeSolvedFile(outPath, solved);
+        if (!noTiming) writeJsonAtomic(timingSidecarPath(outPath), solvedTimingJson(solved));
+
+        double before = 0, after = 0, seconds = 0;
+        int iterations = 0, frames = 0;
+        for (const auto& r : solved.subsequences) {
+            before += r.before.total;
+            after += r.after.total;
+            iterations += r.iterations;
+            seconds += r.seconds;
+            frames += std::max(0, r.lastKey - r.firstKey - 1);
+        }
+        ccap_tool::info(common, std::to_string(solved.subsequences.size()) + " subsequence(s), " +
+                                    std::to_string(frames) + " intermediate frames, energy " + fmt(before, 0) +
+                                    " -> " + fmt(after, 0) + ", " + std::to_string(iterations) + " iterations, " +
+                                    fmt(frames ? 1000 * seconds / frames : 0, 1) + " ms per frame (" +
+                                    energyModeName(opt.mode) + ")");
+
+        if (plates) {
+            ccap_tool::Progress progress(common, "overlay");
+            std::vector<int> list;
+            for (const auto& kv : solved.frames) list.push_back(kv.first);
+            const int n = static_cast<int>(list.size());
+            std::atomic<int> done{0};
+            const std::string mode = energyModeName(opt.mode);
+            cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+                for (int i = r.start; i < r.end; ++i) {
+                    const int frame = list[static_cast<size_t>(i)];
+                    writeImageAtomic(framePngPath(overlayDir, "solve", frame),
+                                     drawFrame(*plates, shot, centers, solved, frame, mode));
+                    progress.report(++done, n, "frame " + std::to_string(frame));
+                }
+            });
+            ccap_tool::info(common, "overlays in " + overlayDir);
+        }
+        return ccap_tool::kOk;
+    });
+}

@@ -1,0 +1,308 @@
+// Energy terms: residuals against hand-computed values, Eq. 12, gradients of every cost function,
+// and the frame ranges of each sum (paper Eqs. 2-9).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+
+#include <ceres/cost_function.h>
+#include <ceres/gradient_checker.h>
+#include <opencv2/imgproc.hpp>
+
+#include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/energy.hpp>
+#include <opencv2/ccap/solver.hpp>
+
+#include "support_solver.hpp"
+
+using namespace cv::ccap;
+
+namespace {
+
+//! A field with one edge pixel at (ex, ey): D is the L1 distance to it.
+cv::Mat pointField(cv::Size size, int ex, int ey) {
+    cv::Mat edges = cv::Mat::zeros(size, CV_8U);
+    edges.at<uchar>(ey, ex) = 255;
+    return ccap_test::l1Field(edges);
+}
+
+//! The L1 distance field of a polygon outline drawn into a 64x48 image.
+cv::Mat polygonField() {
+    cv::Mat edges = cv::Mat::zeros(48, 64, CV_8U);
+    std::vector<cv::Point> poly = {{10, 8}, {50, 12}, {44, 40}, {14, 36}};
+    cv::polylines(edges, std::vector<std::vector<cv::Point>>{poly}, true, cv::Scalar(255), 1);
+    cv::circle(edges, {30, 24}, 5, cv::Scalar(255), 1);
+    return ccap_test::l1Field(edges);
+}
+
+void expectGradientsMatch(const ceres::CostFunction* cost, std::vector<std::vector<double>> params,
+                          double precision = 1e-5) {
+    // The checker differentiates with Ridders' method; its default first step (1% of the parameter)
+    // is wider than a few-pixel segment or a distance-field cell, so start from a small one.
+    ceres::NumericDiffOptions nd;
+    nd.ridders_relative_initial_step_size = 1e-6;
+    ceres::GradientChecker checker(cost, static_cast<const std::vector<const ceres::Manifold*>*>(nullptr), nd);
+    std::vector<const double*> ptrs;
+    for (auto& p : params) ptrs.push_back(p.data());
+    ceres::GradientChecker::ProbeResults res;
+    EXPECT_TRUE(checker.Probe(ptrs.data(), precision, &res)) << res.error_log;
+}
+
+double evalResidual(const ceres::CostFunction* cost, std::vector<std::vector<double>> params, int index = 0) {
+    std::vector<const double*> ptrs;
+    for (auto& p : params) ptrs.push_back(p.data());
+    std::vector<double> r(static_cast<size_t>(cost->num_residuals()));
+    EXPECT_TRUE(cost->Evaluate(ptrs.data(), r.data(), nullptr));
+    return r[static_cast<size_t>(index)];
+}
+
+}  // namespace
+
+TEST(EnergyResidual, LengthMatchesHandValue) {
+    const double a0[2] = {0, 0}, b0[2] = {3, 4}, a1[2] = {1, 1}, b1[2] = {7, 9};  // lengths 5 and 10
+    double r = 0;
+    LengthResidual{std::sqrt(8.0)}(a0, b0, a1, b1, &r);
+    EXPECT_NEAR(r, std::sqrt(8.0) * (5.0 - 10.0), 1e-12);
+    std::unique_ptr<ceres::CostFunction> c(createLengthCost(8));
+    EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {3, 4}, {1, 1}, {7, 9}}), std::sqrt(8.0) * -5.0, 1e-12);
+}
+
+TEST(EnergyResidual, CurvatureIsEq4Difference) {
+    // f_C = (n1 - c) - (c - n2): c=(1,1), n1=(0,0), n2=(2,0) -> (0,-2); c=(1,2) -> (0,-4).
+    const double c0[2] = {1, 1}, n10[2] = {0, 0}, n20[2] = {2, 0};
+    const double c1[2] = {1, 2}, n11[2] = {0, 0}, n21[2] = {2, 0};
+    double r[2];
+    CurvatureResidual{3.0}(c0, n10, n20, c1, n11, n21, r);
+    EXPECT_NEAR(r[0], 0.0, 1e-12);
+    EXPECT_NEAR(r[1], 3.0 * (-2.0 - -4.0), 1e-12);
+}
+
+TEST(EnergyResidual, LocalCurvatureIgnoresRotationButNotBending) {
+    const double c0[2] = {1, 1}, n10[2] = {0, 0}, n20[2] = {2, 0};
+    // The same three points rotated by 90 degrees about the origin.
+    const double c1[2] = {-1, 1}, n11[2] = {0, 0}, n21[2] = {0, 2};
+    double r[2], p[2];
+    LocalCurvatureResidual{1.0}(c0, n10, n20, c1, n11, n21, r);
+    EXPECT_NEAR(r[0], 0.0, 1e-9);
+    EXPECT_NEAR(r[1], 0.0, 1e-9);
+    CurvatureResidual{1.0}(c0, n10, n20, c1, n11, n21, p);
+    EXPECT_GT(std::hypot(p[0], p[1]), 1.0);  // the paper's term pays for the rotation
+    const double c2[2] = {1, 3};             // bent further: |f| 2 -> 6
+    LocalCurvatureResidual{1.0}(c0, n10, n20, c2, n10, n20, r);
+    EXPECT_NEAR(std::hypot(r[0], r[1]), 4.0, 1e-9);
+}
+
+TEST(EnergyResidual, AreaIsShoelaceDifference) {
+    // Unit square, then the square scaled by 2 (area 4).
+    std::vector<std::vector<double>> v = {{0, 0}, {1, 0}, {1, 1}, {0, 1}, {0, 0}, {2, 0}, {2, 2}, {0, 2}};
+    std::unique_ptr<ceres::CostFunction> c(createAreaCost(4, 3));
+    EXPECT_NEAR(evalResidual(c.get(), v), std::sqrt(3.0) * (1.0 - 4.0), 1e-12);
+    // Same sign convention as rig.hpp signedArea().
+    std::vector<const double*> ptrs;
+    for (auto& p : v) ptrs.push_back(p.data());
+    EXPECT_NEAR(shoelaceArea(ptrs.data(), 4), signedArea({{0, 0}, {1, 0}, {1, 1}, {0, 1}}), 1e-12);
+}
+
+TEST(EnergyResidual, VelocityIsSecondDifference) {
+    std::unique_ptr<ceres::CostFunction> c(createVelocityCost(4));
+    // (c1 - c0) - (c2 - c1) = (1,0) - (2,0) = (-1, 0)
+    EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {1, 0}, {3, 0}}, 0), -2.0, 1e-12);
+    EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {1, 0}, {3, 0}}, 1), 0.0, 1e-12);
+}
+
+TEST(EnergyResidual, RegionIsVertexMeanMinusCentre) {
+    std::unique_ptr<ceres::CostFunction> c(createRegionCost(4, {1, 2}, 32));
+    const std::vector<std::vector<double>> sq = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};  // mean (0.5, 0.5)
+    EXPECT_NEAR(evalResidual(c.get(), sq, 0), std::sqrt(32.0) * -0.5, 1e-12);
+    EXPECT_NEAR(evalResidual(c.get(), sq, 1), std::sqrt(32.0) * -1.5, 1e-12);
+}
+
+TEST(EnergyField, PaperExtensionIsEq12) {
+    const cv::Mat d = pointField({20, 16}, 10, 7);
+    const DistanceSampler s(d, FieldInterpolation::Paper);
+    // At pixel centres it is D itself.
+    EXPECT_DOUBLE_EQ(s(12, 9), 4.0);
+    // Between them: min over the 4 corners of D + L1 offset; with one edge pixel that is the L1 distance.
+    double dx = 0, dy = 0;
+    EXPECT_NEAR(s(12.25, 7.5, &dx, &dy), 2.75, 1e-12);
+    EXPECT_EQ(dx, 1.0);
+    EXPECT_EQ(dy, 1.0);
+    EXPECT_NEAR(s(8.5, 5.25, &dx, &dy), 1.5 + 1.75, 1e-12);
+    EXPECT_EQ(dx, -1.0);
+    EXPECT_EQ(dy, -1.0);
+    // Hand check of Eq. 12 on a cell with unequal corners.
+    const double x = 3.3, y = 4.6;
+    const double v = std::min({d.at<float>(4, 3) + 0.3 + 0.6, d.at<float>(4, 4) + 0.7 + 0.6,
+                               d.at<float>(5, 3) + 0.3 + 0.4, d.at<float>(5, 4) + 0.7 + 0.4});
+    EXPECT_NEAR(s(x, y), v, 1e-6);
+}
+
+TEST(EnergyField, OutsideIsClampedPlusFinitePenalty) {
+    const cv::Mat d = pointField({20, 16}, 10, 7);
+    const DistanceSampler s(d, FieldInterpolation::Paper, 2.0);
+    double dx = 0, dy = 0;
+    EXPECT_NEAR(s(-3, 7, &dx, &dy), 10.0 + 2.0 * 3, 1e-12);
+    EXPECT_EQ(dx, -2.0);  // the penalty pulls the point back in
+    EXPECT_NEAR(s(25, 20, &dx, &dy), (9 + 8) + 2.0 * (6 + 5), 1e-12);
+    EXPECT_EQ(dx, 2.0);
+    EXPECT_EQ(dy, 2.0);
+    for (auto interp : {FieldInterpolation::Bilinear, FieldInterpolation::Bicubic}) {
+        const DistanceSampler b(d, interp, 2.0);
+        EXPECT_NEAR(b(-3, 7), 10.0 + 6.0, 1e-9);
+        EXPECT_TRUE(std::isfinite(b(-1e6, 1e6)));
+    }
+}
+
+TEST(EnergyField, AgreesWithEdgesPaperDistance) {
+    const cv::Mat d = polygonField();
+    const DistanceSampler s(d, FieldInterpolation::Paper, 1.0);
+    cv::RNG rng(3);
+    for (int i = 0; i < 200; ++i) {
+        const double x = rng.uniform(-5.0, 70.0), y = rng.uniform(-5.0, 55.0);
+        EXPECT_NEAR(s(x, y), paperDistance(d, x, y, 1.0), 1e-5) << x << ", " << y;
+    }
+}
+
+TEST(EnergyField, InterpolationsAgreeAtPixelCentres) {
+    const cv::Mat d = polygonField();
+    for (auto interp : {FieldInterpolation::Paper, FieldInterpolation::Bilinear, FieldInterpolation::Bicubic}) {
+        const DistanceSampler s(d, interp);
+        for (int y = 0; y < d.rows; y += 5)
+            for (int x = 0; x < d.cols; x += 7) EXPECT_NEAR(s(x, y), d.at<float>(y, x), 1e-6);
+    }
+}
+
+TEST(EnergyResidual, EdgeIsSegmentDistanceOfEq7) {
+    const cv::Mat d = pointField({20, 16}, 10, 7);
+    const DistanceSampler s(d, FieldInterpolation::Paper);
+    // t = 3 samples on (12,7)-(14,9): (12,7), (13,8), (14,9) -> 2 + 4 + 6.
+    EXPECT_NEAR(segmentDistance(s, {12, 7}, {14, 9}, 3), 12.0, 1e-12);
+    std::unique_ptr<ceres::CostFunction> sum(createEdgeCost(s, 3, EdgeResidualKind::SegmentSum, 4));
+    EXPECT_EQ(sum->num_residuals(), 1);
+    EXPECT_NEAR(evalResidual(sum.get(), {{12, 7}, {14, 9}}), 2.0 * 12.0, 1e-12);
+    std::unique_ptr<ceres::CostFunction> per(createEdgeCost(s, 3, EdgeResidualKind::PerSample, 4));
+    EXPECT_EQ(per->num_residuals(), 3);
+    EXPECT_NEAR(evalResidual(per.get(), {{12, 7}, {14, 9}}, 1), 2.0 * 4.0, 1e-12);
+    EXPECT_DOUBLE_EQ(segmentSampleParameter(0, 4), 0.0);
+    EXPECT_DOUBLE_EQ(segmentSampleParameter(3, 4), 1.0);
+}
+
+TEST(EnergyGradient, AutodiffTermsMatchNumericDifferences) {
+    cv::RNG rng(11);
+    auto pt = [&]() { return std::vector<double>{rng.uniform(0.0, 50.0), rng.uniform(0.0, 50.0)}; };
+    for (int trial = 0; trial < 5; ++trial) {
+        std::unique_ptr<ceres::CostFunction> length(createLengthCost(8));
+        expectGradientsMatch(length.get(), {pt(), pt(), pt(), pt()});
+        std::unique_ptr<ceres::CostFunction> curv(createCurvatureCost(9));
+        expectGradientsMatch(curv.get(), {pt(), pt(), pt(), pt(), pt(), pt()});
+        std::unique_ptr<ceres::CostFunction> local(createLocalCurvatureCost(9));
+        expectGradientsMatch(local.get(), {pt(), pt(), pt(), pt(), pt(), pt()});
+        std::unique_ptr<ceres::CostFunction> area(createAreaCost(5, 3));
+        expectGradientsMatch(area.get(), {pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt()});
+        std::unique_ptr<ceres::CostFunction> vel(createVelocityCost(4));
+        expectGradientsMatch(vel.get(), {pt(), pt(), pt()});
+        std::unique_ptr<ceres::CostFunction> region(createRegionCost(3, {20, 30}, 32));
+        expectGradientsMatch(region.get(), {pt(), pt(), pt()});
+    }
+}
+
+TEST(EnergyGradient, EdgeAnalyticDerivativesMatchNumericDifferences) {
+    const cv::Mat d = polygonField();
+    cv::RNG rng(5);
+    for (auto interp : {FieldInterpolation::Paper, FieldInterpolation::Bilinear, FieldInterpolation::Bicubic}) {
+        const DistanceSampler s(d, interp);
+        for (auto kind : {EdgeResidualKind::SegmentSum, EdgeResidualKind::PerSample}) {
+            std::unique_ptr<ceres::CostFunction> edge(createEdgeCost(s, 5, kind, 4));
+            for (int trial = 0; trial < 20; ++trial) {
+                // Random points; Eq. 12 is piecewise linear, a central difference straddles a kink
+                // with negligible probability at the checker's step.
+                std::vector<double> a = {rng.uniform(2.0, 60.0), rng.uniform(2.0, 45.0)};
+                std::vector<double> b = {rng.uniform(2.0, 60.0), rng.uniform(2.0, 45.0)};
+                expectGradientsMatch(edge.get(), {a, b}, 1e-5);
+            }
+        }
+    }
+    // Outside the image the penalty slope is checked too.
+    const DistanceSampler s(d, FieldInterpolation::Bilinear, 1.5);
+    std::unique_ptr<ceres::CostFunction> edge(createEdgeCost(s, 4, EdgeResidualKind::PerSample, 4));
+    expectGradientsMatch(edge.get(), {{-7.3, 20.2}, {70.6, 52.1}}, 1e-5);
+}
+
+namespace {
+// A 3-frame subsequence of one triangle: keys 10 and 12, frame 11 intermediate.
+struct TinyShot {
+    Shot shot;
+    std::map<int, Positions> xy;
+    Centers centers;
+    cv::Mat field;
+    TinyShot() {
+        shot.rig = Rig({"a", "b", "c"}, {{"tri", {0, 1, 2}}}, "tiny");
+        shot.firstFrame = 10;
+        shot.lastFrame = 12;
+        shot.keys = {10, 12};
+        shot.imageSize = {40, 30};
+        xy[10] = {{5, 5}, {15, 5}, {5, 15}};
+        xy[11] = {{6, 5}, {17, 6}, {6, 16}};
+        xy[12] = {{8, 5}, {18, 5}, {8, 15}};
+        shot.keyPositions = {{10, xy[10]}, {12, xy[12]}};
+        PartCenter c;
+        c.xy = {10, 10};
+        centers.frames[11] = {c};
+        field = pointField({40, 30}, 20, 10);
+    }
+};
+}  // namespace
+
+TEST(EnergyTotal, FrameRangesOfEachSumFollowThePaper) {
+    TinyShot t;
+    SolveOptions o = paperOptions();
+    o.edgeSamples = 3;
+    const Subsequence sub{0, 10, 12};
+    const TermEnergies e = evaluatePaperEnergy(t.shot, sub, t.xy, &t.centers, [&](int) { return t.field; }, o);
+    auto len = [](cv::Point2d a, cv::Point2d b) { return cv::norm(a - b); };
+    // Eq. 2: pairs (10,11), (11,12) over the 3 segments.
+    double el = 0;
+    const int segs[3][2] = {{0, 1}, {1, 2}, {2, 0}};
+    for (int f = 10; f < 12; ++f)
+        for (auto& s : segs) {
+            const double d = len(t.xy[f][s[0]], t.xy[f][s[1]]) - len(t.xy[f + 1][s[0]], t.xy[f + 1][s[1]]);
+            el += d * d;
+        }
+    EXPECT_NEAR(e.length, el, 1e-9);
+    // Eq. 3/4 with each point's neighbours in the triangle (predecessor, successor).
+    double ec = 0;
+    for (int f = 10; f < 12; ++f)
+        for (int j = 0; j < 3; ++j) {
+            const auto& nb = t.shot.rig.curvatureNeighbours()[j];
+            auto fc = [&](int g) { return (t.xy[g][nb[0]] - t.xy[g][j]) - (t.xy[g][j] - t.xy[g][nb[1]]); };
+            const cv::Point2d d = fc(f) - fc(f + 1);
+            ec += d.dot(d);
+        }
+    EXPECT_NEAR(e.curvature, ec, 1e-9);
+    // Eq. 5
+    double ea = 0;
+    for (int f = 10; f < 12; ++f) {
+        const double d = signedArea(t.xy[f]) - signedArea(t.xy[f + 1]);
+        ea += d * d;
+    }
+    EXPECT_NEAR(e.area, ea, 1e-9);
+    // Eq. 6: one triple (10, 11, 12).
+    double ev = 0;
+    for (int j = 0; j < 3; ++j) {
+        const cv::Point2d d = (t.xy[11][j] - t.xy[10][j]) - (t.xy[12][j] - t.xy[11][j]);
+        ev += d.dot(d);
+    }
+    EXPECT_NEAR(e.velocity, ev, 1e-9);
+    // Eq. 8: intermediate frame 11 only, every segment, t = 3.
+    const DistanceSampler s(t.field, FieldInterpolation::Paper);
+    double ee = 0;
+    for (auto& sg : segs) {
+        const double v = segmentDistance(s, t.xy[11][sg[0]], t.xy[11][sg[1]], 3);
+        ee += v * v;
+    }
+    EXPECT_NEAR(e.edge, ee, 1e-9);
+    // Eq. 9: frame 11 only.
+    const cv::Point2d dc = vertexMean(t.xy[11]) - cv::Point2d(10, 10);
+    EXPECT_NEAR(e.region, dc.dot(dc), 1e-9);
+    EXPECT_NEAR(e.total, 8 * el + 9 * ec + 3 * ea + 4 * ev + 4 * ee + 32 * dc.dot(dc), 1e-6);
+}
