@@ -76,3 +76,33 @@ TEST(ToolLabel, LabelsTheRealFootage) {
     EXPECT_EQ(shot.rig.numPoints(), 14);
     EXPECT_EQ(shot.imageSize, cv::Size(640, 360));
 }
+
+TEST(ToolLabel, ImportsKeyFrameLabelsFromSvg) {
+    ScratchDir dir("tool_label_svg");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 4, {1, 4}, 6, 2);
+    auto svgFor = [&](double dx, double dy) {
+        const Positions xy = ccap_test::twoPartPositions(dx, dy);
+        auto pts = [&](std::vector<int> idx, double jitter) {
+            std::string s;
+            for (int i : idx) s += std::to_string(xy[i].x + jitter) + "," + std::to_string(xy[i].y) + " ";
+            return s;
+        };
+        // The arm's copies of the shared points are off by 0.5 px: merged within the tolerance.
+        return "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"160\" height=\"120\">"
+               "<polygon id=\"body\" points=\"" + pts({0, 1, 2, 3}, 0) + "\"/>"
+               "<polygon id=\"arm\" points=\"" + pts({1, 4, 2}, 0.5) + "\"/></svg>";
+    };
+    ccap_test::writeFile(dir / "k1.svg", svgFor(0, 0));
+    ccap_test::writeFile(dir / "k4.svg", svgFor(18, 6));
+    const auto run = ccap_test::runTool("ccap-label", {rig, "--from-svg", "1=" + (dir / "k1.svg"), "--from-svg",
+                                                       "4=" + (dir / "k4.svg"), "-o", dir / "shot.json",
+                                                       "--write-rig", dir / "merged.json"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    const Shot shot = readShotFile(dir / "shot.json");
+    EXPECT_EQ(shot.rig.numPoints(), 5);
+    EXPECT_EQ(shot.rig.segments().size(), 6u);
+    const int arm = shot.rig.partIndex("arm");
+    ASSERT_GE(arm, 0);
+    EXPECT_NEAR(shot.keyPositions.at(4)[shot.rig.parts()[arm].points[1]].x, 118, 1e-6);
+    EXPECT_NO_THROW(readRigFile(dir / "merged.json"));
+}

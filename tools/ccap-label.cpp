@@ -12,11 +12,15 @@ namespace fs = std::filesystem;
 using namespace cv::ccap;
 
 namespace {
-// TEMPORARY until svg.hpp lands: wired to rigFromSvg.
+// The SVGs give topology and key positions; the RIG.json header gives plates, frames and keys.
 RigLabels labelsFromSvg(const RigLabels& header, const std::vector<std::pair<int, std::string>>& svgs, double tolerance) {
-    (void)header;
-    (void)tolerance;
-    throw InputError("--from-svg", svgs.empty() ? "" : svgs.front().second, "SVG import is not available in this build");
+    RigLabels labels = rigFromSvg(svgs, tolerance);
+    labels.plates = header.plates;
+    labels.firstFrame = header.firstFrame;
+    labels.lastFrame = header.lastFrame;
+    labels.keys = header.keys;
+    labels.path = header.path;
+    return labels;
 }
 }  // namespace
 
@@ -25,7 +29,7 @@ int main(int argc, char** argv) {
     ccap_tool::CommonOptions common;
     std::string rigPath, shotPath, overlayDir, colorSpace = "auto", writeRig;
     std::vector<std::string> svgArgs;
-    double mergeTolerance = 1.5;
+    double mergeTolerance = 2.0;
     app.add_option("rig", rigPath, "RIG.json: the key-frame labels")->required();
     app.add_option("-o,--output", shotPath, "SHOT.json to write")->required();
     app.add_option("--overlay", overlayDir, "Write one PNG per key frame with the labels drawn on the plate");
