@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/solver.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -19,7 +20,177 @@ void report(const char* name, const ErrorStats& s, double seconds = 0) {
                 s.max, seconds);
 }
 double envOr(const char* name, double v) { return std::getenv(name) ? std::atof(std::getenv(name)) : v; }
+std::string readFileText(const std::string& path) {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    std::string out;
+    if (!f) return out;
+    char buf[4096];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+    std::fclose(f);
+    return out;
+}
 }  // namespace
+
+
+namespace {
+SynthParams smallShot() {
+    SynthParams p;
+    p.size = {480, 270};
+    p.frames = 17;
+    p.keyEvery = 8;
+    return p;
+}
+}  // namespace
+
+TEST(Solver, KeysStayPutAndEveryFrameIsReported) {
+    const SynthShot s = makeSynthShot(smallShot());
+    const Solved r = solveShot(synthInputs(s), SolveOptions());
+    ASSERT_EQ(r.frames.size(), 17u);
+    ASSERT_EQ(r.subsequences.size(), 2u);
+    for (const auto& [f, sf] : r.frames)
+        for (size_t p = 0; p < sf.xy.size(); ++p) {
+            if (s.shot.isKey(f)) {
+                EXPECT_EQ(sf.state[p], PointState::Key);
+                EXPECT_EQ(sf.xy[p], s.shot.keyPositions.at(f)[p]);  // exactly: keys are not variables
+            } else {
+                EXPECT_EQ(sf.state[p], PointState::Solved);
+            }
+        }
+    for (const auto& sub : r.subsequences) {
+        EXPECT_LT(sub.after.total, sub.before.total);
+        EXPECT_GT(sub.iterations, 0);
+        EXPECT_FALSE(sub.termination.empty());
+    }
+}
+
+TEST(SolverAccuracy, BeatsLinearInterpolationByAWideMargin) {
+    const SynthShot s = makeSynthShot(smallShot());
+    const ErrorStats lin = stats(pointErrors(s, linearPositions(s.shot)));
+    const ErrorStats paper = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), paperOptions()))));
+    const ErrorStats impr = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), SolveOptions()))));
+    std::printf("linear mean %.2f p95 %.2f | paper mean %.2f p95 %.2f | improved mean %.2f p95 %.2f median %.2f\n",
+                lin.mean, lin.p95, paper.mean, paper.p95, impr.mean, impr.p95, impr.median);
+    EXPECT_GT(lin.mean, 10.0);  // the shot is hard for interpolation
+    EXPECT_LT(paper.mean, lin.mean / 3);
+    EXPECT_LT(impr.mean, lin.mean / 8);
+    EXPECT_LT(impr.mean, paper.mean);
+}
+
+TEST(SolverPins, PinnedPointsSitExactlyAndMoveTheirNeighbours) {
+    const SynthShot s = makeSynthShot(smallShot());
+    SolveOptions o;
+    const Solved free = solveShot(synthInputs(s), o);
+    SolveInputs in = synthInputs(s);
+    const int frame = 1004, point = 15;
+    const cv::Point2d xy = free.frames.at(frame).xy[point] + cv::Point2d(9.25, -6.5);
+    in.pins = {{frame, point, xy}};
+    const Solved pinned = solveShot(in, o);
+    EXPECT_EQ(pinned.frames.at(frame).xy[point], xy);  // bit-exact: a hard constraint
+    EXPECT_EQ(pinned.frames.at(frame).state[point], PointState::Pin);
+    EXPECT_EQ(pinned.subsequences[0].pins, 1);
+    // The neighbouring frames follow the pin (temporal terms), the other subsequence does not move.
+    for (int f : {frame - 1, frame + 1}) {
+        const cv::Point2d moved = pinned.frames.at(f).xy[point] - free.frames.at(f).xy[point];
+        EXPECT_GT(cv::norm(moved), 0.5) << "frame " << f;
+        EXPECT_GT(moved.dot(xy - free.frames.at(frame).xy[point]), 0) << "frame " << f;
+    }
+    EXPECT_EQ(pinned.frames.at(1012).xy, free.frames.at(1012).xy);
+}
+
+TEST(SolverPins, PaperModePinsAreHardToo) {
+    const SynthShot s = makeSynthShot(smallShot());
+    SolveInputs in = synthInputs(s);
+    in.pins = {{1003, 0, {101.125, 99.75}}, {1011, 18, {250.5, 200.25}}};
+    const Solved r = solveShot(in, paperOptions());
+    EXPECT_EQ(r.frames.at(1003).xy[0], cv::Point2d(101.125, 99.75));
+    EXPECT_EQ(r.frames.at(1011).xy[18], cv::Point2d(250.5, 200.25));
+}
+
+TEST(SolverPins, BadPinsAreRefused) {
+    const SynthShot s = makeSynthShot(smallShot());
+    SolveInputs in = synthInputs(s);
+    in.pins = {{1001, 0, {1, 1}}};  // a key frame
+    EXPECT_THROW(solveShot(in, SolveOptions()), InputError);
+    in.pins = {{1003, 19, {1, 1}}};  // unknown point
+    EXPECT_THROW(solveShot(in, SolveOptions()), InputError);
+    in.pins = {{999, 0, {1, 1}}};  // outside the shot
+    EXPECT_THROW(solveShot(in, SolveOptions()), InputError);
+}
+
+TEST(SolverInit, ReSolveStartsWhereTheLastEnded) {
+    const SynthShot s = makeSynthShot(smallShot());
+    const Solved first = solveShot(synthInputs(s), paperOptions());
+    SolveInputs in = synthInputs(s);
+    in.init = &first;
+    const Solved again = solveShot(in, paperOptions());
+    for (size_t i = 0; i < again.subsequences.size(); ++i) {
+        EXPECT_NEAR(again.subsequences[i].before.total, first.subsequences[i].after.total,
+                    1e-9 * first.subsequences[i].after.total);
+        EXPECT_LE(again.subsequences[i].after.total, first.subsequences[i].after.total * (1 + 1e-9));
+    }
+}
+
+TEST(SolverDeterminism, SameResultForAnyThreadCount) {
+    const SynthShot s = makeSynthShot(smallShot());
+    const int saved = cv::getNumThreads();
+    cv::setNumThreads(1);
+    const std::string one = solvedToJson(solveShot(synthInputs(s), SolveOptions()), "/tmp/x/SOLVED.json").dump();
+    cv::setNumThreads(4);
+    const std::string four = solvedToJson(solveShot(synthInputs(s), SolveOptions()), "/tmp/x/SOLVED.json").dump();
+    cv::setNumThreads(saved);
+    EXPECT_EQ(one, four);
+}
+
+TEST(SolverSubsequence, SolvesOnlyTheOneAsked) {
+    const SynthShot s = makeSynthShot(smallShot());
+    SolveOptions o;
+    const Solved all = solveShot(synthInputs(s), o);
+    o.subsequence = 1;
+    const Solved one = solveShot(synthInputs(s), o);
+    ASSERT_EQ(one.subsequences.size(), 1u);
+    EXPECT_EQ(one.subsequences[0].firstKey, 1009);
+    EXPECT_EQ(one.frames.begin()->first, 1009);
+    EXPECT_EQ(one.frames.rbegin()->first, 1017);
+    for (const auto& [f, sf] : one.frames) EXPECT_EQ(sf.xy, all.frames.at(f).xy);  // independent subsequences
+    o.subsequence = 2;
+    EXPECT_THROW(solveShot(synthInputs(s), o), InputError);
+}
+
+TEST(SolvedFile, RoundTripsThroughJsonAndSchema) {
+    const SynthShot s = makeSynthShot(smallShot());
+    SolveInputs in = synthInputs(s);
+    in.pins = {{1005, 3, {150.5, 120.25}}};
+    Solved r = solveShot(in, SolveOptions());
+    std::string dir = ::testing::TempDir();
+    if (!dir.empty() && dir.back() == '/') dir.pop_back();
+    dir += "/ccap_solved_rt";
+    ensureDirectory(dir);
+    r.shotPath = dir + "/shot/SHOT.json";
+    r.centersPath = dir + "/CENTERS.json";
+    r.fieldsDir = dir + "/fields";
+    const std::string path = dir + "/out/SOLVED.json";
+    ensureDirectory(dir + "/out");
+    writeSolvedFile(path, r);
+    const Solved back = readSolvedFile(path);
+    EXPECT_EQ(back.shotPath, r.shotPath);
+    EXPECT_EQ(back.centersPath, r.centersPath);
+    EXPECT_EQ(back.fieldsDir, r.fieldsDir);
+    EXPECT_TRUE(back.pinsPath.empty());
+    ASSERT_EQ(back.frames.size(), r.frames.size());
+    for (const auto& [f, sf] : r.frames) {
+        EXPECT_EQ(back.frames.at(f).xy, sf.xy);  // doubles round-trip exactly
+        EXPECT_EQ(back.frames.at(f).state, sf.state);
+    }
+    EXPECT_EQ(back.frames.at(1005).state[3], PointState::Pin);
+    ASSERT_EQ(back.subsequences.size(), r.subsequences.size());
+    EXPECT_EQ(back.subsequences[0].after.total, r.subsequences[0].after.total);
+    EXPECT_EQ(back.subsequences[0].stages.size(), r.subsequences[0].stages.size());
+    EXPECT_EQ(solvedToJson(back, path).dump(), solvedToJson(r, path).dump());
+    // Wall time lives in the sidecar only.
+    EXPECT_EQ(readFileText(path).find("seconds"), std::string::npos);
+    EXPECT_EQ(timingSidecarPath(path), dir + "/out/SOLVED.timing.json");
+}
 
 TEST(SolverMeasure, DISABLED_SynthTable) {
     SynthParams prm;
