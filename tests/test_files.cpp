@@ -138,5 +138,9 @@ TEST(Files, EveryEmbeddedSchemaIsValidJson) {
     const auto kinds = schemaKinds();
     for (const char* k : {"rig", "shot", "pins"})
         EXPECT_NE(std::find(kinds.begin(), kinds.end(), k), kinds.end()) << k;
-    for (const auto& k : kinds) EXPECT_NO_THROW((void)Json::parse(schemaText(k))) << k;
+    for (const auto& k : kinds) {
+        Json parsed;
+        EXPECT_NO_THROW(parsed = Json::parse(schemaText(k))) << k;
+        EXPECT_TRUE(parsed.is_object()) << k;
+    }
 }
