@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
     auto* oI = app.add_option("--ink-width", cli.inkWidth, "Widest ink line in px (0: 3 px at 540 lines)");
     auto* oBu = app.add_option("--bulge", cli.bulge, "Scale of the curve bulge (default 1)");
     auto* oSq = app.add_option("--squash", cli.squash, "Scale of squash and stretch (default 1)");
-    app.add_option("--format", format, "Plate format: png (8-bit sRGB) or exr (half, scene-linear)")
+    app.add_option("--format", format, "Plate format: png (8-bit sRGB) or exr (float, scene-linear)")
         ->check(CLI::IsMember({"png", "exr"}));
     app.add_option("--overlay", overlayDir, "Also write the ground truth drawn on each plate, and a contact sheet");
     app.add_flag("--list-presets", listPresets, "Print the preset names and exit");

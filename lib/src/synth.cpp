@@ -13,6 +13,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <stdexcept>
 
@@ -459,7 +460,7 @@ SynthParams synthPreset(const std::string& name) {
         p.speed = 0.7;
     } else if (name == "fast") {
         p.motion = "jump";
-        p.speed = 1.3;
+        p.speed = 0.9;
     } else if (name == "occlusion") {
         p.motion = "dance";
         p.speed = 1.0;
@@ -594,6 +595,8 @@ struct SynthScene::Impl {
     std::vector<std::vector<int>> incident;  //!< per point: segments touching it
     std::vector<std::vector<std::pair<int, bool>>> partEdges;  //!< per part: (segment, reversed) in polygon order
     cv::Mat background;
+    uint64_t backgroundSeed = 0;
+    mutable std::once_flag backgroundOnce;
     std::vector<int> keys;
 
     struct Geometry {
@@ -615,6 +618,14 @@ struct SynthScene::Impl {
     std::vector<cv::Point2d> contour(const Geometry& g, int part) const;
     cv::Mat renderFrame(int frame, GroundTruthFrame* truth) const;
     void paintBackground(cv::RNG& rng);
+    //! Painted on first use: positions-only users (tests, statistics) never pay for it.
+    const cv::Mat& backgroundImage() const {
+        std::call_once(backgroundOnce, [this]() {
+            cv::RNG bgRng(backgroundSeed);
+            const_cast<Impl*>(this)->paintBackground(bgRng);
+        });
+        return background;
+    }
     void degrade(cv::Mat& img, int frame) const;
 };
 
@@ -662,7 +673,7 @@ SynthScene::Impl::Impl(const SynthParams& p) : params(p) {
     motion.legAmp = rng.uniform(0.85, 1.15);
     double perFrame = 0;
     if (motion.kind == "walk") perFrame = 13;
-    else if (motion.kind == "jump") perFrame = 20;
+    else if (motion.kind == "jump") perFrame = 18;
     else if (motion.kind == "dance") perFrame = 9;
     else perFrame = 17;
     const double maxTravel = std::max(0.0, p.width - 2.0 * (ch.halfLength * k + 0.06 * p.width));
@@ -699,7 +710,7 @@ SynthScene::Impl::Impl(const SynthParams& p) : params(p) {
     for (size_t i = 0; i < segs.size(); ++i) {
         const auto& sg = segs[i];
         const bool seamSeg = sg.parts.size() > 1;
-        double frac = seamSeg ? rng.uniform(-0.05, 0.05) : rng.uniform(0.035, 0.11);
+        double frac = seamSeg ? rng.uniform(-0.06, 0.06) : rng.uniform(0.05, 0.14);
         if (!seamSeg) {
             const auto poly = partPolygon(rig.parts()[static_cast<size_t>(sg.parts[0])], rest);
             const cv::Point2d c = vertexMean(poly);
@@ -711,7 +722,9 @@ SynthScene::Impl::Impl(const SynthParams& p) : params(p) {
         inkWidth[i] = inkBase * rng.uniform(0.85, 1.12) * (seamSeg ? 0.8 : 1.0);
     }
 
-    paintBackground(rng);
+    const uint64_t lo = rng.next();
+    const uint64_t hi = rng.next();
+    backgroundSeed = mix64(lo ^ (hi << 32));
 
     // Damp the motion until every part polygon is valid on every frame.
     for (int attempt = 0;; ++attempt) {
@@ -782,37 +795,37 @@ Pose SynthScene::Impl::pose(double f) const {
         ps.stretch[0] = 1 + sq * 0.05 * std::sin(2 * ph);
         ps.squashCentre = {x, motion.groundY};
     } else if (motion.kind == "jump") {
-        const double ta = 0.25, tb = 0.78;
+        const double ta = 0.2, tb = 0.84;
         const double crouch = bump(tau, 0.0, ta + 0.03), land = bump(tau, tb - 0.03, 1.0);
         const double u = clamp01((tau - ta) / (tb - ta));
         const double inAir = tau > ta && tau < tb ? 1.0 : 0.0;
-        const double hj = std::min(150 * k * sp, 0.32 * params.height);
+        const double hj = std::min(90 * k * sp, 0.3 * params.height);
         auto rootAt = [&](double t) {
-            const double xs = motion.startX + motion.travel * (t - 0.8 * std::sin(2 * kPi * t) / (2 * kPi));
+            const double xs = motion.startX + motion.travel * (t - 0.6 * std::sin(2 * kPi * t) / (2 * kPi));
             const double uu = clamp01((t - ta) / (tb - ta));
             const double lift = (t > ta && t < tb) ? hj * 4 * uu * (1 - uu) : 0.0;
-            const double dip = 26 * k * (bump(t, 0.0, ta + 0.03) + bump(t, tb - 0.03, 1.0));
+            const double dip = 20 * k * (bump(t, 0.0, ta + 0.03) + bump(t, tb - 0.03, 1.0));
             return cv::Point2d(xs, hipY - lift + dip + 4 * k);
         };
         ps.root = rootAt(tau);
         const cv::Point2d vel = rootAt(tau + 0.01) - rootAt(tau - 0.01);
         const double air = inAir * std::sin(kPi * u);
-        ps.rel[0] += a * rad(22 * crouch + 18 * land + 12 * air + 3 * motion.lean);
-        set("head", -15 * crouch + 10 * air);
-        set("r_upper_arm", 45 * crouch - 105 * air * motion.armAmp + 20 * land);
-        set("l_upper_arm", 45 * crouch - 95 * air * motion.armAmp + 20 * land);
-        set("r_forearm", -15 - 30 * air);
-        set("l_forearm", -15 - 25 * air);
-        set("r_thigh", -40 * crouch - 55 * air * motion.legAmp - 35 * land);
-        set("l_thigh", -30 * crouch - 40 * air * motion.legAmp - 40 * land);
-        set("r_shin", 60 * crouch + 75 * air + 55 * land);
-        set("l_shin", 55 * crouch + 60 * air + 60 * land);
+        ps.rel[0] += a * rad(16 * crouch + 14 * land + 10 * air + 3 * motion.lean);
+        set("head", -12 * crouch + 8 * air);
+        set("r_upper_arm", 30 * crouch - 70 * air * motion.armAmp + 15 * land);
+        set("l_upper_arm", 30 * crouch - 60 * air * motion.armAmp + 15 * land);
+        set("r_forearm", -12 - 25 * air);
+        set("l_forearm", -12 - 20 * air);
+        set("r_thigh", -28 * crouch - 40 * air * motion.legAmp - 25 * land);
+        set("l_thigh", -22 * crouch - 30 * air * motion.legAmp - 28 * land);
+        set("r_shin", 45 * crouch + 55 * air + 40 * land);
+        set("l_shin", 40 * crouch + 45 * air + 45 * land);
         const double stretchAir = inAir * std::abs(1 - 2 * u);
         ps.squash = 1 - sq * 0.2 * (crouch + land) + sq * 0.18 * stretchAir;
         ps.squashAxis = stretchAir > 0 && std::hypot(vel.x, vel.y) > 1e-9 ? std::atan2(vel.y, vel.x) : kPi / 2;
         ps.squashCentre = (crouch + land) > 0 ? cv::Point2d(ps.root.x, motion.groundY) : ps.root;
     } else if (motion.kind == "dance") {
-        const double cycles = std::max(1.0, (N - 1) / 9.0) * std::sqrt(sp);
+        const double cycles = std::max(1.0, (N - 1) / 10.0) * std::sqrt(sp);
         const double th = 2 * kPi * cycles * tau + motion.phase;
         const double hops = 12 * k * sp * std::abs(std::sin(kPi * tau * std::max(2.0, (N - 1) / 4.0)));
         ps.root = {x, hipY - 45 * k * sp * std::sin(kPi * tau) - hops + 4 * k};
@@ -820,7 +833,7 @@ Pose SynthScene::Impl::pose(double f) const {
         set("head", -8 * std::sin(th + 1));
         // Windmill arms: each crosses the body; which side of the torso it passes switches at its
         // outermost point, so draw order changes without a visible pop.
-        const double A = 80 * swing * motion.armAmp;
+        const double A = 72 * swing * motion.armAmp;
         set("r_upper_arm", A * std::sin(th));
         set("r_forearm", -45 * (0.5 + 0.5 * std::sin(th)));
         set("l_upper_arm", -A * std::sin(th + kPi));
@@ -1054,7 +1067,7 @@ cv::Mat SynthScene::Impl::renderFrame(int frame, GroundTruthFrame* truth) const 
     roi.height = static_cast<int>(std::ceil(y1 + margin)) - roi.y + 1;
     roi &= cv::Rect(0, 0, size.width, size.height);
 
-    cv::Mat out = background.clone();
+    cv::Mat out = backgroundImage().clone();
     std::vector<std::vector<cv::Point2d>> contours(ch.parts.size());
     for (size_t p = 0; p < ch.parts.size(); ++p) contours[p] = contour(g, static_cast<int>(p));
 
@@ -1334,7 +1347,7 @@ int SynthScene::firstFrame() const { return impl_->params.firstFrame; }
 int SynthScene::lastFrame() const { return impl_->params.firstFrame + impl_->params.frames - 1; }
 std::vector<int> SynthScene::keys() const { return impl_->keys; }
 double SynthScene::amplitude() const { return impl_->amp; }
-const cv::Mat& SynthScene::background() const { return impl_->background; }
+const cv::Mat& SynthScene::background() const { return impl_->backgroundImage(); }
 
 Positions SynthScene::positions(int frame) const {
     const Pose ps = impl_->pose(frame - impl_->params.firstFrame);
@@ -1554,15 +1567,14 @@ void writeSynthShot(const SynthShot& shot, const std::string& dir, const SynthWr
             if (options.format == "png") {
                 writeImageAtomic(path, img, {{"Software", "ccap-synth"}});
             } else {
-                cv::Mat f, h;
+                cv::Mat f;
                 img.convertTo(f, CV_32FC3);
                 for (int y = 0; y < f.rows; ++y) {
                     float* row = f.ptr<float>(y);
                     const uchar* src = img.ptr<uchar>(y);
                     for (int x = 0; x < f.cols * 3; ++x) row[x] = lut.at<float>(src[x]);
                 }
-                f.convertTo(h, CV_16FC3);
-                writeImageAtomic(path, h, {{"Software", "ccap-synth"}});
+                writeImageAtomic(path, f, {{"Software", "ccap-synth"}});
             }
             const int d = ++done;
             if (progress) progress(d, n, "frame " + std::to_string(frame));

@@ -141,7 +141,7 @@ SynthShot generateShot(const SynthParams& params, const ProgressFn& progress = {
 cv::Mat renderSynthFrame(const SynthParams& params, int frame, GroundTruthFrame* truth = nullptr);
 
 struct SynthWriteOptions {
-    std::string format = "png";       //!< "png" (8-bit sRGB) or "exr" (half float, scene-linear)
+    std::string format = "png";       //!< "png" (8-bit sRGB) or "exr" (32-bit float, scene-linear)
     std::string plateStem = "plates/shot";  //!< plates go to DIR/STEM.####.EXT
 };
 
