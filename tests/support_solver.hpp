@@ -26,7 +26,7 @@ inline cv::Mat l1Field(const cv::Mat& edges) {
     return d;
 }
 
-struct SynthParams {
+struct FixtureParams {
     cv::Size size{960, 540};
     int firstFrame = 1001;
     int frames = 25;
@@ -38,7 +38,7 @@ struct SynthParams {
     unsigned seed = 7;
 };
 
-struct SynthShot {
+struct FixtureShot {
     cv::ccap::Shot shot;
     std::map<int, Positions> truth;
     std::map<int, cv::Mat> plates;  // BGR 8-bit
@@ -157,8 +157,8 @@ inline cv::Mat synthField(const cv::Mat& plate) {
     return l1Field(edges);
 }
 
-inline SynthShot makeSynthShot(const SynthParams& prm) {
-    SynthShot out;
+inline FixtureShot makeFixtureShot(const FixtureParams& prm) {
+    FixtureShot out;
     cv::ccap::Shot& shot = out.shot;
     shot.rig = synthRig();
     shot.plates = "synth.####.png";
@@ -195,7 +195,7 @@ inline SynthShot makeSynthShot(const SynthParams& prm) {
 }
 
 //! Point errors (px) on intermediate frames of @p frames against the truth.
-inline std::vector<double> pointErrors(const SynthShot& s, const std::map<int, Positions>& frames) {
+inline std::vector<double> pointErrors(const FixtureShot& s, const std::map<int, Positions>& frames) {
     std::vector<double> e;
     for (const auto& [f, xy] : frames) {
         if (s.shot.isKey(f)) continue;
@@ -232,7 +232,7 @@ inline std::map<int, Positions> linearPositions(const cv::ccap::Shot& shot) {
     return out;
 }
 
-inline cv::ccap::SolveInputs synthInputs(const SynthShot& s) {
+inline cv::ccap::SolveInputs synthInputs(const FixtureShot& s) {
     cv::ccap::SolveInputs in;
     in.shot = &s.shot;
     in.centers = &s.centers;

@@ -34,8 +34,8 @@ std::string readFileText(const std::string& path) {
 
 
 namespace {
-SynthParams smallShot() {
-    SynthParams p;
+FixtureParams smallShot() {
+    FixtureParams p;
     p.size = {480, 270};
     p.frames = 17;
     p.keyEvery = 8;
@@ -44,7 +44,7 @@ SynthParams smallShot() {
 }  // namespace
 
 TEST(Solver, KeysStayPutAndEveryFrameIsReported) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     const Solved r = solveShot(synthInputs(s), SolveOptions());
     ASSERT_EQ(r.frames.size(), 17u);
     ASSERT_EQ(r.subsequences.size(), 2u);
@@ -65,7 +65,7 @@ TEST(Solver, KeysStayPutAndEveryFrameIsReported) {
 }
 
 TEST(SolverAccuracy, BeatsLinearInterpolationByAWideMargin) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     const ErrorStats lin = stats(pointErrors(s, linearPositions(s.shot)));
     const ErrorStats paper = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), paperOptions()))));
     const ErrorStats impr = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), SolveOptions()))));
@@ -78,7 +78,7 @@ TEST(SolverAccuracy, BeatsLinearInterpolationByAWideMargin) {
 }
 
 TEST(SolverPins, PinnedPointsSitExactlyAndMoveTheirNeighbours) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     SolveOptions o;
     const Solved free = solveShot(synthInputs(s), o);
     SolveInputs in = synthInputs(s);
@@ -99,7 +99,7 @@ TEST(SolverPins, PinnedPointsSitExactlyAndMoveTheirNeighbours) {
 }
 
 TEST(SolverPins, PaperModePinsAreHardToo) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     SolveInputs in = synthInputs(s);
     in.pins = {{1003, 0, {101.125, 99.75}}, {1011, 18, {250.5, 200.25}}};
     const Solved r = solveShot(in, paperOptions());
@@ -108,7 +108,7 @@ TEST(SolverPins, PaperModePinsAreHardToo) {
 }
 
 TEST(SolverPins, BadPinsAreRefused) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     SolveInputs in = synthInputs(s);
     in.pins = {{1001, 0, {1, 1}}};  // a key frame
     EXPECT_THROW(solveShot(in, SolveOptions()), InputError);
@@ -119,7 +119,7 @@ TEST(SolverPins, BadPinsAreRefused) {
 }
 
 TEST(SolverInit, ReSolveStartsWhereTheLastEnded) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     const Solved first = solveShot(synthInputs(s), paperOptions());
     SolveInputs in = synthInputs(s);
     in.init = &first;
@@ -132,7 +132,7 @@ TEST(SolverInit, ReSolveStartsWhereTheLastEnded) {
 }
 
 TEST(SolverDeterminism, SameResultForAnyThreadCount) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     const int saved = cv::getNumThreads();
     cv::setNumThreads(1);
     const std::string one = solvedToJson(solveShot(synthInputs(s), SolveOptions()), "/tmp/x/SOLVED.json").dump();
@@ -143,7 +143,7 @@ TEST(SolverDeterminism, SameResultForAnyThreadCount) {
 }
 
 TEST(SolverSubsequence, SolvesOnlyTheOneAsked) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     SolveOptions o;
     const Solved all = solveShot(synthInputs(s), o);
     o.subsequence = 1;
@@ -158,7 +158,7 @@ TEST(SolverSubsequence, SolvesOnlyTheOneAsked) {
 }
 
 TEST(SolvedFile, RoundTripsThroughJsonAndSchema) {
-    const SynthShot s = makeSynthShot(smallShot());
+    const FixtureShot s = makeFixtureShot(smallShot());
     SolveInputs in = synthInputs(s);
     in.pins = {{1005, 3, {150.5, 120.25}}};
     Solved r = solveShot(in, SolveOptions());
@@ -193,11 +193,11 @@ TEST(SolvedFile, RoundTripsThroughJsonAndSchema) {
 }
 
 TEST(SolverMeasure, DISABLED_SynthTable) {
-    SynthParams prm;
+    FixtureParams prm;
     prm.speed = envOr("CCAP_SPEED", 1.0);
     prm.centreNoise = envOr("CCAP_NOISE", 0.0);
     prm.keyEvery = static_cast<int>(envOr("CCAP_KEYS", 8));
-    const SynthShot s = makeSynthShot(prm);
+    const FixtureShot s = makeFixtureShot(prm);
     if (std::getenv("CCAP_DUMP")) {
         cv::imwrite("/tmp/solve/plate.png", s.plates.at(1005));
         cv::Mat f;
