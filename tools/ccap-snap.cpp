@@ -95,6 +95,8 @@ int main(int argc, char** argv) {
 
         for (const auto* dir : {&mattesDir, &overlayDir, &svgDir})
             if (!dir->empty()) ensureDirectory(*dir);
+        const fs::path outParent = fs::absolute(outPath).parent_path();
+        ensureDirectory(outParent.string());
 
         std::vector<std::string> partNames;
         for (const auto& p : rig.parts()) partNames.push_back(p.name);

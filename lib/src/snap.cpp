@@ -186,19 +186,40 @@ Features ridgeFeatures(const cv::Mat& crop, const cv::Mat& mask, double lineWidt
     cv::Mat strength(crop.size(), CV_32F, cv::Scalar(0));
     cv::Mat across(crop.size(), CV_32FC2, cv::Scalar(0, 0));
     f.dir = cv::Mat(crop.size(), CV_32FC2, cv::Scalar(0, 0));
-    for (int y = 0; y < crop.rows; ++y)
+    for (int y = 0; y < crop.rows; ++y) {
+        const uchar* m = mask.ptr<uchar>(y);
+        const float *pa = hxx.ptr<float>(y), *pb = hxy.ptr<float>(y), *pc = hyy.ptr<float>(y);
+        float* st = strength.ptr<float>(y);
+        cv::Vec2f* ac = across.ptr<cv::Vec2f>(y);
+        cv::Vec2f* dr = f.dir.ptr<cv::Vec2f>(y);
         for (int x = 0; x < crop.cols; ++x) {
-            if (!mask.at<uchar>(y, x)) continue;
-            const double a = hxx.at<float>(y, x), b = hxy.at<float>(y, x), c = hyy.at<float>(y, x);
-            const double theta = 0.5 * std::atan2(2 * b, a - c);  // direction of the larger eigenvalue
-            const double ux = std::cos(theta), uy = std::sin(theta);
-            across.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(ux), static_cast<float>(uy));
-            f.dir.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(-uy), static_cast<float>(ux));
+            if (!m[x]) continue;
+            // Eigenvector of the larger Hessian eigenvalue (across a dark line), without trig:
+            // of (b, l1 - a) and (l1 - c, b) take the better conditioned.
+            const double a = pa[x], b = pb[x], c = pc[x];
+            const double l1 = 0.5 * (a + c) + std::sqrt(0.25 * (a - c) * (a - c) + b * b);
+            double ux = b, uy = l1 - a;
+            const double vx = l1 - c, vy = b;
+            if (vx * vx + vy * vy > ux * ux + uy * uy) {
+                ux = vx;
+                uy = vy;
+            }
+            const double n = std::sqrt(ux * ux + uy * uy);
+            if (n < 1e-12) {
+                ux = 1;
+                uy = 0;
+            } else {
+                ux /= n;
+                uy /= n;
+            }
+            ac[x] = cv::Vec2f(static_cast<float>(ux), static_cast<float>(uy));
+            dr[x] = cv::Vec2f(static_cast<float>(-uy), static_cast<float>(ux));
             const float centre = s.at<float>(y, x);
             const float p = bilinear(s, x + reach * ux, y + reach * uy);
-            const float m = bilinear(s, x - reach * ux, y - reach * uy);
-            strength.at<float>(y, x) = std::max(0.0f, std::min(p, m) - centre);
+            const float q = bilinear(s, x - reach * ux, y - reach * uy);
+            st[x] = std::max(0.0f, std::min(p, q) - centre);
         }
+    }
     const double rmax = maskedMax(strength, mask);
     f.fg = cv::Mat(crop.size(), CV_32F, cv::Scalar(1));
     if (rmax > 1e-6) f.fg = 1.0 - strength / rmax;
@@ -218,40 +239,47 @@ Features ridgeFeatures(const cv::Mat& crop, const cv::Mat& mask, double lineWidt
     return f;
 }
 
-// M-B gradient-direction cost fD(p, q) in [0, 1].
-double directionCost(const cv::Vec2f& dp, const cv::Vec2f& dq, int dx, int dy, bool signedDir) {
-    const double len = std::sqrt(static_cast<double>(dx * dx + dy * dy));
-    double lx = dx / len, ly = dy / len;
-    double a = dp[0] * lx + dp[1] * ly;
-    if (signedDir) {
-        if (a < 0) {
-            lx = -lx;
-            ly = -ly;
-            a = -a;
-        }
-    } else {
-        a = std::abs(a);
-    }
-    double b = lx * dq[0] + ly * dq[1];
-    if (!signedDir) b = std::abs(b);
-    a = std::min(1.0, std::max(-1.0, a));
-    b = std::min(1.0, std::max(-1.0, b));
-    return 2.0 / (3.0 * CV_PI) * (std::acos(a) + std::acos(b));
+// acos to ~1e-4 rad (Abramowitz and Stegun 4.4.45); the search calls it twice per edge.
+inline float fastAcos(float x) {
+    const bool neg = x < 0;
+    x = std::min(1.0f, std::abs(x));
+    const float r = std::sqrt(1.0f - x) * (1.5707288f + x * (-0.2121144f + x * (0.0742610f - 0.0187293f * x)));
+    return neg ? 3.14159265f - r : r;
 }
 
 // Minimum-cost 8-connected path from s to t over the masked pixels (Dijkstra; ties broken by
-// pixel index, so the result is deterministic).
+// pixel index, so the result is deterministic). Local cost per unit length, so diagonal steps
+// are not favoured: len(p,q) * (wZ fZ(q) + wG fG(q) + wD fD(p,q)), fD of Mortensen and Barrett,
+// with unsigned directions for ridges.
 std::vector<cv::Point> bandDijkstra(const Features& f, const cv::Mat& mask, cv::Point s, cv::Point t, Weights w) {
     const int W = mask.cols, H = mask.rows, N = W * H;
-    std::vector<double> dist(N, std::numeric_limits<double>::infinity());
+    std::vector<float> stat(N), dx(N), dy(N);
+    std::vector<uchar> ok(N);
+    for (int y = 0; y < H; ++y) {
+        const uchar* m = mask.ptr<uchar>(y);
+        const uchar* z = f.fz.ptr<uchar>(y);
+        const float* g = f.fg.ptr<float>(y);
+        const cv::Vec2f* d = f.dir.ptr<cv::Vec2f>(y);
+        for (int x = 0; x < W; ++x) {
+            const int i = y * W + x;
+            ok[i] = m[x];
+            stat[i] = static_cast<float>(w.z * z[x] + w.g * g[x]);
+            dx[i] = d[x][0];
+            dy[i] = d[x][1];
+        }
+    }
+    const float wd = static_cast<float>(w.d * 2.0 / (3.0 * CV_PI));
+    const bool signedDir = f.signedDirection;
+    std::vector<float> dist(N, std::numeric_limits<float>::infinity());
     std::vector<int> prev(N, -1);
-    std::vector<char> done(N, 0);
-    using Item = std::pair<double, int>;
+    std::vector<uchar> done(N, 0);
+    using Item = std::pair<float, int>;
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
     const int si = s.y * W + s.x, ti = t.y * W + t.x;
     dist[si] = 0;
-    queue.push({0.0, si});
+    queue.push({0.0f, si});
     const int dxs[8] = {1, 1, 0, -1, -1, -1, 0, 1}, dys[8] = {0, 1, 1, 1, 0, -1, -1, -1};
+    const float inv = 1.0f / std::sqrt(2.0f);
     while (!queue.empty()) {
         const auto [d, i] = queue.top();
         queue.pop();
@@ -259,17 +287,33 @@ std::vector<cv::Point> bandDijkstra(const Features& f, const cv::Mat& mask, cv::
         done[i] = 1;
         if (i == ti) break;
         const int x = i % W, y = i / W;
-        const cv::Vec2f dp = f.dir.at<cv::Vec2f>(y, x);
         for (int k = 0; k < 8; ++k) {
             const int nx = x + dxs[k], ny = y + dys[k];
-            if (nx < 0 || ny < 0 || nx >= W || ny >= H || !mask.at<uchar>(ny, nx)) continue;
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
             const int j = ny * W + nx;
-            if (done[j]) continue;
-            const double len = (dxs[k] != 0 && dys[k] != 0) ? std::sqrt(2.0) : 1.0;
-            // Cost per unit length, so diagonal steps are not favoured.
-            const double local = w.z * f.fz.at<uchar>(ny, nx) + w.g * f.fg.at<float>(ny, nx) +
-                                 w.d * directionCost(dp, f.dir.at<cv::Vec2f>(ny, nx), dxs[k], dys[k], f.signedDirection);
-            const double nd = d + len * local;
+            if (!ok[j] || done[j]) continue;
+            const bool diag = dxs[k] != 0 && dys[k] != 0;
+            float lx = static_cast<float>(dxs[k]), ly = static_cast<float>(dys[k]);
+            if (diag) {
+                lx *= inv;
+                ly *= inv;
+            }
+            float a = dx[i] * lx + dy[i] * ly;
+            float b;
+            if (signedDir) {
+                // L points along D'(p) (M-B): flip it when it points against.
+                if (a < 0) {
+                    a = -a;
+                    b = -(lx * dx[j] + ly * dy[j]);
+                } else {
+                    b = lx * dx[j] + ly * dy[j];
+                }
+            } else {
+                a = std::abs(a);
+                b = std::abs(lx * dx[j] + ly * dy[j]);
+            }
+            const float local = stat[j] + wd * (fastAcos(a) + fastAcos(b));
+            const float nd = d + (diag ? 1.41421356f : 1.0f) * local;
             if (nd < dist[j]) {
                 dist[j] = nd;
                 prev[j] = i;

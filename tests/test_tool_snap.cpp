@@ -1,0 +1,144 @@
+// ccap-snap end to end: SOLVED.json + SHOT.json + plates -> SNAPPED.json, mattes, SVG, overlays.
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include <opencv2/ccap.hpp>
+
+#include "support.hpp"
+#include "support_snap.hpp"
+
+using namespace cv::ccap;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Fixture {
+    std::vector<snaptest::RigScene> scenes;  // frames 1..3
+    std::string solved;
+};
+
+// Plates of the two-part rig scene moving across frames 1..3, SHOT.json with keys 1 and 3, and a
+// SOLVED.json holding the true positions.
+Fixture writeShot(const std::string& dir) {
+    Fixture fx;
+    fs::create_directories(dir + "/plates");
+    fs::create_directories(dir + "/solve");
+    for (int f = 1; f <= 3; ++f) {
+        fx.scenes.push_back(snaptest::makeRigScene(cv::Size(480, 300), {8.0 * f, 4.0 * f}, 3.0, 0.01, 20u + f));
+        cv::Mat g8, bgr;
+        fx.scenes.back().grey.convertTo(g8, CV_8U, 255.0);
+        cv::cvtColor(g8, bgr, cv::COLOR_GRAY2BGR);
+        writeImageAtomic(expandFramePattern(dir + "/plates/shot.####.png", f), bgr);
+    }
+    RigLabels labels;
+    labels.rig = fx.scenes[0].rig;
+    labels.plates = "plates/shot.####.png";
+    labels.firstFrame = 1;
+    labels.lastFrame = 3;
+    labels.keys = {1, 3};
+    labels.positions[1] = fx.scenes[0].xy;
+    labels.positions[3] = fx.scenes[2].xy;
+    labels.path = dir + "/rig.json";
+    const Shot shot = makeShot(labels, dir + "/plates/shot.####.png", cv::Size(480, 300));
+    writeShotFile(dir + "/SHOT.json", shot);
+    Solved solved;
+    solved.shotPath = dir + "/SHOT.json";
+    for (int f = 1; f <= 3; ++f) {
+        SolvedFrame sf;
+        sf.xy = fx.scenes[f - 1].xy;
+        sf.state.assign(sf.xy.size(), f == 2 ? PointState::Solved : PointState::Key);
+        solved.frames[f] = sf;
+    }
+    SubsequenceReport rep;
+    rep.index = 0;
+    rep.firstKey = 1;
+    rep.lastKey = 3;
+    rep.termination = "test";
+    solved.subsequences.push_back(rep);
+    fx.solved = dir + "/solve/SOLVED.json";
+    writeSolvedFile(fx.solved, solved);
+    return fx;
+}
+
+}  // namespace
+
+TEST(ToolSnap, WritesSnappedJsonMattesSvgAndOverlays) {
+    ccap_test::ScratchDir dir("tool_snap");
+    const Fixture fx = writeShot(dir.path());
+    const auto run = ccap_test::runTool("ccap-snap", {fx.solved, "-o", dir / "out/SNAPPED.json", "--mattes", dir / "mattes",
+                                                      "--svg", dir / "svg", "--overlay", dir / "overlay", "-j", "1"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    EXPECT_NE(run.err.find("3 frames"), std::string::npos) << run.err;
+
+    const Snapped s = readSnappedFile(dir / "out/SNAPPED.json");
+    EXPECT_EQ(s.frames.size(), 3u);
+    EXPECT_EQ(s.partNames, (std::vector<std::string>{"body", "arm"}));
+    const Json j = readJsonFile(dir / "out/SNAPPED.json", "snapped", kSnappedVersion);
+    EXPECT_EQ(j["solved"], "../solve/SOLVED.json");
+    EXPECT_EQ(j["shot"], "../SHOT.json");
+    EXPECT_EQ(j["plates"], "../plates/shot.####.png");
+    EXPECT_EQ(j["mattes"], "../mattes/matte.####.exr");
+    for (int f = 1; f <= 3; ++f) {
+        const auto& fr = s.frames.at(f);
+        const auto& scene = fx.scenes[f - 1];
+        for (size_t i = 0; i < fr.segments.size(); ++i) {
+            EXPECT_FALSE(fr.segments[i].fallback) << "frame " << f << " segment " << i << ": " << fr.segments[i].reason;
+            EXPECT_LT(snaptest::curveError(fr.segments[i].path, scene.curves[i]).mean, 0.4);
+        }
+        // Matte: union and per-part channels, named after the parts, areas of the outlines.
+        std::vector<std::string> names;
+        const cv::Mat m = readImageFloat(dir / cv::format("mattes/matte.%04d.exr", f), &names);
+        std::sort(names.begin(), names.end());
+        EXPECT_EQ(names, (std::vector<std::string>{"A", "arm.A", "body.A"}));
+        EXPECT_EQ(m.size(), cv::Size(480, 300));
+        // SVG: the outlines again, ids after the parts.
+        const auto shapes = readSvgShapes(dir / cv::format("svg/snapped.%04d.svg", f));
+        ASSERT_EQ(shapes.size(), 2u);
+        for (int p = 0; p < 2; ++p) {
+            EXPECT_EQ(shapes[p].id, s.partNames[p]);
+            ASSERT_EQ(shapes[p].vertices.size(), fr.outlines[p].size());
+            for (size_t k = 0; k < shapes[p].vertices.size(); ++k)
+                EXPECT_LT(cv::norm(shapes[p].vertices[k] - fr.outlines[p][k]), 1e-3);
+        }
+        EXPECT_TRUE(ccap_test::fileExists(dir / cv::format("overlay/snap.%04d.png", f)));
+    }
+
+    // Any thread count: byte-identical JSON and SVG.
+    const auto run2 = ccap_test::runTool("ccap-snap", {"-q", fx.solved, "-o", dir / "out/SNAPPED.json", "--svg",
+                                                       dir / "svg2", "--mattes", dir / "mattes", "-j", "3"});
+    ASSERT_EQ(run2.status, 0) << run2.err;
+    EXPECT_EQ(run2.err.find("ccap-snap: snap"), std::string::npos) << run2.err;
+    // Same outputs except the recorded svg folder.
+    Json j2 = readJsonFile(dir / "out/SNAPPED.json", "snapped", kSnappedVersion);
+    EXPECT_EQ(j2["frames"].dump(), j["frames"].dump());
+    for (int f = 1; f <= 3; ++f)
+        EXPECT_EQ(ccap_test::readFile(dir / cv::format("svg/snapped.%04d.svg", f)),
+                  ccap_test::readFile(dir / cv::format("svg2/snapped.%04d.svg", f)));
+}
+
+TEST(ToolSnap, BadInputExitsTwoAndWritesNothing) {
+    ccap_test::ScratchDir dir("tool_snap_bad");
+    const Fixture fx = writeShot(dir.path());
+    // A frame with the wrong number of positions.
+    Json j = readJsonFile(fx.solved, "solved", kSolvedVersion);
+    j["frames"]["2"]["xy"].erase(0);
+    j["frames"]["2"]["state"].erase(0);
+    writeJsonAtomic(dir / "solve/BAD.json", j);
+    auto run = ccap_test::runTool("ccap-snap", {dir / "solve/BAD.json", "-o", dir / "SNAPPED.json", "--mattes", dir / "m"});
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find("/frames/2"), std::string::npos) << run.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "SNAPPED.json"));
+    EXPECT_FALSE(ccap_test::fileExists(dir / "m"));
+    // A missing plate.
+    fs::remove(dir / "plates/shot.0002.png");
+    run = ccap_test::runTool("ccap-snap", {fx.solved, "-o", dir / "SNAPPED.json", "--svg", dir / "s"});
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find("shot.0002.png"), std::string::npos) << run.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "SNAPPED.json"));
+    EXPECT_FALSE(ccap_test::fileExists(dir / "s"));
+    // Unknown option values.
+    run = ccap_test::runTool("ccap-snap", {fx.solved, "-o", dir / "SNAPPED.json", "--weights", "nope"});
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find("--weights"), std::string::npos) << run.err;
+}
