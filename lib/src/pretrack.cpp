@@ -388,6 +388,12 @@ Json PretrackParams::toJson() const {
         j["prior_sigma"] = priorSigma;
         j["prior_weight"] = priorWeight;
         j["candidates"] = candidates;
+        j["angle_step"] = angleStep;
+        j["angle_range"] = angleRange;
+        j["root_angle_range"] = rootAngleRange;
+        j["angle_sigma"] = angleSigma;
+        j["angle_weight"] = angleWeight;
+        j["joint_slack"] = jointSlack;
         j["acceleration_sigma"] = accelerationSigma;
         j["acceleration_weight"] = accelerationWeight;
         j["agree_tolerance"] = agreeTolerance;
@@ -478,22 +484,72 @@ struct SubseqData {
     std::vector<std::vector<std::array<ColouredPolygon, 2>>> templ;
 };
 
+//! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
+struct Pose {
+    cv::Point2d c;
+    double theta = 0;
+};
+
+Polygon posed(const Polygon& P, double theta, cv::Point2d c) {
+    const cv::Point2d m = vertexMean(P);
+    const double cs = std::cos(theta), sn = std::sin(theta);
+    Polygon out(P.size());
+    for (size_t i = 0; i < P.size(); ++i) {
+        const cv::Point2d q = P[i] - m;
+        out[i] = c + cv::Point2d(cs * q.x - sn * q.y, sn * q.x + cs * q.y);
+    }
+    return out;
+}
+
 struct Candidate {
-    cv::Point2d centre;
+    Pose pose;
     double cost = 0;  // full-resolution colour cost under the track's key
 };
 
 //! What one direction's track found for one part on one frame.
 struct TrackStep {
-    cv::Point2d pick;
+    Pose pick;
     double pickCost = 0;
     std::vector<Candidate> candidates;
 };
 
 struct PartTrack {
     std::vector<TrackStep> steps;  // index f - firstKey (keys unused)
-    double costScale = 1;          // typical mismatch of this part (coarse map median)
+    double costScale = -1;         // typical mismatch of this part (median of its first coarse map)
 };
+
+//! The rig's structure as the robust search uses it.
+struct RigInfo {
+    std::vector<int> order, parent;
+    std::vector<std::vector<int>> jointChild, jointParent;  // polygon vertex indices of the shared points
+};
+
+RigInfo rigInfo(const Shot& shot) {
+    RigInfo r;
+    rigOrder(shot, r.order, r.parent);
+    const int np = shot.rig.numParts();
+    r.jointChild.resize(size_t(np));
+    r.jointParent.resize(size_t(np));
+    for (int j = 0; j < np; ++j) {
+        const int p = r.parent[size_t(j)];
+        if (p < 0) continue;
+        const auto& cj = shot.rig.parts()[size_t(j)].points;
+        const auto& cp = shot.rig.parts()[size_t(p)].points;
+        for (size_t a = 0; a < cj.size(); ++a)
+            for (size_t b = 0; b < cp.size(); ++b)
+                if (cj[a] == cp[b]) {
+                    r.jointChild[size_t(j)].push_back(int(a));
+                    r.jointParent[size_t(j)].push_back(int(b));
+                }
+    }
+    return r;
+}
+
+cv::Point2d meanOf(const Polygon& P, const std::vector<int>& idx) {
+    cv::Point2d s(0, 0);
+    for (int i : idx) s += P[size_t(i)];
+    return s * (1.0 / double(std::max<size_t>(1, idx.size())));
+}
 
 int autoLevels(const PretrackParams& p, cv::Size size) {
     if (p.pyramidLevels >= 0) return p.pyramidLevels;
@@ -551,105 +607,140 @@ double priorPenalty(cv::Point2d p, const std::vector<cv::Point2d>& hyps, double 
     return weight * (1.0 - std::exp(-best / (2 * sigma * sigma)));
 }
 
-/** One direction of the robust search: frame by frame away from a key, parts in rig order, each
-part searched coarse to fine around its predictions (own velocity, parent's motion, standing still,
-the linear interpolation), with a bounded motion prior. */
-void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, const std::vector<int>& order,
-                    const std::vector<int>& parent, int levels, std::vector<PartTrack>& tracks) {
+double anglePenalty(double theta, double predicted, const PretrackParams& p) {
+    const double s = p.angleSigma * CV_PI / 180.0, d = theta - predicted;
+    return p.angleWeight * (1.0 - std::exp(-d * d / (2 * s * s)));
+}
+
+/** One direction of the robust search: frame by frame away from a key, parts in rig order. Each part
+is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
+found at, every part is also searched coarse to fine around its position predictions (own velocity,
+the parent's motion, standing still, the linear interpolation), all under a bounded motion prior. */
+void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, const RigInfo& rig, int levels,
+                    std::vector<PartTrack>& tracks) {
     const int n = d.sub.numFrames();
-    const int np = int(order.size());
+    const int np = int(rig.order.size());
     const int keyIdx = dir > 0 ? 0 : n - 1;
-    const cv::Mat& keyFrame = d.frames[size_t(keyIdx)];
-    (void)keyFrame;
     const std::vector<Polygon>& keyPoly = dir > 0 ? d.keyPolyA : d.keyPolyB;
+    const cv::Mat& keyFull = d.frames[size_t(keyIdx)];
     const double H = d.frames[0].rows;
     const double sigma = params.priorSigma * H;
+    const double step = params.angleStep * CV_PI / 180.0;
     tracks.assign(size_t(np), PartTrack{});
-    std::vector<std::vector<cv::Point2d>> pos(static_cast<size_t>(np), std::vector<cv::Point2d>(static_cast<size_t>(n)));
+    std::vector<std::vector<Pose>> pose(static_cast<size_t>(np), std::vector<Pose>(static_cast<size_t>(n)));
     for (int j = 0; j < np; ++j) {
         tracks[size_t(j)].steps.resize(size_t(n));
-        pos[size_t(j)][size_t(keyIdx)] = vertexMean(keyPoly[size_t(j)]);
-        tracks[size_t(j)].costScale = -1;
+        pose[size_t(j)][size_t(keyIdx)] = {vertexMean(keyPoly[size_t(j)]), 0.0};
     }
-    for (int step = 1; step < n - 1; ++step) {
-        const int fi = keyIdx + dir * step;
+    for (int s = 1; s < n - 1; ++s) {
+        const int fi = keyIdx + dir * s;
         const int prev = fi - dir;
-        for (int j : order) {
+        const cv::Mat& frame = d.frames[size_t(fi)];
+        for (int j : rig.order) {
             const Polygon& target = d.interp[size_t(fi)][size_t(j)];
             const cv::Point2d interpC = vertexMean(target);
-            // Predictions.
-            std::vector<cv::Point2d> hyps;
-            const cv::Point2d last = pos[size_t(j)][size_t(prev)];
+            const Pose last = pose[size_t(j)][size_t(prev)];
             cv::Point2d vel;
-            if (step >= 2) vel = last - pos[size_t(j)][size_t(prev - dir)];
-            else vel = interpC - last;  // no measured velocity yet: the interpolation's
-            hyps.push_back(last + vel);
-            hyps.push_back(last);
-            hyps.push_back(interpC);
-            const int pj = parent[size_t(j)];
-            if (pj >= 0) {
-                const cv::Point2d pm = pos[size_t(pj)][size_t(fi)] - pos[size_t(pj)][size_t(prev)];
-                hyps.push_back(last + pm);
-                if (step >= 2) {
-                    // Child keeps its velocity relative to the parent.
-                    const cv::Point2d pv = pos[size_t(pj)][size_t(prev)] - pos[size_t(pj)][size_t(prev - dir)];
-                    hyps.push_back(last + pm + (vel - pv));
-                }
+            double omega = 0;
+            if (s >= 2) {
+                vel = last.c - pose[size_t(j)][size_t(prev - dir)].c;
+                omega = last.theta - pose[size_t(j)][size_t(prev - dir)].theta;
+            } else {
+                vel = interpC - last.c;  // no measured velocity yet: the interpolation's
             }
-            // Search region covering every prediction.
+            const double thetaPred = last.theta + 0.7 * omega;
+            std::vector<cv::Point2d> hyps{last.c + vel, last.c, interpC};
+            const int pj = rig.parent[size_t(j)];
+            cv::Point2d joint, jointRel;
+            if (pj >= 0) {
+                const cv::Point2d pm = pose[size_t(pj)][size_t(fi)].c - pose[size_t(pj)][size_t(prev)].c;
+                hyps.push_back(last.c + pm);
+                const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pose[size_t(pj)][size_t(fi)].theta,
+                                                pose[size_t(pj)][size_t(fi)].c);
+                joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
+                jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
+            }
+            auto hungAt = [&](double theta) {
+                const double cs = std::cos(theta), sn = std::sin(theta);
+                return joint - cv::Point2d(cs * jointRel.x - sn * jointRel.y, sn * jointRel.x + cs * jointRel.y);
+            };
+            if (pj >= 0) hyps.push_back(hungAt(thetaPred));
             double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
             for (const auto& h : hyps) x0 = std::min(x0, h.x), y0 = std::min(y0, h.y), x1 = std::max(x1, h.x), y1 = std::max(y1, h.y);
             const cv::Point2d mid((x0 + x1) / 2, (y0 + y1) / 2);
             const double radiusFull = params.coarseRadius * H + std::max(x1 - x0, y1 - y0) / 2;
-            // Coarse level for this part.
             const cv::Rect box = polygonBox(target);
             const int level = partLevel(levels, std::min(box.width, box.height));
-            const ColouredPolygon coarseT = level == 0 ? d.templ[size_t(fi)][size_t(j)][dir > 0 ? 0 : 1]
-                                                       : affineColour(d.pyramids[size_t(keyIdx)][size_t(level)],
-                                                                      polyToLevel(keyPoly[size_t(j)], level),
-                                                                      polyToLevel(target, level));
-            const cv::Mat& frameL = d.pyramids[size_t(fi)][size_t(level)];
-            const int rL = int(std::ceil(radiusFull / double(1 << level)));
-            const cv::Point2d midL = toLevel(mid, level);
-            const cv::Point s0 = shiftFor(coarseT, midL);
-            cv::Mat cost = costMapAtShift(frameL, coarseT, s0, rL);
-            const cv::Point2d first = coarseT.centre + cv::Point2d(s0) - cv::Point2d(rL, rL);
+            const double range = (pj >= 0 ? params.angleRange : params.rootAngleRange) * CV_PI / 180.0;
+            const int K = int(std::lround(range / step));
             PartTrack& tr = tracks[size_t(j)];
-            if (tr.costScale < 0) {
-                cv::Mat sorted = cost.reshape(1, 1).clone();
-                cv::sort(sorted, sorted, cv::SORT_ASCENDING);
-                tr.costScale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
+
+            struct Coarse {
+                double total;
+                Pose pose;
+            };
+            std::vector<Coarse> coarse;
+            const Polygon keyL = polyToLevel(keyPoly[size_t(j)], level);
+            for (int k = -K; k <= K; ++k) {
+                const double a = thetaPred + k * step;
+                const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
+                                                       polyToLevel(posed(target, a, interpC), level));
+                auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
+                    const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
+                    const cv::Point s0 = shiftFor(T, toLevel(aroundFull, level));
+                    const cv::Mat cost = costMapAtShift(d.pyramids[size_t(fi)][size_t(level)], T, s0, rL);
+                    const cv::Point2d first = T.centre + cv::Point2d(s0) - cv::Point2d(rL, rL);
+                    if (tr.costScale < 0) {
+                        cv::Mat sorted = cost.reshape(1, 1).clone();
+                        cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+                        tr.costScale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
+                    }
+                    const double ap = anglePenalty(a, thetaPred, params);
+                    cv::Mat total(cost.size(), CV_32F);
+                    for (int y = 0; y < cost.rows; ++y)
+                        for (int x = 0; x < cost.cols; ++x) {
+                            const cv::Point2d pf = fromLevel(first + cv::Point2d(x, y), level);
+                            total.at<float>(y, x) = float(cost.at<float>(y, x) / tr.costScale +
+                                                          priorPenalty(pf, hyps, sigma, params.priorWeight) + ap);
+                        }
+                    const int sep = std::max(2, std::min(T.image.cols, T.image.rows) / 3);
+                    for (const cv::Point& m : localMinima(total, keep, sep))
+                        coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a}});
+                };
+                // Free search around the position predictions: every angle for a root, the predicted one for a limb.
+                if (pj < 0 || k == 0) scan(mid, radiusFull, std::max(1, params.candidates));
+                // A limb hangs from its parent's joint, give or take a little.
+                if (pj >= 0) scan(hungAt(a), params.jointSlack * H, 1);
             }
-            cv::Mat total(cost.size(), CV_32F);
-            for (int y = 0; y < cost.rows; ++y)
-                for (int x = 0; x < cost.cols; ++x) {
-                    const cv::Point2d pf = fromLevel(first + cv::Point2d(x, y), level);
-                    total.at<float>(y, x) = float(cost.at<float>(y, x) / tr.costScale +
-                                                  priorPenalty(pf, hyps, sigma, params.priorWeight));
-                }
-            const int sep = std::max(2, std::min(coarseT.image.cols, coarseT.image.rows) / 3);
-            const std::vector<cv::Point> mins = localMinima(total, std::max(1, params.candidates), sep);
-            // Refine at full resolution.
-            const ColouredPolygon& fullT = d.templ[size_t(fi)][size_t(j)][dir > 0 ? 0 : 1];
+            std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& x, const Coarse& y) { return x.total < y.total; });
+            // Refine the best distinct ones at full resolution, angle included.
             TrackStep& st = tr.steps[size_t(fi)];
             double bestTotal = std::numeric_limits<double>::infinity();
-            for (const cv::Point& m : mins) {
-                const cv::Point2d guess = fromLevel(first + cv::Point2d(m), level);
-                const Match r = searchCentre(d.frames[size_t(fi)], fullT, guess, (1 << level) + 1);
-                Candidate c{r.centre, r.cost};
+            const double sepPx = std::max(2.0, 0.25 * std::min(box.width, box.height));
+            for (const Coarse& cc : coarse) {
+                if (int(st.candidates.size()) >= std::max(1, params.candidates)) break;
                 bool dup = false;
                 for (const auto& o : st.candidates)
-                    if (std::abs(o.centre.x - c.centre.x) < 1.0 && std::abs(o.centre.y - c.centre.y) < 1.0) dup = true;
+                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step) dup = true;
                 if (dup) continue;
-                st.candidates.push_back(c);
-                const double t = c.cost / tr.costScale + priorPenalty(c.centre, hyps, sigma, params.priorWeight);
+                Candidate best;
+                best.cost = std::numeric_limits<double>::infinity();
+                for (double da : {-step / 3, 0.0, step / 3}) {
+                    const double a = cc.pose.theta + da;
+                    const ColouredPolygon T = affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC));
+                    const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
+                    if (r.cost < best.cost) best = {{r.centre, a}, r.cost};
+                }
+                st.candidates.push_back(best);
+                const double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
+                                 anglePenalty(best.pose.theta, thetaPred, params);
                 if (t < bestTotal) {
                     bestTotal = t;
-                    st.pick = c.centre;
-                    st.pickCost = c.cost;
+                    st.pick = best.pose;
+                    st.pickCost = best.cost;
                 }
             }
-            pos[size_t(j)][size_t(fi)] = st.pick;
+            pose[size_t(j)][size_t(fi)] = st.pick;
         }
     }
 }
@@ -661,48 +752,52 @@ struct Reconciled {
     double confidence = 0;
 };
 
-/** Picks one candidate per frame for one part: unary colour cost (better of the two keys' colourings)
-plus an acceleration penalty along the path from the first key's centre to the last key's, solved
-exactly by dynamic programming over pairs of consecutive candidates. */
+/** Picks one candidate pose per frame for one part: unary colour cost (better of the two keys'
+colourings at that pose) plus penalties on the acceleration of the centre and of the turn, along the
+path from the first key's centre to the last key's, solved exactly by dynamic programming over
+pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
                                   const PretrackParams& params) {
     const int n = d.sub.numFrames();
     const double H = d.frames[0].rows;
     const double scale = std::max(25.0, 0.5 * (fw.costScale + bw.costScale));
     const double sa = params.accelerationSigma * H;
+    const double sth = params.angleSigma * CV_PI / 180.0;
     struct Node {
-        cv::Point2d c;
+        Pose p;
         double unary = 0, costA = 0, costB = 0;
     };
     std::vector<std::vector<Node>> nodes(static_cast<size_t>(n));
-    nodes[0].push_back({vertexMean(d.keyPolyA[size_t(j)]), 0, 0, 0});
-    nodes[size_t(n - 1)].push_back({vertexMean(d.keyPolyB[size_t(j)]), 0, 0, 0});
+    nodes[0].push_back({{vertexMean(d.keyPolyA[size_t(j)]), 0.0}, 0, 0, 0});
+    nodes[size_t(n - 1)].push_back({{vertexMean(d.keyPolyB[size_t(j)]), 0.0}, 0, 0, 0});
     for (int fi = 1; fi < n - 1; ++fi) {
-        std::vector<cv::Point2d> cs;
-        auto add = [&](cv::Point2d p) {
+        std::vector<Pose> cs;
+        auto add = [&](const Pose& p) {
             for (const auto& o : cs)
-                if (std::abs(o.x - p.x) < 1.0 && std::abs(o.y - p.y) < 1.0) return;
+                if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02) return;
             cs.push_back(p);
         };
         add(fw.steps[size_t(fi)].pick);
         add(bw.steps[size_t(fi)].pick);
-        for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.centre);
-        for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.centre);
+        for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
+        for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
+        const Polygon& target = d.interp[size_t(fi)][size_t(j)];
         for (const auto& p : cs) {
             Node nd;
-            nd.c = p;
-            nd.costA = matchCost(d.frames[size_t(fi)], d.templ[size_t(fi)][size_t(j)][0], p);
-            nd.costB = matchCost(d.frames[size_t(fi)], d.templ[size_t(fi)][size_t(j)][1], p);
+            nd.p = p;
+            const Polygon q = posed(target, p.theta, vertexMean(target));
+            nd.costA = matchCost(d.frames[size_t(fi)], affineColour(d.frames[0], d.keyPolyA[size_t(j)], q), p.c);
+            nd.costB = matchCost(d.frames[size_t(fi)], affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q), p.c);
             nd.unary = std::min(nd.costA, nd.costB) / scale;
             nodes[size_t(fi)].push_back(nd);
         }
     }
-    // DP over (previous, current) pairs.
-    auto acc = [&](cv::Point2d a, cv::Point2d b, cv::Point2d c) {
-        const cv::Point2d q = a - 2 * b + c;
-        return params.accelerationWeight * q.dot(q) / (sa * sa);
+    auto acc = [&](const Pose& a, const Pose& b, const Pose& c) {
+        const cv::Point2d q = a.c - 2 * b.c + c.c;
+        const double t = a.theta - 2 * b.theta + c.theta;
+        return params.accelerationWeight * (q.dot(q) / (sa * sa) + t * t / (sth * sth));
     };
-    // cost[i][k]: best path ending with nodes i at fi-1 and k at fi.
+    // cost[fi][k][m]: best path ending with node k at fi-1 and node m at fi.
     std::vector<std::vector<std::vector<double>>> cost(static_cast<size_t>(n));
     std::vector<std::vector<std::vector<int>>> back(static_cast<size_t>(n));
     cost[1].assign(1, std::vector<double>(nodes[1].size()));
@@ -717,52 +812,41 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (size_t k = 0; k < Q.size(); ++k)
             for (size_t m = 0; m < R.size(); ++m)
                 for (size_t i = 0; i < P.size(); ++i) {
-                    const double v = cost[size_t(fi - 1)][i][k] + acc(P[i].c, Q[k].c, R[m].c) + R[m].unary;
+                    const double v = cost[size_t(fi - 1)][i][k] + acc(P[i].p, Q[k].p, R[m].p) + R[m].unary;
                     if (v < cost[size_t(fi)][k][m]) {
                         cost[size_t(fi)][k][m] = v;
                         back[size_t(fi)][k][m] = int(i);
                     }
                 }
     }
-    // Backtrack from the last key (single node).
     std::vector<int> choice(static_cast<size_t>(n), 0);
     {
         size_t bestK = 0;
         double best = std::numeric_limits<double>::infinity();
         for (size_t k = 0; k < nodes[size_t(n - 2)].size(); ++k)
             if (cost[size_t(n - 1)][k][0] < best) best = cost[size_t(n - 1)][k][0], bestK = k;
-        choice[size_t(n - 1)] = 0;
         choice[size_t(n - 2)] = int(bestK);
         for (int fi = n - 1; fi >= 2; --fi)
             choice[size_t(fi - 2)] = back[size_t(fi)][size_t(choice[size_t(fi - 1)])][size_t(choice[size_t(fi)])];
     }
     std::vector<Reconciled> out(static_cast<size_t>(n));
-    static const bool debug = std::getenv("CCAP_PRETRACK_DEBUG") != nullptr;
-    if (debug)
-        for (int fi = 1; fi < n - 1; ++fi) {
-            std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f) bw (%.1f,%.1f) choice %d scale %.1f:", j, d.sub.firstKey + fi,
-                         fw.steps[size_t(fi)].pick.x, fw.steps[size_t(fi)].pick.y, bw.steps[size_t(fi)].pick.x,
-                         bw.steps[size_t(fi)].pick.y, choice[size_t(fi)], scale);
-            for (const Node& o : nodes[size_t(fi)]) std::fprintf(stderr, " (%.1f,%.1f u%.3f)", o.c.x, o.c.y, o.unary);
-            std::fprintf(stderr, "\n");
-        }
     const double tol = std::max(1.5, params.agreeTolerance * H);
+    static const bool debug = std::getenv("CCAP_PRETRACK_DEBUG") != nullptr;
     for (int fi = 1; fi < n - 1; ++fi) {
         const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];
         Reconciled r;
-        r.centre = nd.c;
+        r.centre = nd.p.c;
         r.cost = std::min(nd.costA, nd.costB);
         r.fromKey = nd.costA <= nd.costB ? d.sub.firstKey : d.sub.lastKey;
         // Confidence: both directions found the same place, the colours match, and no other
         // candidate far away matches about as well.
-        const cv::Point2d df = fw.steps[size_t(fi)].pick - r.centre, db = bw.steps[size_t(fi)].pick - r.centre;
+        const cv::Point2d df = fw.steps[size_t(fi)].pick.c - r.centre, db = bw.steps[size_t(fi)].pick.c - r.centre;
         const bool fwAgrees = std::max(std::abs(df.x), std::abs(df.y)) <= tol;
         const bool bwAgrees = std::max(std::abs(db.x), std::abs(db.y)) <= tol;
         double ambiguity = 0;
         for (const Node& o : nodes[size_t(fi)]) {
-            const cv::Point2d dd = o.c - nd.c;
+            const cv::Point2d dd = o.p.c - nd.p.c;
             if (std::max(std::abs(dd.x), std::abs(dd.y)) <= 2 * tol) continue;
-            // A rival within 20 % of the chosen cost (in scale units) is an ambiguity.
             const double gap = o.unary - nd.unary;
             ambiguity = std::max(ambiguity, 1.0 - std::min(1.0, std::max(0.0, gap / 0.2)));
         }
@@ -770,6 +854,15 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const double colour = std::exp(-std::pow(nd.unary / 0.5, 2));
         r.confidence = agreement * colour * (1.0 - 0.5 * ambiguity);
         out[size_t(fi)] = r;
+        if (debug) {
+            std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f %.0f) bw (%.1f,%.1f %.0f) pick (%.1f,%.1f %.0f) u%.3f conf %.2f:", j,
+                         d.sub.firstKey + fi, fw.steps[size_t(fi)].pick.c.x, fw.steps[size_t(fi)].pick.c.y,
+                         fw.steps[size_t(fi)].pick.theta * 180 / CV_PI, bw.steps[size_t(fi)].pick.c.x,
+                         bw.steps[size_t(fi)].pick.c.y, bw.steps[size_t(fi)].pick.theta * 180 / CV_PI, nd.p.c.x, nd.p.c.y,
+                         nd.p.theta * 180 / CV_PI, nd.unary, r.confidence);
+            for (const Node& o : nodes[size_t(fi)]) std::fprintf(stderr, " (%.0f,%.0f %.0f u%.2f)", o.p.c.x, o.p.c.y, o.p.theta * 180 / CV_PI, o.unary);
+            std::fprintf(stderr, "\n");
+        }
     }
     return out;
 }
@@ -800,8 +893,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
     for (const auto& p : shot.rig.parts()) out.partNames.push_back(p.name);
 
     const int np = shot.rig.numParts();
-    std::vector<int> order, parent;
-    rigOrder(shot, order, parent);
+    const RigInfo rig = rigInfo(shot);
     const auto subs = shot.subsequences();
     int totalFrames = 0;
     for (const auto& s : subs) totalFrames += std::max(0, s.numFrames() - 2);
@@ -868,7 +960,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             std::array<std::vector<PartTrack>, 2> tracks;
             cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
                 for (int k = r.start; k < r.end; ++k)
-                    trackDirection(d, k == 0 ? 1 : -1, params, order, parent, levels, tracks[size_t(k)]);
+                    trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, tracks[size_t(k)]);
             });
             std::vector<std::vector<Reconciled>> perPart(static_cast<size_t>(np));
             cv::parallel_for_(cv::Range(0, np), [&](const cv::Range& r) {

@@ -115,6 +115,12 @@ struct PretrackParams {
     double priorSigma = 0.08;       //!< spread of the motion prior as a fraction of the plate height
     double priorWeight = 0.25;      //!< weight of the motion prior against the normalised colour cost
     int candidates = 4;             //!< candidates kept per frame and direction for the reconciliation
+    double angleStep = 6.0;         //!< degrees between the turns tried at the coarse level
+    double angleRange = 36.0;       //!< a limb is tried turned up to this many degrees from its predicted turn
+    double rootAngleRange = 12.0;   //!< the same for parts without a parent (the torso)
+    double angleSigma = 20.0;       //!< degrees: spread of the turn prior and scale of the turn acceleration
+    double angleWeight = 0.15;      //!< weight of the turn prior
+    double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.5;//!< weight of the acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
