@@ -208,9 +208,10 @@ TEST(Synth, CurvesAreNotThePolygonEdges) {
 
 TEST(Synth, PresetsMoveInTheStatedRangeAndBreakLinearInterpolation) {
     for (const auto& name : synthPresetNames()) {
-        for (uint64_t seed : {1, 2, 3}) {
+        for (uint64_t seed : {1, 2, 3, 4}) {
             SynthParams p = synthPreset(name);
             p.seed = seed;
+            p.frames = seed % 2 ? 12 : 24;  // the benchmark's shots are 12 to 24 frames
             const SynthScene scene(p);
             const std::vector<double> st = steps(scene);
             const double mean = std::accumulate(st.begin(), st.end(), 0.0) / static_cast<double>(st.size());

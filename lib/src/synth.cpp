@@ -485,7 +485,6 @@ SynthParams synthPreset(const std::string& name) {
         p.motion = "walk";
         p.speed = 1.1;
         p.clutter = 0.35;
-        p.grain = 2.0;
         p.paperTint = 0.3;
     } else {
         std::string all;
@@ -795,16 +794,26 @@ Pose SynthScene::Impl::pose(double f) const {
         ps.stretch[0] = 1 + sq * 0.05 * std::sin(2 * ph);
         ps.squashCentre = {x, motion.groundY};
     } else if (motion.kind == "jump") {
+        // One jump per ~11 frames, so the pace per frame stays the same in longer shots.
+        const int jumps = std::max(1, static_cast<int>(std::lround((N - 1) / 11.0)));
+        const auto localTime = [&](double t, int* index) {
+            const int j = std::min(jumps - 1, std::max(0, static_cast<int>(std::floor(t * jumps))));
+            if (index) *index = j;
+            return t * jumps - j;
+        };
         const double ta = 0.2, tb = 0.84;
-        const double crouch = bump(tau, 0.0, ta + 0.03), land = bump(tau, tb - 0.03, 1.0);
-        const double u = clamp01((tau - ta) / (tb - ta));
-        const double inAir = tau > ta && tau < tb ? 1.0 : 0.0;
+        const double lt = localTime(tau, nullptr);
+        const double crouch = bump(lt, 0.0, ta + 0.03), land = bump(lt, tb - 0.03, 1.0);
+        const double u = clamp01((lt - ta) / (tb - ta));
+        const double inAir = lt > ta && lt < tb ? 1.0 : 0.0;
         const double hj = std::min(90 * k * sp, 0.3 * params.height);
         auto rootAt = [&](double t) {
-            const double xs = motion.startX + motion.travel * (t - 0.6 * std::sin(2 * kPi * t) / (2 * kPi));
-            const double uu = clamp01((t - ta) / (tb - ta));
-            const double lift = (t > ta && t < tb) ? hj * 4 * uu * (1 - uu) : 0.0;
-            const double dip = 20 * k * (bump(t, 0.0, ta + 0.03) + bump(t, tb - 0.03, 1.0));
+            int j = 0;
+            const double l = localTime(t, &j);
+            const double xs = motion.startX + motion.travel * (j + l - 0.6 * std::sin(2 * kPi * l) / (2 * kPi)) / jumps;
+            const double uu = clamp01((l - ta) / (tb - ta));
+            const double lift = (l > ta && l < tb) ? hj * 4 * uu * (1 - uu) : 0.0;
+            const double dip = 20 * k * (bump(l, 0.0, ta + 0.03) + bump(l, tb - 0.03, 1.0));
             return cv::Point2d(xs, hipY - lift + dip + 4 * k);
         };
         ps.root = rootAt(tau);
@@ -1282,7 +1291,8 @@ void SynthScene::Impl::paintBackground(cv::RNG& rng) {
     cv::resize(low, low, cv::Size(W, H), 0, 0, cv::INTER_CUBIC);
     rng.fill(fine, cv::RNG::NORMAL, 0.0, 1.0);
     cv::GaussianBlur(fine, fine, cv::Size(0, 0), 0.7 * s);
-    cv::Mat tex = low * (2.0 + 4.0 * c) + fine * 1.5;
+    // Fibre only with scan grain: clean plates stay flat (and compress well as PNG).
+    cv::Mat tex = low * (2.0 + 4.0 * c) + fine * (1.5 * std::min(1.0, params.grain / 4.0));
     cv::Mat bgf;
     background.convertTo(bgf, CV_32FC3);
     cv::Mat tex3;
