@@ -387,3 +387,33 @@ TEST(Synth, DegradationsChangeThePlateButNotTheTruth) {
     cv::absdiff(ia, ib, d);
     EXPECT_GT(cv::mean(d)[0], 2.0);
 }
+
+TEST(Synth, CurveErrorMeasuresDistanceToTheDrawnCurve) {
+    GroundTruthFrame t;
+    t.curves.push_back({{0, 0}, {10, 0}, {20, 0}});
+    EXPECT_DOUBLE_EQ(distanceToTrueCurve(t, 0, {5, 3}), 3.0);
+    EXPECT_DOUBLE_EQ(distanceToTrueCurve(t, 0, {23, 4}), 5.0);
+    CurveError same = curveError(t, 0, {{0, 0}, {20, 0}});
+    EXPECT_NEAR(same.mean, 0.0, 1e-12);
+    EXPECT_DOUBLE_EQ(same.within, 1.0);
+    EXPECT_DOUBLE_EQ(same.length, 20.0);
+    // Half the result 0.5 px off, half 2 px off.
+    CurveError off = curveError(t, 0, {{0, 0.5}, {10, 0.5}, {10, 2}, {20, 2}});
+    EXPECT_NEAR(off.within, 10.5 / 21.5, 1e-9);  // the step piece is within 1 px for 0.5 px
+    EXPECT_NEAR(off.max, 2.0, 1e-12);
+    EXPECT_GT(off.mean, 1.0);
+    EXPECT_LT(off.mean, 1.5);
+
+    // On a real shot: the truth moved by 1.5 px along its normal is 1.5 px off.
+    const SynthShot shot = generateShot(tiny());
+    const GroundTruthFrame& f = shot.truth.frames[2];
+    const auto& c = f.curves[5];
+    std::vector<cv::Point2d> moved;
+    for (size_t i = 0; i < c.size(); ++i) {
+        const cv::Point2d d = c[std::min(c.size() - 1, i + 1)] - c[i == 0 ? 0 : i - 1];
+        moved.push_back(c[i] + cv::Point2d(-d.y, d.x) * (1.5 / std::hypot(d.x, d.y)));
+    }
+    const CurveError e = curveError(f, 5, moved);
+    EXPECT_NEAR(e.mean, 1.5, 0.15);
+    EXPECT_LT(e.within, 0.1);
+}

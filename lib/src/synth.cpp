@@ -12,6 +12,7 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <numeric>
@@ -1645,6 +1646,50 @@ MotionStats motionStats(const GroundTruth& t) {
         }
     m.curveMeanOffset = nOff ? off / static_cast<double>(nOff) : 0.0;
     return m;
+}
+
+double distanceToTrueCurve(const GroundTruthFrame& truth, int segment, cv::Point2d p) {
+    const auto& c = truth.curves.at(static_cast<size_t>(segment));
+    double best = c.empty() ? std::numeric_limits<double>::infinity() : dist(c.front(), p);
+    for (size_t i = 0; i + 1 < c.size(); ++i) {
+        const cv::Point2d d = c[i + 1] - c[i];
+        const double l2 = d.dot(d);
+        const double t = l2 > 0 ? std::min(1.0, std::max(0.0, (p - c[i]).dot(d) / l2)) : 0.0;
+        best = std::min(best, dist(c[i] + d * t, p));
+    }
+    return best;
+}
+
+CurveError curveError(const GroundTruthFrame& truth, int segment, const std::vector<cv::Point2d>& result,
+                      double tolerance) {
+    CurveError e;
+    if (result.empty()) return e;
+    if (result.size() == 1) {
+        e.mean = e.max = distanceToTrueCurve(truth, segment, result[0]);
+        e.within = e.mean <= tolerance ? 1.0 : 0.0;
+        return e;
+    }
+    double sum = 0, inside = 0;
+    for (size_t i = 0; i + 1 < result.size(); ++i) {
+        const double len = dist(result[i], result[i + 1]);
+        if (len <= 0) continue;
+        const int n = std::max(1, static_cast<int>(std::ceil(len / 0.25)));
+        const double step = len / n;
+        for (int j = 0; j < n; ++j) {
+            // Midpoint rule along each piece: every sample stands for `step` px of the result.
+            const double t = (j + 0.5) / n;
+            const double d = distanceToTrueCurve(truth, segment, result[i] + (result[i + 1] - result[i]) * t);
+            sum += d * step;
+            if (d <= tolerance) inside += step;
+            e.max = std::max(e.max, d);
+        }
+        e.length += len;
+    }
+    if (e.length > 0) {
+        e.mean = sum / e.length;
+        e.within = inside / e.length;
+    }
+    return e;
 }
 
 }  // namespace ccap

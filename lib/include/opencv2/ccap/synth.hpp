@@ -159,6 +159,21 @@ struct MotionStats {
 };
 MotionStats motionStats(const GroundTruth& truth);
 
+//! Distance (px) from @p p to the true drawn curve of @p segment (point to polyline).
+double distanceToTrueCurve(const GroundTruthFrame& truth, int segment, cv::Point2d p);
+
+//! How far a result curve lies from the true drawn curve of one segment.
+struct CurveError {
+    double mean = 0;    //!< mean distance over the result's length, px
+    double max = 0;     //!< largest distance, px
+    double within = 0;  //!< share of the result's length within the tolerance, 0..1
+    double length = 0;  //!< length of the result curve, px
+};
+/** @brief Contour error of a result polyline (e.g. a snapped segment) against the truth: the result is
+resampled every 0.25 px along its length and each sample's distance to the true curve is taken. */
+CurveError curveError(const GroundTruthFrame& truth, int segment, const std::vector<cv::Point2d>& result,
+                      double tolerance = 1.0);
+
 }  // namespace ccap
 }  // namespace cv
 
