@@ -3,6 +3,7 @@
 #include <opencv2/ccap/snap.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -435,4 +436,106 @@ TEST(SnapFrames, IdenticalForAnyThreadCount) {
                                 return images.at(f);
                             }),
                  InputError);
+}
+
+// ---- accuracy on the synthetic shots (ground truth from synth.hpp) ---------------------------
+// Run: test_snap --gtest_filter='*SynthReport*' --gtest_also_run_disabled_tests
+// Contour error = mean distance from the snapped path to the true drawn line (ink centre),
+// over segments whose line is at least 90% visible; control points exact, or moved by a
+// Gaussian error (sigma in px at 540 lines) to stand in for the solve's error.
+#include <opencv2/ccap/synth.hpp>
+
+TEST(Snap, DISABLED_SynthReport) {
+    struct Variant {
+        std::string name;
+        bool chord = false;
+        SnapParams p;
+    };
+    std::vector<Variant> vs;
+    vs.push_back({"chord", true, {}});
+    auto add = [&](const std::string& name, auto edit) {
+        SnapParams p;
+        edit(p);
+        vs.push_back({name, false, p});
+    };
+    add("opencv IntelligentScissorsMB, mb weights", [](SnapParams& p) { p.engine = "opencv"; p.weights = SnapWeights::MortensenBarrett; p.subpixel = false; });
+    add("opencv IntelligentScissorsMB, paper weights", [](SnapParams& p) { p.engine = "opencv"; p.subpixel = false; });
+    add("band edge, paper weights", [](SnapParams& p) { p.feature = SnapFeature::Edge; p.subpixel = false; });
+    add("band edge, mb weights", [](SnapParams& p) { p.feature = SnapFeature::Edge; p.weights = SnapWeights::MortensenBarrett; p.subpixel = false; });
+    add("band ridge, paper weights", [](SnapParams& p) { p.subpixel = false; });
+    add("band ridge, mb weights", [](SnapParams& p) { p.weights = SnapWeights::MortensenBarrett; p.subpixel = false; });
+    add("band edge + subpixel, paper", [](SnapParams& p) { p.feature = SnapFeature::Edge; });
+    add("band ridge + subpixel, mb", [](SnapParams& p) { p.weights = SnapWeights::MortensenBarrett; });
+    add("band ridge + subpixel, paper (default)", [](SnapParams&) {});
+
+    const char* presetEnv = std::getenv("CCAP_SNAP_PRESETS");
+    const std::string presets = presetEnv ? presetEnv : "easy,occlusion,clutter,noisy,nonhuman";
+    const int height = std::getenv("CCAP_SNAP_HEIGHT") ? std::atoi(std::getenv("CCAP_SNAP_HEIGHT")) : 540;
+    for (double jitter : {0.0, 1.5}) {
+        std::printf("\n== %dp, control points %s\n", height,
+                    jitter > 0 ? cv::format("moved by N(0, %.1f px at 540 lines)", jitter).c_str() : "exact");
+        std::printf("%-42s", "variant");
+        std::stringstream ss(presets);
+        std::vector<std::string> names;
+        for (std::string n; std::getline(ss, n, ',');) names.push_back(n);
+        for (const auto& n : names) std::printf(" %16s", n.c_str());
+        std::printf(" %16s\n", "all");
+        // Scenes: 3 frames per preset.
+        struct Frame {
+            cv::Mat grey;
+            GroundTruthFrame truth;
+            Positions xy;
+            Rig rig;
+        };
+        std::vector<std::vector<Frame>> scenes;
+        for (const auto& n : names) {
+            SynthParams sp = synthPreset(n);
+            sp.height = height;
+            sp.width = height * 16 / 9;
+            std::vector<Frame> fs;
+            cv::RNG rng(99);
+            const SynthScene scene(sp);
+            for (int f : {sp.firstFrame + 2, sp.firstFrame + 5, sp.firstFrame + 9}) {
+                Frame fr;
+                const cv::Mat img = scene.render(f, &fr.truth);
+                fr.grey = snapGrey(img);
+                fr.xy = fr.truth.points;
+                for (auto& p : fr.xy) p += cv::Point2d(rng.gaussian(jitter), rng.gaussian(jitter)) * (height / 540.0);
+                fr.rig = scene.rig();
+                fs.push_back(std::move(fr));
+            }
+            scenes.push_back(std::move(fs));
+        }
+        for (const auto& v : vs) {
+            std::printf("%-42s", v.name.c_str());
+            const auto snapper = Snapper::create(v.p);
+            double allMean = 0, allIn = 0;
+            int allN = 0;
+            for (const auto& fs : scenes) {
+                double mean = 0, in = 0;
+                int n = 0, fb = 0;
+                for (const auto& fr : fs)
+                    for (size_t i = 0; i < fr.rig.segments().size(); ++i) {
+                        const std::string& vis = fr.truth.visible[i];
+                        if (static_cast<double>(std::count(vis.begin(), vis.end(), '1')) < 0.9 * static_cast<double>(vis.size())) continue;
+                        const auto& sg = fr.rig.segments()[i];
+                        Poly path{fr.xy[sg.a], fr.xy[sg.b]};
+                        if (!v.chord) {
+                            const SegmentSnap s = snapper->snap(fr.grey, fr.xy[sg.a], fr.xy[sg.b]);
+                            path = s.path;
+                            fb += s.fallback;
+                        }
+                        const auto e = snaptest::curveError(path, fr.truth.curves[i]);
+                        mean += e.mean;
+                        in += e.within1;
+                        ++n;
+                    }
+                std::printf("  %5.3f %3.0f%% fb%2d", mean / n, 100 * in / n, fb);
+                allMean += mean;
+                allIn += in;
+                allN += n;
+            }
+            std::printf("  %5.3f %4.1f%% n%d\n", allMean / allN, 100 * allIn / allN, allN);
+        }
+    }
 }

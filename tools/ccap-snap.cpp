@@ -103,9 +103,7 @@ int main(int argc, char** argv) {
         const std::vector<std::string> channels = matteChannelNames(rig);
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
             if (!mattesDir.empty()) {
-                cv::Mat matte = renderMattes(f, rig, size, supersample), half;
-                matte.convertTo(half, CV_16F);
-                writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), half,
+                writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), renderMattes(f, rig, size, supersample, CV_16F),
                                  {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}}, channels);
             }
             if (!svgDir.empty()) {

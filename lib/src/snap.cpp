@@ -600,54 +600,97 @@ namespace {
 // even-odd on its own and the union of all polygons' spans is taken, so overlapping parts count
 // once. (cv::fillPoly also paints boundary pixels, which inflates areas by half a sample along
 // the perimeter.)
-cv::Mat coverageOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Size size, int S) {
+// Coverage inside @p box (pixels of the full image); the result is box-sized.
+cv::Mat coverageOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Rect box, int S) {
     CV_Assert(S >= 1 && S <= 16);
-    cv::Mat out(size, CV_32F, cv::Scalar(0));
-    double y0 = 1e300, y1 = -1e300;
-    for (const auto& poly : polygons)
+    cv::Mat out(box.size(), CV_32F, cv::Scalar(0));
+    if (box.area() == 0) return out;
+    const int W = box.width * S, R = box.height * S;
+    const cv::Point2d origin(box.x, box.y);
+    // Sample row v lies at y = (v + 0.5) / S - 0.5; an edge crosses it when y is in [ymin, ymax).
+    auto firstRowAtOrAbove = [S](double y) { return static_cast<int>(std::ceil((y + 0.5) * S - 0.5)); };
+    std::vector<std::vector<std::pair<int, int>>> spans(static_cast<size_t>(R));
+    std::vector<std::vector<double>> xs;
+    for (const auto& polyFull : polygons) {
+        if (polyFull.size() < 3) continue;
+        std::vector<cv::Point2d> poly(polyFull.size());
+        for (size_t i = 0; i < poly.size(); ++i) poly[i] = polyFull[i] - origin;
+        double y0 = poly[0].y, y1 = poly[0].y;
         for (const auto& p : poly) {
             y0 = std::min(y0, p.y);
             y1 = std::max(y1, p.y);
         }
-    if (y1 < y0) return out;
-    const int W = size.width * S;
-    const int v0 = std::max(0, static_cast<int>(std::floor((y0 + 0.5) * S - 0.5)));
-    const int v1 = std::min(size.height * S - 1, static_cast<int>(std::ceil((y1 + 0.5) * S - 0.5)));
-    const float w = 1.0f / static_cast<float>(S * S);
-    std::vector<double> xs;
-    std::vector<std::pair<int, int>> spans;
-    for (int v = v0; v <= v1; ++v) {
-        const double y = (v + 0.5) / S - 0.5;
-        spans.clear();
-        for (const auto& poly : polygons) {
-            if (poly.size() < 3) continue;
-            xs.clear();
-            for (size_t i = 0; i < poly.size(); ++i) {
-                const cv::Point2d& p = poly[i];
-                const cv::Point2d& q = poly[(i + 1) % poly.size()];
-                if ((p.y <= y) != (q.y <= y)) xs.push_back(p.x + (y - p.y) * (q.x - p.x) / (q.y - p.y));
-            }
-            std::sort(xs.begin(), xs.end());
-            for (size_t i = 0; i + 1 < xs.size(); i += 2) {
-                const int u0 = std::max(0, static_cast<int>(std::ceil((xs[i] + 0.5) * S - 0.5)));
-                const int u1 = std::min(W - 1, static_cast<int>(std::ceil((xs[i + 1] + 0.5) * S - 0.5)) - 1);
-                if (u1 >= u0) spans.emplace_back(u0, u1);
+        const int v0 = std::max(0, firstRowAtOrAbove(y0)), v1 = std::min(R - 1, firstRowAtOrAbove(y1) - 1);
+        if (v1 < v0) continue;
+        xs.assign(static_cast<size_t>(v1 - v0 + 1), {});
+        for (size_t i = 0; i < poly.size(); ++i) {
+            const cv::Point2d& p = poly[i];
+            const cv::Point2d& q = poly[(i + 1) % poly.size()];
+            if (p.y == q.y) continue;
+            const double lo = std::min(p.y, q.y), hi = std::max(p.y, q.y);
+            const int a = std::max(v0, firstRowAtOrAbove(lo)), b = std::min(v1, firstRowAtOrAbove(hi) - 1);
+            for (int v = a; v <= b; ++v) {
+                const double y = (v + 0.5) / S - 0.5;
+                xs[static_cast<size_t>(v - v0)].push_back(p.x + (y - p.y) * (q.x - p.x) / (q.y - p.y));
             }
         }
-        std::sort(spans.begin(), spans.end());
-        float* row = out.ptr<float>(v / S);
+        for (int v = v0; v <= v1; ++v) {
+            auto& row = xs[static_cast<size_t>(v - v0)];
+            std::sort(row.begin(), row.end());
+            for (size_t i = 0; i + 1 < row.size(); i += 2) {
+                const int u0 = std::max(0, firstRowAtOrAbove(row[i]));
+                const int u1 = std::min(W - 1, firstRowAtOrAbove(row[i + 1]) - 1);
+                if (u1 >= u0) spans[static_cast<size_t>(v)].emplace_back(u0, u1);
+            }
+        }
+    }
+    const float w = 1.0f / static_cast<float>(S * S);
+    for (int v = 0; v < R; ++v) {
+        auto& row = spans[static_cast<size_t>(v)];
+        if (row.empty()) continue;
+        std::sort(row.begin(), row.end());
+        float* dst = out.ptr<float>(v / S);
         int filledTo = -1;  // union of spans: never count a sample twice
-        for (const auto& [a, b] : spans) {
-            for (int u = std::max(a, filledTo + 1); u <= b; ++u) row[u / S] += w;
+        for (const auto& [a, b] : row) {
+            const int start = std::max(a, filledTo + 1);
+            if (start > b) continue;
+            // Whole pixels at once, partial ones sample by sample.
+            int u = start;
+            while (u <= b && u % S != 0) dst[u++ / S] += w;
+            while (u + S - 1 <= b) {
+                dst[u / S] += w * static_cast<float>(S);
+                u += S;
+            }
+            while (u <= b) dst[u++ / S] += w;
             filledTo = std::max(filledTo, b);
         }
     }
     return out;
 }
+cv::Rect boxOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Size size) {
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (const auto& poly : polygons) {
+        if (poly.size() < 3) continue;
+        for (const auto& p : poly) {
+            x0 = std::min(x0, p.x);
+            y0 = std::min(y0, p.y);
+            x1 = std::max(x1, p.x);
+            y1 = std::max(y1, p.y);
+        }
+    }
+    if (x1 < x0) return {};
+    // Pixel i spans [i - 0.5, i + 0.5].
+    const cv::Rect r(cv::Point(static_cast<int>(std::floor(x0 + 0.5)), static_cast<int>(std::floor(y0 + 0.5))),
+                     cv::Point(static_cast<int>(std::floor(x1 + 0.5)) + 1, static_cast<int>(std::floor(y1 + 0.5)) + 1));
+    return r & cv::Rect(0, 0, size.width, size.height);
+}
 }  // namespace
 
 cv::Mat renderCoverage(const std::vector<cv::Point2d>& polygon, cv::Size size, int supersample) {
-    return coverageOf({polygon}, size, supersample);
+    cv::Mat out(size, CV_32F, cv::Scalar(0));
+    const cv::Rect box = boxOf({polygon}, size);
+    if (box.area() > 0) coverageOf({polygon}, box, supersample).copyTo(out(box));
+    return out;
 }
 
 std::vector<std::string> matteChannelNames(const Rig& rig) {
@@ -656,13 +699,30 @@ std::vector<std::string> matteChannelNames(const Rig& rig) {
     return names;
 }
 
-cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample) {
+cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample, int depth) {
     CV_Assert(static_cast<int>(frame.outlines.size()) == rig.numParts());
-    std::vector<cv::Mat> channels;
-    channels.push_back(coverageOf(frame.outlines, size, supersample));
-    for (const auto& outline : frame.outlines) channels.push_back(coverageOf({outline}, size, supersample));
-    cv::Mat out;
-    cv::merge(channels, out);
+    CV_Assert(depth == CV_32F || depth == CV_16F);
+    const int n = 1 + rig.numParts();
+    cv::Mat out(size, CV_MAKETYPE(depth, n), cv::Scalar::all(0));
+    // Each channel is computed on its bounding box only and written into the interleaved matte.
+    auto put = [&](int channel, const std::vector<std::vector<cv::Point2d>>& polys) {
+        const cv::Rect box = boxOf(polys, size);
+        if (box.area() == 0) return;
+        const cv::Mat cov = coverageOf(polys, box, supersample);
+        for (int y = 0; y < box.height; ++y) {
+            const float* src = cov.ptr<float>(y);
+            const size_t at = static_cast<size_t>(box.x) * n + channel;
+            if (depth == CV_32F) {
+                float* dst = out.ptr<float>(box.y + y) + at;
+                for (int x = 0; x < box.width; ++x) dst[static_cast<size_t>(x) * n] = src[x];
+            } else {
+                cv::float16_t* dst = out.ptr<cv::float16_t>(box.y + y) + at;
+                for (int x = 0; x < box.width; ++x) dst[static_cast<size_t>(x) * n] = cv::float16_t(src[x]);
+            }
+        }
+    };
+    put(0, frame.outlines);
+    for (int p = 0; p < rig.numParts(); ++p) put(1 + p, {frame.outlines[p]});
     return out;
 }
 

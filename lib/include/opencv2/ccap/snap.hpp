@@ -114,8 +114,9 @@ per pixel (pixel centres at integer coordinates). */
 cv::Mat renderCoverage(const std::vector<cv::Point2d>& polygon, cv::Size size, int supersample = 4);
 /** @brief The matte of a frame: channel 0 is the union of all parts ("A"), then one channel per
 part in rig order ("<part>.A", the OpenEXR layer convention that Nuke reads as layer <part>,
-channel alpha). CV_32FC(1 + parts). */
-cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample = 4);
+channel alpha). CV_32FC(1 + parts), or half float with @p depth = CV_16F (what the EXR stores). */
+cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample = 4,
+                     int depth = CV_32F);
 std::vector<std::string> matteChannelNames(const Rig& rig);
 
 /** @brief The overlay of a frame: on the plate (BGR 8-bit), the solved polygon thin and grey, each
