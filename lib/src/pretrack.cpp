@@ -224,14 +224,27 @@ cv::Mat regionReplicated(const cv::Mat& img, cv::Rect r) {
 }  // namespace
 
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
-                             const std::vector<cv::Point2d>& targetPolygon) {
+                             const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight) {
     CV_Assert(source.type() == CV_8UC3 && sourcePolygon.size() == targetPolygon.size() && sourcePolygon.size() >= 3);
+    CV_Assert(ring >= 0);
     ColouredPolygon out;
-    const cv::Rect box = polygonBox(targetPolygon);
+    cv::Rect box = polygonBox(targetPolygon);
+    box = cv::Rect(box.x - ring, box.y - ring, box.width + 2 * ring, box.height + 2 * ring);
     out.origin = box.tl();
     out.centre = vertexMean(targetPolygon);
     out.mask = cv::Mat::zeros(box.size(), CV_8U);
     fillPolygon(out.mask, targetPolygon, out.origin);
+    cv::Mat band;
+    if (ring > 0) {
+        // The outline's ink belongs to the part: take a ring outside the polygon, and weight the band
+        // along the outline (inside and out) so flat fills of the same colour do not match as well.
+        const cv::Mat k = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * ring + 1, 2 * ring + 1));
+        cv::Mat grown, shrunk;
+        cv::dilate(out.mask, grown, k);
+        cv::erode(out.mask, shrunk, k);
+        band = grown & ~shrunk;
+        out.mask = grown;
+    }
     if (cv::countNonZero(out.mask) == 0) {
         // Sliver polygon: keep the pixel under its centre so the search still has something.
         const cv::Point c(int(std::lround(out.centre.x)) - box.x, int(std::lround(out.centre.y)) - box.y);
@@ -256,9 +269,12 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     cv::Mat sampled;
     cv::remap(source, sampled, mapx, mapy, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     // Inside the source polygon and the source image.
-    const cv::Rect sbox = polygonBox(sourcePolygon);
+    cv::Rect sbox = polygonBox(sourcePolygon);
+    sbox = cv::Rect(sbox.x - ring, sbox.y - ring, sbox.width + 2 * ring, sbox.height + 2 * ring);
     cv::Mat smask = cv::Mat::zeros(sbox.size(), CV_8U);
     fillPolygon(smask, sourcePolygon, sbox.tl());
+    if (ring > 0)
+        cv::dilate(smask, smask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * ring + 1, 2 * ring + 1)));
     cv::Mat inside(box.size(), CV_8U);
     for (int y = 0; y < box.height; ++y) {
         const float* mx = mapx.ptr<float>(y);
@@ -295,6 +311,9 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
                 if (out.mask.at<uchar>(y, x) && !inside.at<uchar>(y, x))
                     out.image.at<cv::Vec3b>(y, x) = out.image.at<cv::Vec3b>(where[size_t(labels.at<int>(y, x))]);
     }
+    out.mask.convertTo(out.weight, CV_32F, 1.0 / 255.0);
+    if (ring > 0 && edgeWeight != 1.0) out.weight.setTo(cv::Scalar(edgeWeight), band);
+    out.weightSum = cv::sum(out.weight.mul(out.weight))[0];
     return out;
 }
 
@@ -312,12 +331,13 @@ cv::Mat costMapAtShift(const cv::Mat& frame, const ColouredPolygon& t, cv::Point
     CV_Assert(frame.type() == CV_8UC3 && radius >= 0);
     const cv::Rect roi(t.origin.x + s0.x - radius, t.origin.y + s0.y - radius, t.image.cols + 2 * radius,
                        t.image.rows + 2 * radius);
-    cv::Mat region, tpl, mask, res;
+    cv::Mat region, tpl, res;
     regionReplicated(frame, roi).convertTo(region, CV_32F);
     t.image.convertTo(tpl, CV_32F);
-    t.mask.convertTo(mask, CV_32F, 1.0 / 255.0);
+    cv::Mat mask = t.weight;
+    if (mask.empty()) t.mask.convertTo(mask, CV_32F, 1.0 / 255.0);
     cv::matchTemplate(region, tpl, res, cv::TM_SQDIFF, mask);
-    res *= 1.0 / std::max(1, t.pixels);
+    res *= 1.0 / std::max(1.0, t.weight.empty() ? double(t.pixels) : t.weightSum);
     cv::max(res, 0.0, res);  // the FFT formulation leaves tiny negative round-off
     return res;
 }
@@ -626,6 +646,9 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
     const double H = d.frames[0].rows;
     const double sigma = params.priorSigma * H;
     const double step = params.angleStep * CV_PI / 180.0;
+    auto ringAt = [&](int level) {
+        return params.ring > 0 ? std::max(1, int(std::lround(params.ring * H / double(1 << level)))) : 0;
+    };
     tracks.assign(size_t(np), PartTrack{});
     std::vector<std::vector<Pose>> pose(static_cast<size_t>(np), std::vector<Pose>(static_cast<size_t>(n)));
     for (int j = 0; j < np; ++j) {
@@ -684,7 +707,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             for (int k = -K; k <= K; ++k) {
                 const double a = thetaPred + k * step;
                 const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
-                                                       polyToLevel(posed(target, a, interpC), level));
+                                                       polyToLevel(posed(target, a, interpC), level),
+                                                       ringAt(level), params.edgeWeight);
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
                     const cv::Point s0 = shiftFor(T, toLevel(aroundFull, level));
@@ -708,7 +732,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a}});
                 };
                 // Free search around the position predictions: every angle for a root, the predicted one for a limb.
-                if (pj < 0 || k == 0) scan(mid, radiusFull, std::max(1, params.candidates));
+                if (pj < 0 || k == 0) scan(mid, radiusFull, k == 0 ? std::max(1, params.candidates) : 1);
                 // A limb hangs from its parent's joint, give or take a little.
                 if (pj >= 0) scan(hungAt(a), params.jointSlack * H, 1);
             }
@@ -727,7 +751,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 best.cost = std::numeric_limits<double>::infinity();
                 for (double da : {-step / 3, 0.0, step / 3}) {
                     const double a = cc.pose.theta + da;
-                    const ColouredPolygon T = affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC));
+                    const ColouredPolygon T =
+                        affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC), ringAt(0), params.edgeWeight);
                     const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
                     if (r.cost < best.cost) best = {{r.centre, a}, r.cost};
                 }
@@ -786,8 +811,10 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             Node nd;
             nd.p = p;
             const Polygon q = posed(target, p.theta, vertexMean(target));
-            nd.costA = matchCost(d.frames[size_t(fi)], affineColour(d.frames[0], d.keyPolyA[size_t(j)], q), p.c);
-            nd.costB = matchCost(d.frames[size_t(fi)], affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q), p.c);
+            const int ring = std::max(0, int(std::lround(params.ring * H)));
+            nd.costA = matchCost(d.frames[size_t(fi)], affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight), p.c);
+            nd.costB = matchCost(d.frames[size_t(fi)],
+                                 affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight), p.c);
             nd.unary = std::min(nd.costA, nd.costB) / scale;
             nodes[size_t(fi)].push_back(nd);
         }
@@ -795,7 +822,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
     auto acc = [&](const Pose& a, const Pose& b, const Pose& c) {
         const cv::Point2d q = a.c - 2 * b.c + c.c;
         const double t = a.theta - 2 * b.theta + c.theta;
-        return params.accelerationWeight * (q.dot(q) / (sa * sa) + t * t / (sth * sth));
+        // Cauchy, not quadratic: cartoon motion has impacts (a landing, a snap), which must stay affordable.
+        return params.accelerationWeight * (std::log1p(q.dot(q) / (sa * sa)) + std::log1p(t * t / (sth * sth)));
     };
     // cost[fi][k][m]: best path ending with node k at fi-1 and node m at fi.
     std::vector<std::vector<std::vector<double>>> cost(static_cast<size_t>(n));

@@ -64,15 +64,21 @@ struct ColouredPolygon {
     cv::Point origin;    //!< image coordinates of image(0, 0)
     cv::Point2d centre;  //!< vertex mean of the polygon (paper's centre), image coordinates
     int pixels = 0;      //!< pixels inside the mask
+    cv::Mat weight;      //!< CV_32F matching weight per pixel (mask / 255, or heavier along the outline)
+    double weightSum = 0;//!< sum of squared weights: the cost normaliser
 };
 
 /** @brief Algorithm 1: colours @p target from @p source. T is fitted from the target polygon to the
 source polygon; each target pixel p takes the source colour at T p (bilinear) when T p lies inside
 the source polygon and inside the image; the remaining pixels take the colour of the nearest
 coloured pixel (cv::distanceTransform with DIST_LABEL_PIXEL). Both polygons have the same vertex
-count. */
+count.
+
+Beyond the paper (robust mode): @p ring > 0 grows both polygons by that many pixels, so the template
+holds the whole ink outline, and pixels within @p ring of the outline get weight @p edgeWeight in
+the search instead of 1. ring = 0 is Algorithm 1 exactly. */
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
-                             const std::vector<cv::Point2d>& targetPolygon);
+                             const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0);
 
 //! One position tried by the search.
 struct Match {
@@ -115,14 +121,16 @@ struct PretrackParams {
     double priorSigma = 0.08;       //!< spread of the motion prior as a fraction of the plate height
     double priorWeight = 0.25;      //!< weight of the motion prior against the normalised colour cost
     int candidates = 4;             //!< candidates kept per frame and direction for the reconciliation
-    double angleStep = 6.0;         //!< degrees between the turns tried at the coarse level
-    double angleRange = 36.0;       //!< a limb is tried turned up to this many degrees from its predicted turn
-    double rootAngleRange = 12.0;   //!< the same for parts without a parent (the torso)
+    double angleStep = 8.0;         //!< degrees between the turns tried at the coarse level
+    double angleRange = 72.0;       //!< a limb is tried turned up to this many degrees from its predicted turn
+    double rootAngleRange = 30.0;   //!< the same for parts without a parent (the torso)
     double angleSigma = 20.0;       //!< degrees: spread of the turn prior and scale of the turn acceleration
     double angleWeight = 0.15;      //!< weight of the turn prior
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
+    double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
+    double edgeWeight = 2.0;        //!< weight of the outline band against the fill
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
-    double accelerationWeight = 0.5;//!< weight of the acceleration penalty in the reconciliation
+    double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double flagBelow = 0.5;         //!< centres with confidence below this are flagged
 
