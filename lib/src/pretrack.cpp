@@ -637,7 +637,7 @@ is tried at a fan of angles around its predicted turn; a limb is hung from the j
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
 the parent's motion, standing still, the linear interpolation), all under a bounded motion prior. */
 void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, const RigInfo& rig, int levels,
-                    std::vector<PartTrack>& tracks) {
+                    int only, const std::vector<std::vector<Pose>>& settled, std::vector<PartTrack>& tracks) {
     const int n = d.sub.numFrames();
     const int np = int(rig.order.size());
     const int keyIdx = dir > 0 ? 0 : n - 1;
@@ -660,6 +660,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
         const int prev = fi - dir;
         const cv::Mat& frame = d.frames[size_t(fi)];
         for (int j : rig.order) {
+            if (only >= 0 && j != only) continue;
             const Polygon& target = d.interp[size_t(fi)][size_t(j)];
             const cv::Point2d interpC = vertexMean(target);
             const Pose last = pose[size_t(j)][size_t(prev)];
@@ -676,10 +677,11 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             const int pj = rig.parent[size_t(j)];
             cv::Point2d joint, jointRel;
             if (pj >= 0) {
-                const cv::Point2d pm = pose[size_t(pj)][size_t(fi)].c - pose[size_t(pj)][size_t(prev)].c;
+                // The parent as reconciled from both keys when it is settled, else as this track found it.
+                const auto& pp = settled[size_t(pj)].empty() ? pose[size_t(pj)] : settled[size_t(pj)];
+                const cv::Point2d pm = pp[size_t(fi)].c - pp[size_t(prev)].c;
                 hyps.push_back(last.c + pm);
-                const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pose[size_t(pj)][size_t(fi)].theta,
-                                                pose[size_t(pj)][size_t(fi)].c);
+                const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c);
                 joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
                 jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
             }
@@ -772,6 +774,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
 
 struct Reconciled {
     cv::Point2d centre;
+    double theta = 0;
     double cost = 0;
     int fromKey = 0;
     double confidence = 0;
@@ -864,6 +867,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];
         Reconciled r;
         r.centre = nd.p.c;
+        r.theta = nd.p.theta;
         r.cost = std::min(nd.costA, nd.costB);
         r.fromKey = nd.costA <= nd.costB ? d.sub.firstKey : d.sub.lastKey;
         // Confidence: both directions found the same place, the colours match, and no other
@@ -985,16 +989,23 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 }
             });
         } else {
-            std::array<std::vector<PartTrack>, 2> tracks;
-            cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
-                for (int k = r.start; k < r.end; ++k)
-                    trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, tracks[size_t(k)]);
-            });
+            // Parts in rig order; each is tracked from both keys and reconciled before its children,
+            // which then hang from where it settled.
             std::vector<std::vector<Reconciled>> perPart(static_cast<size_t>(np));
-            cv::parallel_for_(cv::Range(0, np), [&](const cv::Range& r) {
-                for (int j = r.start; j < r.end; ++j)
-                    perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params);
-            });
+            std::vector<std::vector<Pose>> settled(static_cast<size_t>(np));
+            for (int j : rig.order) {
+                std::array<std::vector<PartTrack>, 2> tracks;
+                cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+                    for (int k = r.start; k < r.end; ++k)
+                        trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, j, settled, tracks[size_t(k)]);
+                });
+                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params);
+                auto& sp = settled[size_t(j)];
+                sp.resize(size_t(n));
+                sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};
+                sp[size_t(n - 1)] = {vertexMean(d.keyPolyB[size_t(j)]), 0.0};
+                for (int i = 1; i < n - 1; ++i) sp[size_t(i)] = {perPart[size_t(j)][size_t(i)].centre, perPart[size_t(j)][size_t(i)].theta};
+            }
             for (int i = 1; i < n - 1; ++i)
                 for (int j = 0; j < np; ++j) result[size_t(i)][size_t(j)] = perPart[size_t(j)][size_t(i)];
             report(n - 2, "keys " + std::to_string(sub.firstKey) + "-" + std::to_string(sub.lastKey));
