@@ -27,3 +27,8 @@ add_test(NAME consumer_find_package
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-work -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
+
+# Host-plugin tests (Blender add-on, Nuke logic), see tests/plugins/CMakeLists.txt.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/plugins/CMakeLists.txt)
+  add_subdirectory(plugins)
+endif()

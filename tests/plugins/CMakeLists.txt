@@ -1,0 +1,33 @@
+# Host-plugin tests (plugins/blender, plugins/nuke). A fixture makes a tiny shot with the built tools
+# (ccap-synth -> label -> pretrack -> solve -> snap); the Blender test imports its SNAPPED/SOLVED
+# files headless and runs the re-solve loop, the Nuke test checks the pure-Python conversion layer.
+set(CCAP_PLUGIN_SHOT ${CMAKE_CURRENT_BINARY_DIR}/tiny-shot)
+
+add_test(NAME plugins_tiny_shot
+  COMMAND ${CMAKE_COMMAND} -DTOOLS=$<TARGET_FILE_DIR:ccap-label> -DOUT=${CCAP_PLUGIN_SHOT}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/make_tiny_shot.cmake)
+set_tests_properties(plugins_tiny_shot PROPERTIES FIXTURES_SETUP ccap_plugin_shot TIMEOUT 300)
+
+find_program(BLENDER blender)
+if(BLENDER)
+  message(STATUS "Blender add-on test: ${BLENDER}")
+  add_test(NAME plugins_blender_import
+    COMMAND ${BLENDER} --background --factory-startup --python-exit-code 1
+            --python ${CMAKE_CURRENT_SOURCE_DIR}/test_blender_import.py --
+            ${CCAP_PLUGIN_SHOT}/snapped.json ${CCAP_PLUGIN_SHOT}/solved.json
+            --out ${CMAKE_CURRENT_BINARY_DIR}/blender-out --tools $<TARGET_FILE_DIR:ccap-label>)
+  set_tests_properties(plugins_blender_import PROPERTIES FIXTURES_REQUIRED ccap_plugin_shot TIMEOUT 300
+    FAIL_REGULAR_EXPRESSION "FAIL ")
+else()
+  message(STATUS "Blender not found: the Blender add-on test (plugins_blender_import) is skipped")
+endif()
+
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME plugins_nuke_logic
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_nuke_logic.py
+            ${CCAP_PLUGIN_SHOT}/snapped.json $<TARGET_FILE_DIR:ccap-label>)
+  set_tests_properties(plugins_nuke_logic PROPERTIES FIXTURES_REQUIRED ccap_plugin_shot TIMEOUT 120)
+else()
+  message(STATUS "python3 not found: the Nuke plug-in logic test (plugins_nuke_logic) is skipped")
+endif()
