@@ -88,7 +88,8 @@ def _gp_material(name, rgb):
     if mat is None or mat.grease_pencil is None:
         mat = bpy.data.materials.new(name)
         bpy.data.materials.create_gpencil_data(mat)
-    mat.grease_pencil.color = (rgb[0], rgb[1], rgb[2], 1.0)
+    lin = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in rgb]  # Blender colours are linear
+    mat.grease_pencil.color = (lin[0], lin[1], lin[2], 1.0)
     mat.grease_pencil.show_fill = False
     return mat
 
@@ -102,8 +103,8 @@ def build_snapped(context, path, data, scale=0.01, camera=True, background=True,
 
     gp = bpy.data.grease_pencils.new("ccap " + stem)
     gp.stroke_depth_order = "2D"
-    # Legacy GP strokes are line_width / 1000 world units thick at pixel_factor 1.
-    line_width = max(1, int(round(line_px * scale * 1000.0)))
+    # Legacy GP strokes (world-space thickness) are line_width / 1000 object units thick: object units are pixels.
+    line_width = max(1, int(round(line_px * 1000.0)))
     ob = bpy.data.objects.new("ccap " + stem + " outlines", gp)
     ob.parent = root
     _link(context, ob, col)
