@@ -22,6 +22,15 @@ from mathutils import Vector
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.normpath(os.path.join(HERE, "..", "..", "plugins", "blender")))
+sys.path.insert(0, HERE)
+import mini_schema  # noqa: E402
+
+SCHEMAS = os.path.normpath(os.path.join(HERE, "..", "..", "data", "schema"))
+
+
+def schema(kind):
+    with open(os.path.join(SCHEMAS, kind + ".schema.json")) as f:
+        return json.load(f)
 
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
 if len(argv) < 2:
@@ -70,6 +79,9 @@ def main():
 
     snapped = json.load(open(SNAPPED))
     solved = json.load(open(SOLVED))
+    mini_schema.validate(snapped, schema("snapped"))
+    mini_schema.validate(solved, schema("solved"))
+    check(True, "input files conform to their schemas")
     shot = json.load(open(cf.resolve(SOLVED, solved["shot"])))
     W, H = snapped["image"]["width"], snapped["image"]["height"]
     sframes = sorted(int(k) for k in snapped["frames"])
@@ -196,7 +208,14 @@ def main():
     pins_path = os.path.join(OUT, "pins.json")
     check(bpy.ops.export_scene.ccap_pins(filepath=pins_path) == {"FINISHED"}, "export PINS finished")
     doc = json.load(open(pins_path))
+    mini_schema.validate(doc, schema("pins"))                # data/schema/pins.schema.json
     cf.check_pins_semantics(doc, solved, shot, pins_path)   # raises on a key frame, unknown point, duplicate...
+    try:
+        mini_schema.validate({"ccap": "pins", "version": 1, "pins": [{"frame": F, "point": -1, "xy": [0, 0]}]},
+                             schema("pins"))
+        check(False, "schema check refuses a negative point")
+    except ValueError as e:
+        check("/pins/0/point" in str(e), "schema check refuses a negative point (%s)" % e)
     check(doc["ccap"] == "pins" and doc["version"] == 1, "PINS.json kind and version")
     prev = cf.previous_pins(solved)
     got = {(p_["frame"], p_["point"]): tuple(p_["xy"]) for p_ in doc["pins"]}

@@ -16,7 +16,9 @@ import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.normpath(os.path.join(HERE, "..", "..", "plugins", "nuke")))
+sys.path.insert(0, HERE)
 import ccap_nuke as cn  # noqa: E402
+import mini_schema  # noqa: E402
 
 REAL_SNAPPED = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else None
 TOOLS = sys.argv[2] if len(sys.argv) > 2 else None
@@ -112,6 +114,8 @@ class TinyRoto(unittest.TestCase):
     def setUp(self):
         self.dir = tempfile.mkdtemp(prefix="ccap-nuke-")
         self.snapped, self.shot, self.xy, self.H = tiny_files(self.dir)
+        # The hand-made fixture is a valid SNAPPED.json.
+        mini_schema.validate(self.snapped, load(os.path.join(HERE, "..", "..", "data", "schema", "snapped.schema.json")))
 
     def tearDown(self):
         shutil.rmtree(self.dir)
@@ -194,6 +198,7 @@ class RealFiles(unittest.TestCase):
     def test_real_snapped(self):
         path = REAL_SNAPPED
         snapped, shapes = cn.load_roto_shapes(path)
+        mini_schema.validate(snapped, load(os.path.join(HERE, "..", "..", "data", "schema", "snapped.schema.json")))
         shot = cn.read_json(cn.resolve(path, snapped["shot"]), ["shot"])
         solved = load(cn.resolve(path, snapped["solved"]))
         H = snapped["image"]["height"]
