@@ -190,6 +190,30 @@ class CCAP_OT_resolve(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class CCAP_PT_panel(bpy.types.Panel):
+    """3D View sidebar > ccap: the loop's buttons and what is loaded."""
+    bl_label = "ccap"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "ccap"
+
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        col.operator(CCAP_OT_import.bl_idname, text="Import SNAPPED/SOLVED", icon="IMPORT")
+        col.operator(CCAP_OT_export_pins.bl_idname, text="Export PINS", icon="EXPORT")
+        col.operator(CCAP_OT_resolve.bl_idname, text="Re-solve with Pins", icon="FILE_REFRESH")
+        try:
+            root = scene.find_solved_root(context)
+        except ccapfile.CcapInputError:
+            return
+        box = self.layout.box()
+        box.label(text=os.path.basename(root["ccap_file"]))
+        box.label(text="%d x %d px, keys %s" % (root["ccap_width"], root["ccap_height"],
+                                              ", ".join(str(k) for k in root.get("ccap_keys", []))))
+        if root.get("ccap_pins"):
+            box.label(text="pins: " + os.path.basename(root["ccap_pins"]))
+
+
 def _menu_import(self, context):
     self.layout.operator(CCAP_OT_import.bl_idname, text="ccap SNAPPED/SOLVED (.json)")
 
@@ -202,7 +226,7 @@ def _menu_object(self, context):
     self.layout.operator(CCAP_OT_resolve.bl_idname)
 
 
-_classes = (CcapPreferences, CCAP_OT_import, CCAP_OT_export_pins, CCAP_OT_resolve)
+_classes = (CcapPreferences, CCAP_OT_import, CCAP_OT_export_pins, CCAP_OT_resolve, CCAP_PT_panel)
 
 
 def register():
