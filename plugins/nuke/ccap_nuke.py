@@ -301,12 +301,13 @@ def _nuke():
 
 
 def _vec2(x, y):
-    nuke = _nuke()
+    """A key position for AnimControlPoint.addPositionKey: the curve library's CVec2
+    (nuke.curvelib from Nuke 14, _curvelib before)."""
     try:
-        return nuke.math.Vector2(x, y)
-    except AttributeError:  # older Nuke: the curve library's own vector
-        import _curvelib
-        return _curvelib.CVec2(x, y)
+        from nuke import curvelib
+    except ImportError:
+        import _curvelib as curvelib
+    return curvelib.CVec2(x, y)
 
 
 def create_roto(snapped_path, spacing=4.0, node_class="Roto", node=None):
