@@ -193,6 +193,109 @@ class TinyRoto(unittest.TestCase):
                          [tools + "/ccap-snap", "solved.json", "-o", "s.json", "--mattes", "m"])
 
 
+class FakeNuke(unittest.TestCase):
+    """The Nuke layer against a stand-in 'nuke' module that records calls. This checks our side
+    (which calls, with what values); it says nothing about real Nuke, which is untested."""
+
+    def setUp(self):
+        import types
+        self.dir = tempfile.mkdtemp(prefix="ccap-nuke-")
+        self.snapped, self.shot, self.xy, self.H = tiny_files(self.dir)
+        self.log = log = {"formats": [], "reads": []}
+
+        class Knob:
+            def __init__(self):
+                self.v = None
+
+            def setValue(self, v):
+                self.v = v
+
+            def value(self):
+                return self.v
+
+        class Layer(list):
+            pass
+
+        class Curves:
+            def __init__(self):
+                self.rootLayer = Layer()
+                self.changes = 0
+
+            def changed(self):
+                self.changes += 1
+
+        class Node(dict):
+            def __init__(self, cls, **kw):
+                super().__init__(format=Knob(), label=Knob(), curves=Curves())
+                self.cls, self.kw = cls, kw
+
+            def knobs(self):
+                return self
+
+            def setName(self, n):
+                self.name = n
+
+        class Anim:
+            def __init__(self):
+                self.keys = {}
+
+            def addPositionKey(self, t, v):
+                self.keys[t] = (v.x, v.y)
+
+        class SCP:
+            def __init__(self, x, y):
+                self.center = Anim()
+                self.xy = (x, y)
+
+        class Shape(list):
+            def __init__(self, curves):
+                super().__init__()
+
+        class CVec2:
+            def __init__(self, x, y):
+                self.x, self.y = x, y
+
+        nuke = types.ModuleType("nuke")
+        nuke.createNode = lambda cls, inpanel=True: Node(cls)
+        nuke.addFormat = log["formats"].append
+        nuke.nodes = types.SimpleNamespace(Read=lambda **kw: log["reads"].append(kw) or Node("Read", **kw))
+        rp = types.ModuleType("nuke.rotopaint")
+        rp.Shape, rp.ShapeControlPoint = Shape, SCP
+        cl = types.ModuleType("nuke.curvelib")
+        cl.CVec2 = CVec2
+        nuke.rotopaint, nuke.curvelib = rp, cl
+        self.saved = {k: sys.modules.get(k) for k in ("nuke", "nuke.rotopaint", "nuke.curvelib")}
+        sys.modules.update({"nuke": nuke, "nuke.rotopaint": rp, "nuke.curvelib": cl})
+
+    def tearDown(self):
+        for k, v in self.saved.items():
+            if v is None:
+                sys.modules.pop(k, None)
+            else:
+                sys.modules[k] = v
+        shutil.rmtree(self.dir)
+
+    def test_create_roto(self):
+        path = os.path.join(self.dir, "snapped.json")
+        node = cn.create_roto(path, spacing=2.0)
+        _, shapes = cn.load_roto_shapes(path, spacing=2.0)
+        self.assertEqual(self.log["formats"], ["40 40 1 ccap_40x40"])
+        self.assertEqual(node["format"].value(), "ccap_40x40")
+        layer = node["curves"].rootLayer
+        self.assertEqual([s.name for s in layer], ["left", "right"])
+        for shape, want in zip(layer, shapes):
+            self.assertEqual(len(shape), want["count"])
+            for i, cp in enumerate(shape):
+                self.assertEqual(cp.center.keys, {f: tuple(want["frames"][f][i]) for f in want["frames"]})
+        self.assertEqual(node["curves"].changes, 1)
+
+    def test_create_reads(self):
+        path = os.path.join(self.dir, "snapped.json")
+        cn.create_reads(path)
+        self.assertEqual(self.log["reads"], [{"file": os.path.join(self.dir, "p.%04d.png"), "first": 1001, "last": 1002,
+                                              "origfirst": 1001, "origlast": 1002}])
+
+
 class RealFiles(unittest.TestCase):
     @unittest.skipUnless(REAL_SNAPPED, "no SNAPPED.json given")
     def test_real_snapped(self):
