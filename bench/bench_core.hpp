@@ -1,0 +1,118 @@
+// What the benchmark measures and the baselines it compares against (bench/, not the library):
+// error statistics against the generator's ground truth, the point-tracker and dense-flow
+// baselines, and a child-process runner with wall time and peak memory.
+#ifndef CCAP_BENCH_CORE_HPP
+#define CCAP_BENCH_CORE_HPP
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include <opencv2/ccap/rig.hpp>
+#include <opencv2/ccap/shot.hpp>
+#include <opencv2/ccap/synth.hpp>
+
+namespace ccap_bench {
+
+using cv::ccap::Positions;
+
+// ------------------------------------------------------------------------------------------------
+// Metrics
+
+//! Mean, 95th percentile (nearest rank) and maximum of a sample; all 0 for an empty one.
+struct ErrorStats {
+    int count = 0;
+    double mean = 0, p95 = 0, max = 0;
+};
+ErrorStats errorStats(std::vector<double> values);
+
+//! Intermediate frames of the truth: every frame strictly between its first and last key that is not a key.
+std::vector<int> intermediateFrames(const cv::ccap::GroundTruth& truth);
+
+//! Per-point distance to the truth on the intermediate frames present in @p result (frame-major order).
+std::vector<double> pointErrors(const cv::ccap::GroundTruth& truth, const std::map<int, Positions>& result);
+
+/** @brief Distance of a point to an open polyline (segments between consecutive vertices). A single
+vertex is a point; an empty polyline gives +inf. */
+double distanceToPolyline(cv::Point2d p, const std::vector<cv::Point2d>& polyline);
+
+//! Length-weighted distance of one curve to another: what "contour error" averages.
+struct CurveDistance {
+    double length = 0;        //!< arc length of the measured curve, px
+    double weightedSum = 0;   //!< integral of the distance along it (px * px)
+    double withinLength = 0;  //!< length of it lying within the tolerance of the reference
+    double max = 0;           //!< largest sampled distance
+};
+/** @brief Samples @p curve at most @p step px apart along its arc length (midpoint rule) and measures
+each sample's distance to @p reference. */
+CurveDistance curveDistance(const std::vector<cv::Point2d>& curve, const std::vector<cv::Point2d>& reference,
+                            double tolerance = 1.0, double step = 0.25);
+
+struct ContourStats {
+    double mean = 0;       //!< length-weighted mean distance from result curves to the true drawn curves, px
+    double within = 0;     //!< share of result curve length within the tolerance (0..1)
+    double max = 0;
+    double length = 0;     //!< total result curve length measured
+    int segments = 0;
+};
+/** @brief Contour error over intermediate frames: each segment's result curve (from @p curves, per
+frame per segment in Rig::segments() order) against the same segment's true drawn curve. */
+ContourStats contourStats(const cv::ccap::GroundTruth& truth,
+                          const std::map<int, std::vector<std::vector<cv::Point2d>>>& curves,
+                          double tolerance = 1.0);
+//! The polygon itself as curves (each segment its chord), for unsnapped results.
+std::map<int, std::vector<std::vector<cv::Point2d>>> chordCurves(const cv::ccap::Rig& rig,
+                                                                 const std::map<int, Positions>& result);
+
+//! Least-squares exponent b of y = a x^b over pairs with x, y > 0 (0 if fewer than two).
+double fitPowerExponent(const std::vector<double>& x, const std::vector<double>& y);
+
+//! Median (0 for an empty sample).
+double median(std::vector<double> v);
+
+// ------------------------------------------------------------------------------------------------
+// Baselines: what a user would pick instead of ccap. Each returns positions for every frame of
+// every subsequence (keys exactly as labelled).
+
+//! Grey frames (CV_8U) by frame number, loaded on demand.
+using GreyLoader = std::function<cv::Mat(int frame)>;
+
+//! Linear interpolation between the enclosing keys.
+std::map<int, Positions> linearBaseline(const cv::ccap::Shot& shot);
+
+struct LkParams {
+    int window = 0;     //!< LK window side; 0: 31 px at 540 lines, odd, scaled with the plate height
+    int levels = -1;    //!< pyramid levels; -1: 3 at 540 lines, +1 per doubling
+};
+/** @brief cv::calcOpticalFlowPyrLK: each subsequence's points tracked frame to frame forward from
+its first key and backward from its last, blended linearly in time (weight of the forward track
+1 at the first key, 0 at the last). A point LK loses keeps its last position. */
+std::map<int, Positions> lkBaseline(const cv::ccap::Shot& shot, const GreyLoader& grey, const LkParams& params = {});
+
+/** @brief cv::DISOpticalFlow (PRESET_MEDIUM) dense flow between consecutive frames, points moved by
+the bilinearly sampled flow, forward and backward blended as lkBaseline. */
+std::map<int, Positions> disBaseline(const cv::ccap::Shot& shot, const GreyLoader& grey);
+
+// ------------------------------------------------------------------------------------------------
+// Child processes
+
+struct RunResult {
+    int exitCode = -1;      //!< exit status, or 128 + signal when killed
+    bool signalled = false;
+    double seconds = 0;     //!< wall clock
+    double peakMiB = 0;     //!< ru_maxrss of the child (wait4), MiB
+    std::string log;        //!< file holding its stdout and stderr
+    std::string command;    //!< for the record
+};
+/** @brief Runs argv[0] with the arguments, stdout and stderr appended to @p logFile, and waits.
+Peak memory is that child's own (wait4), not the maximum over all children. */
+RunResult runProcess(const std::vector<std::string>& argv, const std::string& logFile);
+//! Last line of a log file (the tools print their one-line error last).
+std::string lastLine(const std::string& file);
+
+}  // namespace ccap_bench
+
+#endif

@@ -1,0 +1,1234 @@
+// ccap-bench: the whole pipeline on synthetic shots with exact ground truth, against the baselines a
+// user would pick instead; accuracy, the paper's user-effort measure, speed against the decode floor,
+// memory and solve scaling. Writes docs/benchmarks.md and bench/results/*.json (docs/benchmarks.md
+// explains every number).
+#include "bench_core.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include <sys/utsname.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/files.hpp>
+#include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/ccap/render.hpp>
+#include <opencv2/ccap/sequence.hpp>
+#include <opencv2/ccap/shot.hpp>
+#include <opencv2/ccap/snap.hpp>
+#include <opencv2/ccap/solver.hpp>
+#include <opencv2/ccap/synth.hpp>
+
+namespace fs = std::filesystem;
+using namespace cv::ccap;
+using namespace ccap_bench;
+
+namespace {
+
+// ------------------------------------------------------------------------------------------------
+// Options and bookkeeping
+
+struct Options {
+    std::string toolsDir = CCAP_BENCH_TOOLS_DIR;
+    std::string kernels = CCAP_BENCH_KERNELS;
+    std::string sourceDir = CCAP_BENCH_SOURCE_DIR;
+    std::string work;
+    std::string markdown;
+    std::string jsonDir;
+    bool quick = false;
+    int threads = 2;
+    int repeats = 0;          // 0: 3 (full) or 1 (quick)
+    double tau = 2.0, radius = 5.0;  // at 540 lines
+    int userRounds = 0;       // 0: 8 (full) or 4 (quick)
+    double userBudget = 0.2;  // pins at most this share of the intermediate points
+    std::string userPolicy = "worst";
+    std::vector<std::string> userPaperShots = {"easy"};
+    bool speed = true, scaling = true, runKernels = true;
+    std::vector<std::string> only;
+    std::vector<std::string> missing;  // tools (or ccap-bench-kernels) that did not build
+};
+
+Options g;
+bool g_failed = false;
+
+struct ShotSpec {
+    std::string name, preset;
+    int frames = 12;
+    uint64_t seed = 1;
+    int width = 960, height = 540;
+    bool middleKey = false;
+};
+
+std::string fmt(double v, int prec = 2) {
+    if (!std::isfinite(v)) return "-";
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(prec) << v;
+    return s.str();
+}
+
+std::string isoNow() {
+    std::time_t t = std::time(nullptr);
+    char buf[64];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+    return buf;
+}
+
+std::string shell(const std::string& cmd) {
+    std::string out;
+    if (FILE* p = popen(cmd.c_str(), "r")) {
+        char buf[512];
+        while (fgets(buf, sizeof buf, p)) out += buf;
+        pclose(p);
+    }
+    while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+    return out;
+}
+
+double loadAverage() {
+    std::ifstream in("/proc/loadavg");
+    double l = 0;
+    in >> l;
+    return l;
+}
+
+Json machineJson() {
+    utsname u{};
+    uname(&u);
+    std::string cpu = shell("grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//'");
+    std::string mem = shell("grep -m1 MemTotal /proc/meminfo | awk '{printf \"%.1f GiB\", $2/1048576}'");
+    return Json{{"host", u.nodename},
+                {"os", std::string(u.sysname) + " " + u.release},
+                {"cpu", cpu},
+                {"cores", std::thread::hardware_concurrency()},
+                {"memory", mem}};
+}
+
+void progress(const std::string& msg) { std::cerr << "ccap-bench: " << msg << std::endl; }
+
+double secondsSince(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// ------------------------------------------------------------------------------------------------
+// Stage runs
+
+//! One run of a stage tool: the measure and whether its output passed the validator.
+struct StageRun {
+    std::string stage;
+    bool ok = false;
+    std::string error;  // first failure: exit status + last log line, or the validator's message
+    RunResult run;
+};
+
+std::string tool(const std::string& name) { return (fs::path(g.toolsDir) / name).string(); }
+
+/** Runs a stage tool and validates what it wrote with @p validate (a cv::ccap read*File call). A crash,
+a non-zero exit or a rejected file marks the whole benchmark failed. */
+StageRun runStage(const std::string& stage, std::vector<std::string> argv, const std::string& log,
+                  const std::function<void()>& validate) {
+    StageRun s;
+    s.stage = stage;
+    argv.insert(argv.begin(), tool(stage));
+    argv.push_back("-q");
+    argv.push_back("-j");
+    argv.push_back(std::to_string(g.threads));
+    if (std::find(g.missing.begin(), g.missing.end(), stage) != g.missing.end()) {
+        s.error = "missing: " + stage + " does not build at this commit";
+        g_failed = true;
+        return s;
+    }
+    if (!fs::exists(argv[0])) {
+        s.error = "missing: " + argv[0] + " not built";
+        g_failed = true;
+        return s;
+    }
+    s.run = runProcess(argv, log);
+    if (s.run.exitCode != 0) {
+        s.error = (s.run.signalled ? "crashed (signal " + std::to_string(s.run.exitCode - 128) + ")"
+                                   : "exit " + std::to_string(s.run.exitCode)) +
+                  ": " + lastLine(log);
+        g_failed = true;
+        return s;
+    }
+    try {
+        validate();
+        s.ok = true;
+    } catch (const std::exception& e) {
+        s.error = std::string("output rejected by the validator: ") + e.what();
+        g_failed = true;
+    }
+    return s;
+}
+
+Json stageJson(const StageRun& s, int frames) {
+    Json j{{"stage", s.stage}, {"ok", s.ok}, {"seconds", s.run.seconds}, {"peakMiB", s.run.peakMiB}};
+    if (frames > 0) j["secondsPerFrame"] = s.run.seconds / frames;
+    if (!s.error.empty()) j["error"] = s.error;
+    return j;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Shots
+
+struct ShotFiles {
+    ShotSpec spec;
+    std::string dir, rig, truthPath, shot;
+    GroundTruth truth;
+    Shot shotData;
+    bool labelled = false;
+    int frames = 0;
+    double generateSeconds = 0;
+};
+
+SynthParams paramsOf(const ShotSpec& s) {
+    SynthParams p = synthPreset(s.preset);
+    p.width = s.width;
+    p.height = s.height;
+    p.frames = s.frames;
+    p.seed = s.seed;
+    p.middleKey = s.middleKey;
+    return p;
+}
+
+ShotFiles generate(const ShotSpec& spec, const std::string& dir) {
+    ShotFiles f;
+    f.spec = spec;
+    f.dir = dir;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const auto t0 = std::chrono::steady_clock::now();
+    SynthShot shot = generateShot(paramsOf(spec));
+    writeSynthShot(shot, dir);
+    f.generateSeconds = secondsSince(t0);
+    f.rig = (fs::path(dir) / "rig.json").string();
+    f.truthPath = (fs::path(dir) / "groundtruth.json").string();
+    f.shot = (fs::path(dir) / "shot.json").string();
+    f.truth = readGroundTruthFile(f.truthPath);
+    f.frames = f.truth.lastFrame - f.truth.firstFrame + 1;
+    return f;
+}
+
+//! Median per-frame time of decoding every plate (the floor), over @p repeats passes.
+double decodeFloor(const ShotFiles& s, int repeats) {
+    PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
+    std::vector<double> perFrame;
+    for (int r = 0; r < std::max(1, repeats); ++r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int f = s.truth.firstFrame; f <= s.truth.lastFrame; ++f) {
+            cv::Mat m = seq.readWorking(f);
+            CV_Assert(!m.empty());
+        }
+        perFrame.push_back(secondsSince(t0) / s.frames);
+    }
+    return median(perFrame);
+}
+
+// ------------------------------------------------------------------------------------------------
+// Methods
+
+struct MethodResult {
+    std::string method;
+    bool ok = false;
+    std::string error;
+    std::map<int, Positions> positions;
+    std::map<int, std::vector<std::vector<cv::Point2d>>> snapped;
+    ErrorStats points;
+    ContourStats contour, chord;
+    double seconds = 0;  // in-process baselines: their own time
+    std::vector<StageRun> stages;
+    Json user;           // simulated-user report, ccap + user only
+};
+
+std::map<int, Positions> solvedPositions(const Solved& s) {
+    std::map<int, Positions> m;
+    for (const auto& [f, sf] : s.frames) m[f] = sf.xy;
+    return m;
+}
+
+std::map<int, std::vector<std::vector<cv::Point2d>>> snappedCurves(const Snapped& s) {
+    std::map<int, std::vector<std::vector<cv::Point2d>>> m;
+    for (const auto& [f, sf] : s.frames) {
+        auto& v = m[f];
+        for (const auto& seg : sf.segments) v.push_back(seg.path);
+    }
+    return m;
+}
+
+//! Writes positions of a baseline as a SOLVED.json ccap-snap can read.
+void writeBaselineSolved(const std::string& path, const ShotFiles& s, const std::string& method,
+                         const std::map<int, Positions>& pos) {
+    Solved out;
+    out.shotPath = fs::absolute(s.shot).string();
+    out.options = Json{{"baseline", method}};
+    for (const Subsequence& sub : s.shotData.subsequences()) {
+        SubsequenceReport r;
+        r.index = sub.index;
+        r.firstKey = sub.firstKey;
+        r.lastKey = sub.lastKey;
+        r.termination = "baseline";
+        out.subsequences.push_back(r);
+    }
+    for (const auto& [f, xy] : pos) {
+        SolvedFrame sf;
+        sf.xy = xy;
+        sf.state.assign(xy.size(), s.shotData.isKey(f) ? PointState::Key : PointState::Solved);
+        out.frames[f] = sf;
+    }
+    writeSolvedFile(path, out);
+}
+
+//! Runs ccap-snap on a SOLVED.json and scores the curves; fills @p m.
+void snapAndScore(MethodResult& m, const ShotFiles& s, const std::string& solvedPath, const std::string& dir,
+                  const std::string& log) {
+    const std::string out = (fs::path(dir) / "snapped.json").string();
+    Snapped sn;
+    StageRun st = runStage("ccap-snap", {solvedPath, "-o", out}, log, [&] { sn = readSnappedFile(out); });
+    m.stages.push_back(st);
+    if (!st.ok) {
+        m.ok = false;
+        m.error = "ccap-snap " + st.error;
+        return;
+    }
+    m.snapped = snappedCurves(sn);
+    m.contour = contourStats(s.truth, m.snapped);
+}
+
+void scorePositions(MethodResult& m, const ShotFiles& s) {
+    m.points = errorStats(pointErrors(s.truth, m.positions));
+    m.chord = contourStats(s.truth, chordCurves(s.truth.rig, m.positions));
+}
+
+//! Baselines in-process (timed), then snapped by the real ccap-snap.
+MethodResult runBaseline(const std::string& method, ShotFiles& s, const GreyLoader& grey) {
+    MethodResult m;
+    m.method = method;
+    const std::string dir = (fs::path(s.dir) / method).string();
+    fs::create_directories(dir);
+    try {
+        const auto t0 = std::chrono::steady_clock::now();
+        if (method == "linear") m.positions = linearBaseline(s.shotData);
+        else if (method == "lk") m.positions = lkBaseline(s.shotData, grey);
+        else m.positions = disBaseline(s.shotData, grey);
+        m.seconds = secondsSince(t0);
+        const std::string solved = (fs::path(dir) / "solved.json").string();
+        writeBaselineSolved(solved, s, method, m.positions);
+        readSolvedFile(solved);  // our own file must pass the validator too
+        m.ok = true;
+        scorePositions(m, s);
+        snapAndScore(m, s, solved, dir, (fs::path(dir) / "log.txt").string());
+    } catch (const std::exception& e) {
+        m.ok = false;
+        m.error = e.what();
+        g_failed = true;
+    }
+    return m;
+}
+
+struct PipelineOut {
+    std::string dir, centers, fields, solved;
+    bool solvedOk = false;
+};
+
+/** label (once per shot) + pretrack + solve + snap for a ccap configuration ("ccap": the tools'
+defaults, "ccap-paper": --mode paper and --energy paper). Repeats re-run each stage on the same inputs
+for the timing median (outputs are byte-identical by contract). */
+MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, PipelineOut& po, bool snap = true) {
+    MethodResult m;
+    m.method = config;
+    po.dir = (fs::path(s.dir) / config).string();
+    fs::create_directories(po.dir);
+    const std::string log = (fs::path(po.dir) / "log.txt").string();
+    po.centers = (fs::path(po.dir) / "centers.json").string();
+    po.fields = (fs::path(po.dir) / "fields").string();
+    po.solved = (fs::path(po.dir) / "solved.json").string();
+    const bool paper = config == "ccap-paper";
+
+    auto repeat = [&](const std::string& stage, const std::vector<std::string>& args, const std::function<void()>& v) {
+        StageRun best;
+        std::vector<double> secs;
+        double peak = 0;
+        for (int r = 0; r < std::max(1, repeats); ++r) {
+            StageRun st = runStage(stage, args, log, v);
+            if (!st.ok) return st;
+            secs.push_back(st.run.seconds);
+            peak = std::max(peak, st.run.peakMiB);
+            best = st;
+        }
+        best.run.seconds = median(secs);
+        best.run.peakMiB = peak;
+        return best;
+    };
+
+    if (!s.labelled) {
+        StageRun st = repeat("ccap-label", {s.rig, "-o", s.shot}, [&] { s.shotData = readShotFile(s.shot); });
+        m.stages.push_back(st);
+        if (!st.ok) {
+            m.error = "ccap-label " + st.error;
+            return m;
+        }
+        s.labelled = true;
+    }
+    std::vector<std::string> pre = {s.shot, "-o", po.centers, "--fields", po.fields};
+    if (paper) pre.insert(pre.end(), {"--mode", "paper"});
+    StageRun st = repeat("ccap-pretrack", pre, [&] { readCentersFile(po.centers, s.shotData); });
+    m.stages.push_back(st);
+    if (!st.ok) {
+        m.error = "ccap-pretrack " + st.error;
+        return m;
+    }
+    std::vector<std::string> sol = {s.shot, "--centers", po.centers, "--fields", po.fields, "-o", po.solved};
+    if (paper) sol.insert(sol.end(), {"--energy", "paper"});
+    Solved solved;
+    st = repeat("ccap-solve", sol, [&] { solved = readSolvedFile(po.solved); });
+    m.stages.push_back(st);
+    if (!st.ok) {
+        m.error = "ccap-solve " + st.error;
+        return m;
+    }
+    po.solvedOk = true;
+    m.ok = true;
+    m.positions = solvedPositions(solved);
+    scorePositions(m, s);
+    if (snap) snapAndScore(m, s, po.solved, po.dir, log);
+    return m;
+}
+
+// ------------------------------------------------------------------------------------------------
+// The simulated user (paper Table 1; policy in docs/benchmarks.md)
+
+MethodResult simulateUser(const std::string& config, ShotFiles& s, const PipelineOut& po) {
+    MethodResult m;
+    m.method = config + " + user";
+    const double scale = s.truth.imageSize.height / 540.0;
+    const double tau = g.tau * scale, radius = g.radius * scale;
+    const std::string dir = (fs::path(s.dir) / (config + "-user")).string();
+    fs::create_directories(dir);
+    const std::string log = (fs::path(dir) / "log.txt").string();
+    const std::vector<int> inter = intermediateFrames(s.truth);
+    const int np = s.truth.rig.numPoints();
+    const int total = np * static_cast<int>(inter.size());
+    const int pinBudget = std::max(1, static_cast<int>(std::floor(g.userBudget * total)));
+    const int maxRounds = g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 5);
+    const int perRound = g.userPolicy == "single" ? 1 : static_cast<int>(inter.size());
+
+    Json report{{"tau", tau}, {"r", radius}, {"policy", g.userPolicy}, {"pinBudget", pinBudget},
+                {"roundBudget", maxRounds}, {"intermediatePoints", total}};
+    try {
+        // Step 1: centres more than r from the true centre go onto it, as a person drags them.
+        Centers centres = readCentersFile(po.centers, s.shotData);
+        int moved = 0;
+        for (auto& [f, parts] : centres.frames) {
+            const auto& truthCentres = s.truth.at(f).centres;
+            for (size_t j = 0; j < parts.size(); ++j)
+                if (cv::norm(parts[j].xy - truthCentres[j]) > radius) {
+                    parts[j].xy = truthCentres[j];
+                    parts[j].edited = true;
+                    ++moved;
+                }
+        }
+        const std::string centersPath = (fs::path(dir) / "centers.json").string();
+        writeCentersFile(centersPath, centres);
+        readCentersFile(centersPath, s.shotData);
+
+        int solves = 0;
+        std::string current = po.solved;
+        double solveSeconds = 0;
+        auto solve = [&](const std::vector<std::string>& extra) {
+            const std::string out = (fs::path(dir) / ("solved." + std::to_string(solves) + ".json")).string();
+            std::vector<std::string> args = {s.shot, "--centers", centersPath, "--fields", po.fields, "-o", out};
+            if (config == "ccap-paper") args.insert(args.end(), {"--energy", "paper"});
+            args.insert(args.end(), extra.begin(), extra.end());
+            StageRun st = runStage("ccap-solve", args, log, [&] { readSolvedFile(out); });
+            m.stages.push_back(st);
+            if (!st.ok) throw std::runtime_error("ccap-solve " + st.error);
+            solveSeconds += st.run.seconds;
+            ++solves;
+            current = out;
+        };
+        if (moved > 0) solve({});
+
+        // Step 2: pin the worst points onto the truth and re-solve from the last result.
+        std::vector<Pin> pins;
+        std::set<std::pair<int, int>> pinned;
+        bool converged = false;
+        const std::string pinsPath = (fs::path(dir) / "pins.json").string();
+        int rounds = 0;
+        Json trajectory = Json::array();
+        double ratioLoose = -1;  // effort when every point was first within 2 tau
+        for (;;) {
+            const Solved cur = readSolvedFile(current);
+            {
+                std::map<int, Positions> pos = solvedPositions(cur);
+                const ErrorStats es = errorStats(pointErrors(s.truth, pos));
+                const int effort = moved + static_cast<int>(pins.size());
+                trajectory.push_back({{"resolves", solves}, {"centres", moved}, {"pins", static_cast<int>(pins.size())},
+                                      {"mean", es.mean}, {"p95", es.p95}, {"max", es.max}});
+                if (ratioLoose < 0 && es.max <= 2 * tau) ratioLoose = total > 0 ? double(effort) / total : 0.0;
+            }
+            struct Cand {
+                double err;
+                int frame, point;
+            };
+            std::vector<Cand> cands;
+            for (int f : inter) {
+                const Positions& xy = cur.frames.at(f).xy;
+                const Positions& gt = s.truth.at(f).points;
+                for (int i = 0; i < np; ++i) {
+                    const double e = cv::norm(xy[size_t(i)] - gt[size_t(i)]);
+                    if (e > tau && !pinned.count({f, i})) cands.push_back({e, f, i});
+                }
+            }
+            if (cands.empty()) {
+                converged = true;
+                break;
+            }
+            if (rounds >= maxRounds || static_cast<int>(pins.size()) >= pinBudget) break;
+            std::sort(cands.begin(), cands.end(), [](const Cand& a, const Cand& b) {
+                return a.err != b.err ? a.err > b.err : (a.frame != b.frame ? a.frame < b.frame : a.point < b.point);
+            });
+            // "single": the one worst point per re-solve. "worst": the worst points of the whole shot,
+            // as many as there are intermediate frames, skipping a point already picked this round
+            // within 2 frames (one pin drags that point's neighbours in time along).
+            std::vector<std::pair<int, int>> picked;
+            for (const Cand& c : cands) {
+                if (static_cast<int>(pins.size()) >= pinBudget || static_cast<int>(picked.size()) >= perRound) break;
+                bool near = false;
+                for (const auto& [pf, pp] : picked)
+                    if (pp == c.point && std::abs(pf - c.frame) <= 2) near = true;
+                if (near) continue;
+                picked.push_back({c.frame, c.point});
+                pinned.insert({c.frame, c.point});
+                Pin p;
+                p.frame = c.frame;
+                p.point = c.point;
+                p.xy = s.truth.at(c.frame).points[size_t(c.point)];
+                pins.push_back(p);
+            }
+            writePinsFile(pinsPath, pins);
+            readPinsFile(pinsPath, s.shotData);
+            solve({"--pins", pinsPath, "--init", current});
+            ++rounds;
+        }
+        m.ok = true;
+        m.positions = solvedPositions(readSolvedFile(current));
+        scorePositions(m, s);
+        int above = 0;
+        for (double e : pointErrors(s.truth, m.positions))
+            if (e > tau) ++above;
+        report["centresAdjusted"] = moved;
+        report["pointsAdjusted"] = static_cast<int>(pins.size());
+        report["ratio"] = total > 0 ? double(moved + static_cast<int>(pins.size())) / total : 0.0;
+        report["resolves"] = solves;
+        report["rounds"] = rounds;
+        report["converged"] = converged;
+        report["pointsAboveTau"] = above;
+        report["solveSeconds"] = solveSeconds;
+        report["ratioMaxWithin2Tau"] = ratioLoose;
+        report["trajectory"] = trajectory;
+        m.user = report;
+        snapAndScore(m, s, current, dir, log);
+    } catch (const std::exception& e) {
+        m.ok = false;
+        m.error = e.what();
+        m.user = report;
+        g_failed = true;
+    }
+    return m;
+}
+
+Json methodJson(const MethodResult& m, int frames) {
+    Json j{{"method", m.method}, {"ok", m.ok}};
+    if (!m.error.empty()) j["error"] = m.error;
+    if (m.ok) {
+        j["points"] = {{"count", m.points.count}, {"mean", m.points.mean}, {"p95", m.points.p95}, {"max", m.points.max}};
+        j["contour"] = {{"mean", m.contour.mean}, {"within1px", m.contour.within}, {"max", m.contour.max},
+                        {"length", m.contour.length}, {"segments", m.contour.segments}};
+        j["polygon"] = {{"mean", m.chord.mean}, {"within1px", m.chord.within}};
+    }
+    if (m.seconds > 0) j["seconds"] = m.seconds;
+    Json st = Json::array();
+    for (const auto& s : m.stages) st.push_back(stageJson(s, frames));
+    j["stages"] = st;
+    if (!m.user.is_null()) j["user"] = m.user;
+    return j;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Pictures: every method on one intermediate frame, truth curves in thin white.
+
+void comparisonSheet(const ShotFiles& s, const std::vector<MethodResult>& methods, const std::string& path) {
+    const std::vector<int> inter = intermediateFrames(s.truth);
+    if (inter.empty()) return;
+    const int f = inter[inter.size() / 2];
+    PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
+    const cv::Mat plate = seq.readWorking(f);
+    const GroundTruthFrame& gt = s.truth.at(f);
+    // Crop to the character (true points plus a margin) so the curves can be read.
+    cv::Rect2d box = cv::boundingRect(std::vector<cv::Point2f>(gt.points.begin(), gt.points.end()));
+    const double margin = 0.08 * plate.rows;
+    cv::Rect crop(cv::Point(static_cast<int>(box.x - margin), static_cast<int>(box.y - margin)),
+                  cv::Point(static_cast<int>(box.br().x + margin), static_cast<int>(box.br().y + margin)));
+    crop &= cv::Rect(0, 0, plate.cols, plate.rows);
+    std::vector<cv::Mat> tiles;
+    std::vector<std::string> captions;
+    for (const MethodResult& m : methods) {
+        if (!m.ok || !m.positions.count(f)) continue;
+        cv::Mat c = plate.clone();
+        for (const auto& curve : gt.curves) drawPolyline(c, curve, false, cv::Scalar(255, 255, 255), 3);
+        OverlayStyle style;
+        style.pointIndices = false;
+        style.partNames = false;
+        if (m.snapped.count(f)) {
+            const auto& segs = m.snapped.at(f);
+            for (size_t k = 0; k < segs.size(); ++k) {
+                const int part = s.truth.rig.segments()[k].parts.front();
+                drawPolyline(c, segs[k], false, partColour(part), 1.5);
+            }
+        } else {
+            drawRig(c, s.truth.rig, m.positions.at(f), style);
+        }
+        const Positions& xy = m.positions.at(f);
+        for (size_t i = 0; i < xy.size(); ++i) {
+            const bool bad = cv::norm(xy[i] - gt.points[i]) > g.tau * s.truth.imageSize.height / 540.0;
+            drawMarker(c, xy[i], bad ? Marker::Cross : Marker::Dot, bad ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 160, 0),
+                       bad ? 7 : 4, 1.5);
+        }
+        cv::Mat tile = c(crop).clone();
+        drawTitle(tile, m.method);
+        tiles.push_back(tile);
+        captions.push_back(m.method + "  pts " + fmt(m.points.mean) + " px, contour " + fmt(m.contour.mean) + " px");
+    }
+    if (!tiles.empty()) writeImageAtomic(path, contactSheet(tiles, captions, 4, 360));
+}
+
+// ------------------------------------------------------------------------------------------------
+// Solve scaling: fields straight from Canny without a prefilter and the true centres, so that only
+// ccap-solve is measured; the problem grows by copying the rig (points) or by longer shots (frames).
+
+struct ScalePoint {
+    std::string axis;
+    int copies = 1, frames = 0, points = 0, unknowns = 0;
+    double seconds = 0;
+    int iterations = 0;
+    bool ok = false;
+    std::string error;
+};
+
+ScalePoint scaleRun(const std::string& axis, int frames, int copies, const std::string& dir, int width, int height,
+                    int maxIterations) {
+    ScalePoint sp;
+    sp.axis = axis;
+    sp.copies = copies;
+    sp.frames = frames;
+    try {
+        fs::remove_all(dir);
+        fs::create_directories(dir);
+        SynthParams p = synthPreset("easy");
+        p.width = width;
+        p.height = height;
+        p.frames = frames;
+        p.seed = 31;
+        SynthShot shot = generateShot(p);
+        writeSynthShot(shot, dir);
+        // RIG.json with the rig copied: parts and points renamed, the same key positions.
+        RigLabels lab = shot.labels();
+        lab.path = (fs::path(dir) / "rig.json").string();
+        const int np = lab.rig.numPoints();
+        std::vector<std::string> names;
+        std::vector<Part> parts;
+        for (int c = 0; c < copies; ++c) {
+            for (int i = 0; i < np; ++i) names.push_back(lab.rig.pointNames()[size_t(i)] + "#" + std::to_string(c));
+            for (const Part& pt : lab.rig.parts()) {
+                Part q;
+                q.name = pt.name + "#" + std::to_string(c);
+                for (int v : pt.points) q.points.push_back(v + c * np);
+                parts.push_back(q);
+            }
+        }
+        std::map<int, Positions> keyPos;
+        for (const auto& [k, xy] : lab.positions) {
+            Positions all;
+            for (int c = 0; c < copies; ++c) all.insert(all.end(), xy.begin(), xy.end());
+            keyPos[k] = all;
+        }
+        lab.rig = Rig(names, parts, lab.path);
+        lab.positions = keyPos;
+        writeJsonAtomic(lab.path, rigToJson(lab));
+        const std::string shotPath = (fs::path(dir) / "shot.json").string();
+        const std::string log = (fs::path(dir) / "log.txt").string();
+        Shot sh;
+        StageRun st = runStage("ccap-label", {lab.path, "-o", shotPath}, log, [&] { sh = readShotFile(shotPath); });
+        if (!st.ok) throw std::runtime_error("ccap-label " + st.error);
+        const std::string fields = (fs::path(dir) / "fields").string();
+        fs::create_directories(fields);
+        EdgeParams ep;
+        ep.prefilter = Prefilter::None;
+        for (int f = shot.firstFrame(); f <= shot.lastFrame(); ++f) {
+            const cv::Mat& plate = shot.plates[size_t(f - shot.firstFrame())];
+            writeDistanceField(distanceFieldPath(fields, f), l1DistanceField(detectEdges(plate, ep)), edgeParamsMetadata(ep));
+        }
+        Centers cs;
+        cs.shotPath = fs::absolute(shotPath).string();
+        cs.fieldsDir = fs::absolute(fields).string();
+        cs.mode = "truth";
+        for (const Part& pt : sh.rig.parts()) cs.partNames.push_back(pt.name);
+        for (int f = sh.firstFrame; f <= sh.lastFrame; ++f) {
+            if (sh.isKey(f)) continue;
+            std::vector<PartCenter> v;
+            for (int c = 0; c < copies; ++c)
+                for (const cv::Point2d& tc : shot.truth.at(f).centres) {
+                    PartCenter pc;
+                    pc.xy = pc.pretracked = tc;
+                    v.push_back(pc);
+                }
+            cs.frames[f] = v;
+        }
+        const std::string centers = (fs::path(dir) / "centers.json").string();
+        writeCentersFile(centers, cs);
+        const std::string out = (fs::path(dir) / "solved.json").string();
+        Solved solved;
+        // One thread: the problem is one subsequence, solved by one single-threaded Ceres problem anyway.
+        const int keep = g.threads;
+        g.threads = 1;
+        st = runStage("ccap-solve",
+                      {shotPath, "--centers", centers, "--fields", fields, "-o", out, "--max-iterations",
+                       std::to_string(maxIterations)},
+                      log, [&] { solved = readSolvedFile(out); });
+        g.threads = keep;
+        if (!st.ok) throw std::runtime_error("ccap-solve " + st.error);
+        sp.seconds = st.run.seconds;
+        for (const auto& r : solved.subsequences) sp.iterations += r.iterations;
+        sp.points = sh.rig.numPoints();
+        sp.unknowns = 2 * sp.points * (frames - 2);
+        sp.ok = true;
+    } catch (const std::exception& e) {
+        sp.error = e.what();
+        g_failed = true;
+    }
+    return sp;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Google Benchmark kernels (a separate executable, run as a child; results parsed from its JSON).
+
+Json runKernels(const std::string& dir) {
+    if (!fs::exists(g.kernels) ||
+        std::find(g.missing.begin(), g.missing.end(), "ccap-bench-kernels") != g.missing.end()) {
+        g_failed = true;
+        return Json{{"error", "missing: ccap-bench-kernels not built"}};
+    }
+    const std::string out = (fs::path(dir) / "kernels.json").string();
+    RunResult r = runProcess({g.kernels, "--benchmark_out=" + out, "--benchmark_out_format=json",
+                              std::string("--benchmark_min_time=") + (g.quick ? "0.05" : "0.3")},
+                             (fs::path(dir) / "kernels.log").string());
+    if (r.exitCode != 0) {
+        g_failed = true;
+        return Json{{"error", "exit " + std::to_string(r.exitCode) + ": " + lastLine(r.log)}};
+    }
+    std::ifstream in(out);
+    Json j = Json::parse(in, nullptr, false);
+    if (j.is_discarded()) return Json{{"error", "unreadable " + out}};
+    Json list = Json::array();
+    for (const auto& b : j.value("benchmarks", Json::array()))
+        list.push_back({{"name", b.value("name", "")},
+                        {"realTime", b.value("real_time", 0.0)},
+                        {"cpuTime", b.value("cpu_time", 0.0)},
+                        {"unit", b.value("time_unit", "ns")},
+                        {"iterations", b.value("iterations", 0)},
+                        {"label", b.value("label", "")}});
+    return Json{{"benchmarks", list}, {"context", j.value("context", Json::object())}};
+}
+
+// ------------------------------------------------------------------------------------------------
+// Report
+
+struct ShotReport {
+    ShotFiles files;
+    double decode = 0;  // s/frame
+    std::vector<MethodResult> methods;
+    Json json;
+};
+
+const std::vector<std::string> kStages = {"ccap-label", "ccap-pretrack", "ccap-solve", "ccap-snap"};
+
+std::string statusCell(const MethodResult& m) {
+    std::string e = m.error;
+    for (char& c : e)
+        if (c == '|' || c == '\n') c = ' ';
+    if (e.size() > 90) e = e.substr(0, 87) + "...";
+    return "**broken**: " + e;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"ccap-bench: accuracy, user effort and speed of the ccap pipeline on synthetic shots"};
+    app.add_flag("--quick", g.quick, "A small subset: 3 shots, no 4K, short scaling (a few minutes)");
+    app.add_option("--tools", g.toolsDir, "Folder of the ccap-* tools")->capture_default_str();
+    app.add_option("--kernels", g.kernels, "The ccap-bench-kernels executable")->capture_default_str();
+    app.add_option("--source", g.sourceDir, "Source tree (for the commit)")->capture_default_str();
+    app.add_option("--work", g.work, "Scratch folder for shots and outputs (default: <build>/bench-work)");
+    app.add_option("--markdown", g.markdown, "Markdown report to write (default: <source>/docs/benchmarks.md; quick: <work>/benchmarks-quick.md)");
+    app.add_option("--results", g.jsonDir, "Folder for the JSON results (default: <source>/bench/results)");
+    app.add_option("-j,--threads", g.threads, "-j passed to every stage")->capture_default_str();
+    app.add_option("--repeats", g.repeats, "Runs per timed stage, median reported (default 3, quick 1)");
+    app.add_option("--tau", g.tau, "Simulated user: pin tolerance, px at 540 lines")->capture_default_str();
+    app.add_option("--radius", g.radius, "Simulated user: centre tolerance r, px at 540 lines")->capture_default_str();
+    app.add_option("--user-rounds", g.userRounds, "Simulated user: pin rounds at most (default 5, quick 3)");
+    app.add_option("--user-budget", g.userBudget, "Simulated user: pins at most this share of intermediate points")
+        ->capture_default_str();
+    app.add_option("--user-policy", g.userPolicy,
+                   "worst (the worst points, one per intermediate frame's worth, per round) or single (one per round)")
+        ->check(CLI::IsMember({"worst", "single"}))
+        ->capture_default_str();
+    app.add_option("--user-paper", g.userPaperShots, "Shots on which the simulated user also runs on the paper mode")
+        ->capture_default_str();
+    app.add_flag("!--no-speed", g.speed, "Skip the 1080p/2160p speed runs");
+    app.add_flag("!--no-scaling", g.scaling, "Skip the solve scaling runs");
+    app.add_flag("!--no-kernels", g.runKernels, "Skip the Google Benchmark kernels");
+    app.add_option("--only", g.only, "Run only these shots (names)");
+    app.add_option("--missing", g.missing, "Tools that did not build (reported as missing, not run)");
+    CLI11_PARSE(app, argc, argv);
+
+    if (g.work.empty()) g.work = (fs::path(g.toolsDir).parent_path() / "bench-work").string();
+    // A quick run is a smoke test: it never replaces the committed report.
+    if (g.markdown.empty())
+        g.markdown = g.quick ? (fs::path(g.work) / "benchmarks-quick.md").string()
+                             : (fs::path(g.sourceDir) / "docs" / "benchmarks.md").string();
+    if (g.jsonDir.empty()) g.jsonDir = (fs::path(g.sourceDir) / "bench" / "results").string();
+    if (g.repeats <= 0) g.repeats = g.quick ? 1 : 3;
+    fs::create_directories(g.work);
+    cv::setNumThreads(g.threads);
+    const auto tStart = std::chrono::steady_clock::now();
+    const double loadStart = loadAverage();
+
+    // The shots: six kinds and a middle-key shot at 960x540 (accuracy and speed), the same at
+    // 1920x1080 (speed) and one at 3840x2160 (speed).
+    std::vector<ShotSpec> shots = {
+        {"easy", "easy", 12, 101},          {"fast", "fast", 12, 102},     {"occlusion", "occlusion", 16, 103},
+        {"clutter", "clutter", 12, 104},    {"noisy", "noisy", 12, 105},   {"nonhuman", "nonhuman", 16, 106},
+        {"midkey", "sample", 24, 107, 960, 540, true},
+    };
+    if (g.quick) shots = {shots[0], shots[2], shots[6]};
+    if (!g.only.empty()) {
+        std::vector<ShotSpec> keep;
+        for (const auto& s : shots)
+            if (std::find(g.only.begin(), g.only.end(), s.name) != g.only.end()) keep.push_back(s);
+        shots = keep;
+    }
+
+    Json results;
+    results["ccap"] = "bench";
+    results["version"] = 1;
+    const std::string commit = shell("git -C '" + g.sourceDir + "' rev-parse --short HEAD");
+    const bool dirty = !shell("git -C '" + g.sourceDir + "' status --porcelain --untracked-files=no").empty();
+    results["commit"] = commit + (dirty ? "+dirty" : "");
+    results["date"] = isoNow();
+    results["machine"] = machineJson();
+    results["options"] = {{"quick", g.quick}, {"threads", g.threads}, {"repeats", g.repeats}, {"tau540", g.tau},
+                          {"r540", g.radius}, {"userPolicy", g.userPolicy}, {"userBudget", g.userBudget},
+                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 5)}};
+
+    // ---- accuracy at 960x540 --------------------------------------------------------------------
+    std::vector<ShotReport> reports;
+    std::map<std::string, std::vector<Json>> speedRuns;  // resolution -> per-run stage timings
+    for (const ShotSpec& spec : shots) {
+        ShotReport rep;
+        progress("shot " + spec.name + " (" + spec.preset + ", " + std::to_string(spec.frames) + " frames)");
+        try {
+            rep.files = generate(spec, (fs::path(g.work) / "540" / spec.name).string());
+        } catch (const std::exception& e) {
+            progress(std::string("generator failed: ") + e.what());
+            g_failed = true;
+            continue;
+        }
+        ShotFiles& s = rep.files;
+        PipelineOut ccapOut, paperOut;
+        // Timing repeats on the first shot only (the median), single runs elsewhere.
+        const int reps = &spec == &shots.front() ? g.repeats : 1;
+        rep.decode = decodeFloor(s, std::max(reps, 3));
+        rep.methods.push_back(runCcap("ccap", s, reps, ccapOut));
+        if (!s.labelled) {
+            reports.push_back(rep);
+            continue;
+        }
+        rep.methods.push_back(runCcap("ccap-paper", s, 1, paperOut));
+        if (ccapOut.solvedOk) {
+            progress("  simulated user on ccap");
+            rep.methods.push_back(simulateUser("ccap", s, ccapOut));
+        }
+        if (paperOut.solvedOk &&
+            std::find(g.userPaperShots.begin(), g.userPaperShots.end(), spec.name) != g.userPaperShots.end()) {
+            progress("  simulated user on ccap-paper");
+            rep.methods.push_back(simulateUser("ccap-paper", s, paperOut));
+        }
+        // Baselines.
+        PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
+        std::map<int, cv::Mat> greys;
+        for (int f = s.truth.firstFrame; f <= s.truth.lastFrame; ++f) {
+            cv::Mat gr;
+            cv::cvtColor(seq.readWorking(f), gr, cv::COLOR_BGR2GRAY);
+            greys[f] = gr;
+        }
+        GreyLoader grey = [&](int f) { return greys.at(f); };
+        for (const char* b : {"linear", "lk", "dis"}) rep.methods.push_back(runBaseline(b, s, grey));
+        try {
+            comparisonSheet(s, rep.methods, (fs::path(s.dir) / "compare.png").string());
+        } catch (const std::exception& e) {
+            progress(std::string("comparison sheet: ") + e.what());
+        }
+        rep.json = {{"name", spec.name}, {"preset", spec.preset}, {"seed", spec.seed}, {"frames", s.frames},
+                    {"size", {spec.width, spec.height}}, {"keys", s.truth.keys},
+                    {"points", s.truth.rig.numPoints()}, {"parts", s.truth.rig.numParts()},
+                    {"intermediatePoints", s.truth.rig.numPoints() * static_cast<int>(intermediateFrames(s.truth).size())},
+                    {"decodeSecondsPerFrame", rep.decode}, {"generateSeconds", s.generateSeconds}};
+        const MotionStats ms = motionStats(s.truth);
+        rep.json["motion"] = {{"meanStep", ms.meanStep}, {"p95Step", ms.p95Step}, {"maxStep", ms.maxStep}};
+        Json mj = Json::array();
+        for (const auto& m : rep.methods) mj.push_back(methodJson(m, s.frames));
+        rep.json["methods"] = mj;
+        // Speed record of the default pipeline at this size.
+        for (const auto& m : rep.methods)
+            if (m.method == "ccap")
+                for (const auto& st : m.stages)
+                    speedRuns["960x540"].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
+                                                    {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
+                                                    {"decode", rep.decode}, {"error", st.error}});
+        reports.push_back(rep);
+        progress("  done, " + fmt(secondsSince(tStart), 0) + " s so far");
+    }
+
+    // ---- speed at 1920x1080 and 3840x2160 -------------------------------------------------------
+    if (g.speed) {
+        std::vector<ShotSpec> big;
+        // To fit the run in ~20 minutes on 2 cores: two of the shots at 1080p, and a 6-frame version
+        // of the first at 2160p (docs/benchmarks.md says so).
+        for (ShotSpec s : shots) {
+            if (s.name != "easy" && s.name != "nonhuman") continue;
+            s.width = 1920;
+            s.height = 1080;
+            big.push_back(s);
+        }
+        if (g.quick && big.size() > 1) big.resize(1);
+        if (!g.quick && !shots.empty()) {
+            ShotSpec u = shots.front();
+            u.width = 3840;
+            u.height = 2160;
+            u.frames = 6;
+            big.push_back(u);
+        }
+        for (const ShotSpec& spec : big) {
+            const std::string res = std::to_string(spec.width) + "x" + std::to_string(spec.height);
+            progress("speed " + spec.name + " at " + res);
+            try {
+                ShotFiles s = generate(spec, (fs::path(g.work) / std::to_string(spec.height) / spec.name).string());
+                const int reps = 1;
+                const double decode = decodeFloor(s, 3);
+                PipelineOut po;
+                MethodResult m = runCcap("ccap", s, reps, po);
+                for (const auto& st : m.stages)
+                    speedRuns[res].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
+                                              {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
+                                              {"decode", decode}, {"error", st.error}});
+                if (m.ok) {
+                    speedRuns[res].back()["pointsMean"] = m.points.mean;
+                }
+            } catch (const std::exception& e) {
+                progress(std::string("speed run failed: ") + e.what());
+                g_failed = true;
+            }
+            progress("  " + fmt(secondsSince(tStart), 0) + " s so far");
+        }
+    }
+
+    // ---- solve scaling ---------------------------------------------------------------------------
+    std::vector<ScalePoint> scale;
+    if (g.scaling) {
+        const std::vector<int> copies = g.quick ? std::vector<int>{1, 2} : std::vector<int>{1, 3, 10};
+        const std::vector<int> lengths = g.quick ? std::vector<int>{16, 32} : std::vector<int>{16, 50, 200};
+        const int maxIt = 20;
+        for (int c : copies) {
+            progress("scaling: " + std::to_string(c) + "x points");
+            scale.push_back(scaleRun("points", 16, c, (fs::path(g.work) / "scale" / ("p" + std::to_string(c))).string(),
+                                     480, 270, maxIt));
+        }
+        for (int n : lengths) {
+            progress("scaling: " + std::to_string(n) + " frames");
+            scale.push_back(scaleRun("frames", n, 1, (fs::path(g.work) / "scale" / ("f" + std::to_string(n))).string(),
+                                     480, 270, maxIt));
+        }
+    }
+
+    Json kernels;
+    if (g.runKernels) {
+        progress("kernels");
+        kernels = runKernels(g.work);
+    }
+
+    // ---- tables -----------------------------------------------------------------------------------
+    std::ostringstream md;
+    const double loadEnd = loadAverage();
+    md << "# Benchmarks\n\n"
+       << "Generated by `bench/run" << (g.quick ? " --quick" : "") << "` (ccap-bench); do not edit by hand. "
+       << "Commit `" << results["commit"].get<std::string>() << "`, " << results["date"].get<std::string>() << ", "
+       << results["machine"]["cpu"].get<std::string>() << " (" << std::thread::hardware_concurrency() << " cores, "
+       << results["machine"]["memory"].get<std::string>() << "), load average " << fmt(loadStart, 1) << " at start, "
+       << fmt(loadEnd, 1) << " at end; stages run with `-j " << g.threads << "`, " << g.repeats
+       << " run(s) per timed stage (median). Raw numbers: `bench/results/latest.json`. "
+       << "How each number is measured: [below](#what-is-measured).\n\n";
+
+    // Accuracy, one row per shot and method.
+    md << "## Accuracy on intermediate frames (960x540)\n\n"
+       << "Control-point error against the true positions, and contour error of the snapped curves "
+          "(ccap-snap run on every method's points) against the true drawn curves. "
+          "`user` columns: the simulated user's effort (paper Table 1 ratio) and re-solves.\n\n"
+       << "| shot | points (interm.) | method | pt mean | pt p95 | pt max | contour mean | within 1 px | polygon mean | user ratio | re-solves |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    std::map<std::string, std::vector<double>> pooledPts;
+    std::map<std::string, std::array<double, 3>> pooledContour;  // weighted sum, within length, length
+    std::vector<std::string> methodOrder;
+    for (const ShotReport& r : reports) {
+        const int ip = r.files.truth.rig.numPoints() * static_cast<int>(intermediateFrames(r.files.truth).size());
+        for (const MethodResult& m : r.methods) {
+            if (std::find(methodOrder.begin(), methodOrder.end(), m.method) == methodOrder.end())
+                methodOrder.push_back(m.method);
+            md << "| " << r.files.spec.name << " | " << r.files.truth.rig.numPoints() << " (" << ip << ") | " << m.method
+               << " | ";
+            if (!m.ok && m.positions.empty()) {
+                md << statusCell(m) << " | | | | | | | |\n";
+                continue;
+            }
+            md << fmt(m.points.mean) << " | " << fmt(m.points.p95) << " | " << fmt(m.points.max) << " | ";
+            if (m.snapped.empty())
+                md << statusCell(m) << " | | ";
+            else
+                md << fmt(m.contour.mean) << " | " << fmt(100 * m.contour.within, 1) << " % | ";
+            md << fmt(m.chord.mean) << " | ";
+            if (!m.user.is_null() && m.user.contains("ratio"))
+                md << fmt(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
+                   << " | " << m.user["resolves"].get<int>() << " |\n";
+            else
+                md << " | |\n";
+            auto pe = pointErrors(r.files.truth, m.positions);
+            auto& pool = pooledPts[m.method];
+            pool.insert(pool.end(), pe.begin(), pe.end());
+            if (!m.snapped.empty()) {
+                auto& pc = pooledContour[m.method];
+                pc[0] += m.contour.mean * m.contour.length;
+                pc[1] += m.contour.within * m.contour.length;
+                pc[2] += m.contour.length;
+            }
+        }
+    }
+    Json summary = Json::array();
+    for (const auto& name : methodOrder) {
+        const ErrorStats st = errorStats(pooledPts[name]);
+        const auto& pc = pooledContour[name];
+        md << "| **all** | " << st.count << " | **" << name << "** | " << fmt(st.mean) << " | " << fmt(st.p95) << " | "
+           << fmt(st.max) << " | " << (pc[2] > 0 ? fmt(pc[0] / pc[2]) : "-") << " | "
+           << (pc[2] > 0 ? fmt(100 * pc[1] / pc[2], 1) + " %" : "-") << " | | | |\n";
+        summary.push_back({{"method", name}, {"points", {{"count", st.count}, {"mean", st.mean}, {"p95", st.p95}, {"max", st.max}}},
+                           {"contourMean", pc[2] > 0 ? pc[0] / pc[2] : -1.0},
+                           {"contourWithin1px", pc[2] > 0 ? pc[1] / pc[2] : -1.0}});
+    }
+    results["summary"] = summary;
+
+    // User effort.
+    md << "\n## User effort (paper Table 1 measure)\n\n"
+       << "Simulated user, tau = " << fmt(g.tau, 1) << " px and r = " << fmt(g.radius, 1)
+       << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << fmt(100 * g.userBudget, 0)
+       << " % of the intermediate points and " << (g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 5))
+       << " rounds. The paper reports 3.6 %, 5.8 % and 9.3 % on sequences of 560, 754 and 798 points.\n\n"
+       << "| shot | start | total points | centres adjusted | points adjusted | ratio | re-solves | pt mean before -> after | pt max before -> after | points > tau left | ratio when max <= 2 tau |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const ShotReport& r : reports)
+        for (const MethodResult& m : r.methods) {
+            if (m.user.is_null()) continue;
+            const std::string base = m.method.substr(0, m.method.find(" + user"));
+            const MethodResult* before = nullptr;
+            for (const auto& o : r.methods)
+                if (o.method == base) before = &o;
+            md << "| " << r.files.spec.name << " | " << base << " | " << m.user.value("intermediatePoints", 0) << " | ";
+            if (!m.ok) {
+                md << statusCell(m) << " | | | | | | | |\n";
+                continue;
+            }
+            md << m.user["centresAdjusted"].get<int>() << " | " << m.user["pointsAdjusted"].get<int>() << " | "
+               << fmt(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
+               << " | " << m.user["resolves"].get<int>() << " | " << (before ? fmt(before->points.mean) : "-") << " -> "
+               << fmt(m.points.mean) << " | " << (before ? fmt(before->points.max) : "-") << " -> " << fmt(m.points.max)
+               << " | " << m.user["pointsAboveTau"].get<int>() << " | "
+               << (m.user["ratioMaxWithin2Tau"].get<double>() >= 0 ? fmt(100 * m.user["ratioMaxWithin2Tau"].get<double>(), 1) + " %"
+                                                                    : "not reached")
+               << " |\n";
+        }
+
+    // Speed.
+    Json speedJson = Json::object();
+    md << "\n## Speed and memory of the stages\n\n"
+       << "Wall time per frame of each whole tool process (`-j " << g.threads
+       << "`), median over every shot and repeat at that size; in brackets the ratio to decoding the plates "
+          "(OpenImageIO to 8-bit BGR, in-process, the floor) measured in the same run; peak resident memory of the "
+          "process (largest over the runs).\n\n"
+       << "| size | shots | decode s/frame | label | pretrack | solve | snap | peak MiB label / pretrack / solve / snap |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& [res, runs] : speedRuns) {
+        std::set<std::string> shotNames;
+        std::vector<double> decodes;
+        std::map<std::string, std::vector<double>> spf;
+        std::map<std::string, double> peak;
+        std::map<std::string, std::string> broken;
+        for (const auto& r : runs) {
+            shotNames.insert(r["shot"].get<std::string>());
+            decodes.push_back(r["decode"].get<double>());
+            const std::string st = r["stage"].get<std::string>();
+            if (!r["ok"].get<bool>()) {
+                broken[st] = r["error"].get<std::string>();
+                continue;
+            }
+            spf[st].push_back(r["spf"].get<double>());
+            peak[st] = std::max(peak[st], r["peakMiB"].get<double>());
+        }
+        const double dec = median(decodes);
+        md << "| " << res << " | " << shotNames.size() << " | " << fmt(dec, 4) << " | ";
+        Json sj{{"decodeSecondsPerFrame", dec}, {"shots", std::vector<std::string>(shotNames.begin(), shotNames.end())}};
+        for (const auto& st : kStages) {
+            if (spf[st].empty()) {
+                md << (broken.count(st) ? "**broken**" : "-") << " | ";
+                continue;
+            }
+            const double v = median(spf[st]);
+            md << fmt(v, 3) << " (" << fmt(v / dec, 0) << "x) | ";
+            sj[st] = {{"secondsPerFrame", v}, {"ratioToDecode", v / dec}, {"peakMiB", peak[st]}};
+        }
+        for (size_t i = 0; i < kStages.size(); ++i)
+            md << (i ? " / " : "") << (peak.count(kStages[i]) ? fmt(peak[kStages[i]], 0) : "-");
+        md << " |\n";
+        sj["runs"] = runs;
+        speedJson[res] = sj;
+    }
+    // Baselines' own time at 540.
+    {
+        std::map<std::string, std::vector<double>> b;
+        for (const ShotReport& r : reports)
+            for (const auto& m : r.methods)
+                if (m.seconds > 0) b[m.method].push_back(m.seconds / r.files.frames);
+        if (!b.empty()) {
+            md << "\nBaselines in-process at 960x540 (s/frame, median over shots, plates already decoded):";
+            for (const auto& [k, v] : b) md << " " << k << " " << fmt(median(v), 4) << ";";
+            md << "\n";
+        }
+    }
+    results["speed"] = speedJson;
+
+    // Scaling.
+    if (!scale.empty()) {
+        md << "\n## Solve scaling\n\n"
+           << "`ccap-solve -j 1 --max-iterations 20` (per stage) on a 480x270 `easy` shot, keys first and last, fields "
+              "from Canny without prefilter and the true centres (only the solve is measured). Points grow by copying the "
+              "rig (the copies overlap, so each converges like the original); frames by longer shots. Exponent b of "
+              "time ~ size^b by least squares on logs.\n\n"
+           << "| axis | copies | frames | points | unknowns | seconds | iterations | ms / iteration |\n"
+           << "|---|---|---|---|---|---|---|---|\n";
+        Json sj = Json::array();
+        std::map<std::string, std::array<std::vector<double>, 3>> fit;  // size, seconds, per-iteration
+        for (const auto& sp : scale) {
+            md << "| " << sp.axis << " | " << sp.copies << " | " << sp.frames << " | ";
+            if (!sp.ok) {
+                std::string e = sp.error;
+                for (char& c : e)
+                    if (c == '|') c = ' ';
+                md << "**broken**: " << e.substr(0, 80) << " | | | | |\n";
+                sj.push_back({{"axis", sp.axis}, {"copies", sp.copies}, {"frames", sp.frames}, {"error", sp.error}});
+                continue;
+            }
+            const double perIt = sp.iterations > 0 ? sp.seconds / sp.iterations : 0;
+            md << sp.points << " | " << sp.unknowns << " | " << fmt(sp.seconds, 2) << " | " << sp.iterations << " | "
+               << fmt(1000 * perIt, 1) << " |\n";
+            const double size = sp.axis == "points" ? sp.points : sp.frames;
+            fit[sp.axis][0].push_back(size);
+            fit[sp.axis][1].push_back(sp.seconds);
+            fit[sp.axis][2].push_back(perIt);
+            sj.push_back({{"axis", sp.axis}, {"copies", sp.copies}, {"frames", sp.frames}, {"points", sp.points},
+                          {"unknowns", sp.unknowns}, {"seconds", sp.seconds}, {"iterations", sp.iterations},
+                          {"secondsPerIteration", perIt}});
+        }
+        Json ex = Json::object();
+        md << "\n";
+        for (const auto& [axis, v] : fit) {
+            const double bt = fitPowerExponent(v[0], v[1]), bi = fitPowerExponent(v[0], v[2]);
+            md << "Exponent over " << axis << ": total time b = " << fmt(bt, 2) << ", time per iteration b = " << fmt(bi, 2)
+               << ".  ";
+            ex[axis] = {{"total", bt}, {"perIteration", bi}};
+        }
+        md << "\n";
+        results["scaling"] = {{"runs", sj}, {"exponents", ex}};
+    }
+
+    // Kernels.
+    if (!kernels.is_null()) {
+        md << "\n## Kernels (Google Benchmark, `ccap-bench-kernels`)\n\n";
+        if (kernels.contains("error")) {
+            md << "**broken**: " << kernels["error"].get<std::string>() << "\n";
+        } else {
+            md << "| kernel | real time | CPU time | iterations |\n|---|---|---|---|\n";
+            for (const auto& b : kernels["benchmarks"])
+                md << "| `" << b["name"].get<std::string>() << "` | " << fmt(b["realTime"].get<double>(), 3) << " "
+                   << b["unit"].get<std::string>() << " | " << fmt(b["cpuTime"].get<double>(), 3) << " "
+                   << b["unit"].get<std::string>() << " | " << b["iterations"].get<long long>() << " |\n";
+        }
+        results["kernels"] = kernels;
+    }
+
+    Json sh = Json::array();
+    for (const auto& r : reports) sh.push_back(r.json);
+    results["shots"] = sh;
+    results["seconds"] = secondsSince(tStart);
+    results["failed"] = g_failed;
+
+    // The explanation lives in bench/benchmarks_notes.md and is appended verbatim.
+    std::string notes;
+    {
+        std::ifstream in(fs::path(g.sourceDir) / "bench" / "benchmarks_notes.md");
+        std::stringstream ss;
+        ss << in.rdbuf();
+        notes = ss.str();
+    }
+    md << "\nWhole run: " << fmt(secondsSince(tStart), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
+       << ".\n\n" << notes;
+
+    std::cout << md.str();
+    try {
+        fs::create_directories(fs::path(g.markdown).parent_path());
+        writeFileAtomic(g.markdown, md.str());
+        fs::create_directories(g.jsonDir);
+        std::string stamp = results["date"].get<std::string>();
+        for (char& c : stamp)
+            if (c == ':') c = '-';
+        writeFileAtomic((fs::path(g.jsonDir) / ("bench-" + stamp + (g.quick ? "-quick" : "") + ".json")).string(),
+                        results.dump(1) + "\n");
+        writeFileAtomic((fs::path(g.jsonDir) / (g.quick ? "latest-quick.json" : "latest.json")).string(),
+                        results.dump(1) + "\n");
+    } catch (const std::exception& e) {
+        std::cerr << "ccap-bench: cannot write results: " << e.what() << "\n";
+        return 1;
+    }
+    progress(std::string("wrote ") + g.markdown + " in " + fmt(secondsSince(tStart), 0) + " s");
+    return g_failed ? 1 : 0;
+}
