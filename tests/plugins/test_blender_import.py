@@ -9,7 +9,6 @@ documented mapping, the camera framing, errors on wrong files, the PINS.json exp
 """
 
 import json
-import math
 import os
 import sys
 import tempfile
@@ -74,7 +73,6 @@ def main():
     mod = addon_utils.enable("ccap_blender", default_set=True, handle_error=None)
     check(mod is not None and hasattr(bpy.ops.import_scene, "ccap"), "add-on enabled from the source tree")
     from ccap_blender import ccapfile as cf
-    from ccap_blender import scene as cs
     import ccap_blender
 
     snapped = json.load(open(SNAPPED))
@@ -143,7 +141,6 @@ def main():
     json.dump(d, open(bad, "w"))
     expect_error(lambda: bpy.ops.import_scene.ccap(filepath=bad), "/frames/%d/parts/%d/outline/1" % (mid, p),
                  "bad outline vertex named by its JSON pointer")
-    nobjects = len(bpy.data.objects)
 
     # --- SOLVED: one curve per part hooked to one control empty per point
     clear_scene()
@@ -239,10 +236,8 @@ def main():
 
     # --- re-solve from Blender (the tools write SOLVED.json in place, so work on a copy)
     if TOOLS:
-        import shutil
         work = os.path.join(OUT, "resolve")
         os.makedirs(work, exist_ok=True)
-        src_dir = os.path.dirname(SOLVED)
         copy = os.path.join(work, "solved.json")
         d = json.loads(open(SOLVED).read())
         for field in ("shot", "centers", "fields"):
@@ -269,7 +264,6 @@ def main():
         sc.frame_set(F)
         ox, oy = cf.local_to_px(*empties[other_pt].location[:2], H)
         check(close((ox, oy), new["frames"][str(F)]["xy"][other_pt], 1e-3), "unpinned points follow the new solve")
-    del nobjects
 
 
 try:
