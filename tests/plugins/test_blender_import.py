@@ -113,6 +113,12 @@ def main():
     wexp = Vector(((x0 + 0.5) * scale, (H - 0.5 - y0) * scale, 0.0))
     check((root.matrix_world @ gp.matrix_world.inverted() @ gp.matrix_world @ Vector(pts[3].co) - wexp).length < 1e-5,
           "world position = local * units-per-pixel")
+    nfb = {}
+    for fb in snapped["fallbacks"]:
+        nfb[fb["frame"]] = nfb.get(fb["frame"], 0) + 1
+    marks = {m.frame: m.name for m in sc.timeline_markers}
+    check(all(marks.get(f, "").startswith("ccap %d fallback" % n) for f, n in nfb.items()) and len(marks) == len(nfb),
+          "a timeline marker per frame with fallbacks (%d frames)" % len(nfb))
     cam = sc.camera
     check(cam is not None and cam.data.type == "ORTHO", "orthographic camera")
     check((sc.render.resolution_x, sc.render.resolution_y) == (W, H), "render size = plate size")
@@ -153,6 +159,7 @@ def main():
     check((sc.frame_start, sc.frame_end) == (vframes[0], vframes[-1]), "frame range %d-%d" % (vframes[0], vframes[-1]))
     root = empties[0].parent
     keys = set(shot["keys"])
+    check({m.frame for m in sc.timeline_markers if m.name == "ccap key"} == keys, "key frames marked on the timeline")
     inter = [f for f in vframes if f not in keys]
     F = inter[len(inter) // 2]
 

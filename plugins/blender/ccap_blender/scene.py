@@ -34,6 +34,15 @@ def _root(context, collection, name, kind, path, width, height, scale):
     return _link(context, root, collection)
 
 
+def add_markers(scene, labels):
+    """Timeline markers {frame: text}, replacing earlier ccap markers on those frames."""
+    for m in list(scene.timeline_markers):
+        if m.name.startswith("ccap ") and m.frame in labels:
+            scene.timeline_markers.remove(m)
+    for f in sorted(labels):
+        scene.timeline_markers.new("ccap " + labels[f], frame=f)
+
+
 def set_frame_range(scene, first, last):
     scene.frame_start = first
     scene.frame_end = last
@@ -125,6 +134,13 @@ def build_snapped(context, path, data, scale=0.01, camera=True, background=True,
                 co.extend(cf.px_to_local(x, y, height))
             stroke.points.foreach_set("co", co)
     ob["ccap_parts"] = list(data["parts"])
+
+    # The fallbacks are the list to review: mark their frames on the timeline.
+    per_frame = {}
+    for fb in data.get("fallbacks", []):
+        if isinstance(fb, dict) and isinstance(fb.get("frame"), int):
+            per_frame[fb["frame"]] = per_frame.get(fb["frame"], 0) + 1
+    add_markers(context.scene, {f: "%d fallback%s" % (n, "" if n == 1 else "s") for f, n in per_frame.items()})
 
     info = {"root": root, "object": ob, "frames": (frames[0], frames[-1]), "missing_plate": None}
     if frame_range:
@@ -228,6 +244,8 @@ def build_solved(context, path, solved, shot, scale=0.01, camera=True, backgroun
             m.object = empties[q]
             m.vertex_indices_set([k])
         curves.append(ob)
+
+    add_markers(context.scene, {f: "key" for f in root["ccap_keys"]})  # keys come from RIG.json: not pinned here
 
     info = {"root": root, "curves": curves, "empties": empties, "frames": (frames[0], frames[-1]), "missing_plate": None}
     if frame_range:
