@@ -271,6 +271,8 @@ def main():
         sc.frame_set(F)
         ox, oy = cf.local_to_px(*empties[other_pt].location[:2], H)
         check(close((ox, oy), new["frames"][str(F)]["xy"][other_pt], 1e-3), "unpinned points follow the new solve")
+        check(list(empties[joint]["ccap_pin_frames"]) == [F] and empties[joint].empty_display_type == "CUBE",
+              "the pinned point shows as a cube, pinned on frame %d" % F)
 
 
 try:

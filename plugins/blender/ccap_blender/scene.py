@@ -198,6 +198,10 @@ def apply_solved(root, solved):
             ys.append(Y)
         _set_keys(e, frames, xs, ys)
         e.location = (xs[0], ys[0], 0.0)
+        # Pinned points show as cubes, the rest as spheres; the frames are listed on the empty.
+        pinned = [f for f in frames if solved["frames"][str(f)]["state"][i] == "pin"]
+        e["ccap_pin_frames"] = pinned
+        e.empty_display_type = "CUBE" if pinned else "SPHERE"
 
 
 def build_solved(context, path, solved, shot, scale=0.01, camera=True, background=True, frame_range=True):
