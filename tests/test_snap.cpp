@@ -539,3 +539,24 @@ TEST(Snap, DISABLED_SynthReport) {
         }
     }
 }
+
+TEST(SnapFrame, OuterAndInnerOutlinesFollowTheInkEdges) {
+    const double width = 4.0;
+    const auto scene = snaptest::makeRigScene(cv::Size(640, 360), {0, 0}, width, 0.0, 6);
+    SnapParams params;
+    params.lineWidth = width;
+    const auto snapper = Snapper::create(params);
+    const SnappedFrame c = snapFrame(*snapper, scene.grey, scene.rig, scene.xy);
+    const SnappedFrame o = snapFrame(*snapper, scene.grey, scene.rig, scene.xy, OutlineSide::Outer);
+    const SnappedFrame in = snapFrame(*snapper, scene.grey, scene.rig, scene.xy, OutlineSide::Inner);
+    for (int p = 0; p < 2; ++p) {
+        const double ac = std::abs(signedArea(c.outlines[p]));
+        double perimeter = 0;
+        for (size_t i = 0; i < c.outlines[p].size(); ++i)
+            perimeter += cv::norm(c.outlines[p][(i + 1) % c.outlines[p].size()] - c.outlines[p][i]);
+        // Half a line width further out (in) all around, except near the fixed control points.
+        const double expected = 0.5 * width * perimeter;
+        EXPECT_NEAR(std::abs(signedArea(o.outlines[p])) - ac, expected, 0.25 * expected) << p;
+        EXPECT_NEAR(ac - std::abs(signedArea(in.outlines[p])), expected, 0.25 * expected) << p;
+    }
+}

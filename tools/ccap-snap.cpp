@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
     CLI::App app("Snap solved segments to the drawn lines; write SNAPPED.json, mattes, SVG and overlays.", "ccap-snap");
     ccap_tool::CommonOptions common;
     std::string solvedPath, outPath, mattesDir, overlayDir, svgDir;
-    std::string weights, feature, engine, side;
+    std::string weights, feature, engine, side, outline = "centre";
     SnapParams params;
     weights = snapWeightsName(params.weights);
     feature = snapFeatureName(params.feature);
@@ -39,6 +39,9 @@ int main(int argc, char** argv) {
     app.add_option("--feature", feature, "Cost features: ridge (centre of the ink line) or edge (Mortensen-Barrett)")->capture_default_str();
     app.add_option("--engine", engine, "Search: band (banded Dijkstra) or opencv (IntelligentScissorsMB on a crop)")->capture_default_str();
     app.add_option("--side", side, "Which contour of the ink: centre, left or right (of each segment, point a to b)")->capture_default_str();
+    app.add_option("--outline", outline,
+                   "Part outlines (and mattes, SVG) on the ink's centre, its outer edge (matte includes the ink) or inner edge")
+        ->capture_default_str();
     app.add_option("--line-width", params.lineWidth, "Ink line width in px (0: 3 px per 540 lines)")->capture_default_str()
         ->check(CLI::NonNegativeNumber);
     app.add_option("--band", params.bandPx, "Band half-width around the chord: this many px ...")->capture_default_str()
@@ -62,6 +65,7 @@ int main(int argc, char** argv) {
         params.side = parseSnapSide(side);
         params.engine = engine;
         params.subpixel = !noSubpixel;
+        const OutlineSide outlineSide = parseOutlineSide(outline);
         const auto snapper = Snapper::create(params);
 
         // Validate every input before writing anything.
@@ -120,13 +124,14 @@ int main(int argc, char** argv) {
         ccap_tool::Progress progress(common, "snap");
         Snapped out;
         out.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); }, perFrame,
-                                progress.callback());
+                                progress.callback(), outlineSide);
 
         out.solvedPath = absolute(solvedPath);
         out.shotPath = solved.shotPath;
         out.plates = shot.plates;
         out.imageSize = size;
         out.options = snapParamsToJson(params);
+        out.options["outline"] = outlineSideName(outlineSide);
         out.options["supersample"] = supersample;
         out.partNames = partNames;
         for (const auto& s : rig.segments()) out.segments.push_back({s.a, s.b});

@@ -450,8 +450,7 @@ public:
         cv::Mat smooth;
         cv::GaussianBlur(crop, smooth, cv::Size(0, 0), 0.7);
         const int n = static_cast<int>(path.size());
-        std::vector<cv::Point2d> refined = path;
-        std::vector<char> moved(n, 0);
+        std::vector<cv::Point2d> refined = path, leftSide = path, rightSide = path;
         int supported = 0, interior = 0;
         for (int i = 1; i + 1 < n; ++i) {
             cv::Point2d tan = path[std::min(i + 2, n - 1)] - path[std::max(i - 2, 0)];
@@ -463,15 +462,15 @@ public:
             ++interior;
             if (c.ok && c.depth >= p_.minContrast) ++supported;
             if (!p_.subpixel || !c.ok || c.depth < 0.5 * p_.minContrast) continue;
-            const double off = p_.side == SnapSide::Left ? c.left : p_.side == SnapSide::Right ? c.right : c.centre;
-            if (std::abs(off) > w + 1.5) continue;
-            refined[i] = path[i] + off * nL;
-            moved[i] = 1;
+            const double lim = w + 1.5;
+            if (std::abs(c.centre) <= lim) refined[i] = leftSide[i] = rightSide[i] = path[i] + c.centre * nL;
+            if (std::abs(c.left) <= lim) leftSide[i] = path[i] + c.left * nL;
+            if (std::abs(c.right) <= lim) rightSide[i] = path[i] + c.right * nL;
         }
         out.support = interior > 0 ? static_cast<double>(supported) / interior : 1.0;
-        if (p_.subpixel) {
-            // Light smoothing of the measured positions along the path; endpoints stay.
-            std::vector<cv::Point2d> sm = refined;
+        // Light smoothing of the measured positions along the path; endpoints stay.
+        auto smoothAlong = [n](std::vector<cv::Point2d>& pts) {
+            std::vector<cv::Point2d> sm = pts;
             const double kw[5] = {1, 2, 3, 2, 1};
             for (int i = 1; i + 1 < n; ++i) {
                 cv::Point2d acc(0, 0);
@@ -479,13 +478,20 @@ public:
                 for (int k = -2; k <= 2; ++k) {
                     const int j = i + k;
                     if (j < 1 || j > n - 2) continue;
-                    acc += kw[k + 2] * refined[j];
+                    acc += kw[k + 2] * pts[j];
                     ws += kw[k + 2];
                 }
                 if (ws > 0) sm[i] = acc * (1.0 / ws);
             }
-            refined = sm;
+            pts = sm;
+        };
+        if (p_.subpixel) {
+            smoothAlong(refined);
+            smoothAlong(leftSide);
+            smoothAlong(rightSide);
         }
+        if (p_.side == SnapSide::Left) refined = leftSide;
+        else if (p_.side == SnapSide::Right) refined = rightSide;
         if (out.deviation > p_.maxDeviation * r) {
             out.fallback = true;
             out.reason = cv::format("strays %.1f px from the chord (limit %.1f)", out.deviation, p_.maxDeviation * r);
@@ -496,11 +502,17 @@ public:
             out.reason = cv::format("no ink line along the segment (%.0f%% supported)", 100.0 * out.support);
             return out;
         }
-        out.path.clear();
-        out.path.reserve(refined.size());
-        for (const auto& q : refined) out.path.push_back(q + o);
-        out.path.front() = a;
-        out.path.back() = b;
+        auto toImage = [&](const std::vector<cv::Point2d>& pts) {
+            std::vector<cv::Point2d> img;
+            img.reserve(pts.size());
+            for (const auto& q : pts) img.push_back(q + o);
+            img.front() = a;
+            img.back() = b;
+            return img;
+        };
+        out.path = toImage(refined);
+        out.left = toImage(leftSide);
+        out.right = toImage(rightSide);
         return out;
     }
 
@@ -530,40 +542,79 @@ cv::Ptr<Snapper> Snapper::create(const SnapParams& params) { return cv::makePtr<
 // ---------------------------------------------------------------------------------------------
 // Frames and outlines
 
-std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments) {
+std::string outlineSideName(OutlineSide s) {
+    return s == OutlineSide::Outer ? "outer" : s == OutlineSide::Inner ? "inner" : "centre";
+}
+OutlineSide parseOutlineSide(const std::string& name) {
+    if (name == "centre" || name == "center") return OutlineSide::Centre;
+    if (name == "outer") return OutlineSide::Outer;
+    if (name == "inner") return OutlineSide::Inner;
+    throw InputError("", "--outline", "unknown outline '" + name + "' (centre, outer, inner)");
+}
+
+std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments,
+                                     OutlineSide side, const Positions* xy) {
     const auto& pts = rig.parts().at(part).points;
     const auto& segs = rig.segments();
     CV_Assert(segments.size() == segs.size());
     std::map<std::pair<int, int>, int> index;
     for (int i = 0; i < static_cast<int>(segs.size()); ++i) index[std::minmax(segs[i].a, segs[i].b)] = i;
+    // Which side of the walking direction is outside: walking a polygon that is clockwise on
+    // screen (positive signedArea) the interior is on the right.
+    bool outsideIsLeft = true;
+    if (side != OutlineSide::Centre) {
+        std::vector<cv::Point2d> poly;
+        for (int p : pts) {
+            if (xy) {
+                poly.push_back(xy->at(p));
+            } else {
+                // The control points are the segment endpoints.
+                for (const auto& [key, si] : index)
+                    if (segs[si].a == p || segs[si].b == p) {
+                        poly.push_back(segs[si].a == p ? segments[si].path.front() : segments[si].path.back());
+                        break;
+                    }
+            }
+        }
+        outsideIsLeft = signedArea(poly) > 0;
+        if (side == OutlineSide::Inner) outsideIsLeft = !outsideIsLeft;
+    }
     std::vector<cv::Point2d> outline;
     const size_t k = pts.size();
     for (size_t i = 0; i < k; ++i) {
         const int a = pts[i], b = pts[(i + 1) % k];
         const int si = index.at(std::minmax(a, b));
-        const auto& path = segments[si].path;
+        const SegmentSnap& sg = segments[si];
         const bool forward = segs[si].a == a;
+        const std::vector<cv::Point2d>* path = &sg.path;
+        if (side != OutlineSide::Centre) {
+            // Left of the walking direction is the segment's left when walked forward.
+            const bool wantLeft = outsideIsLeft == forward;
+            const auto& chosen = wantLeft ? sg.left : sg.right;
+            if (chosen.size() >= 2) path = &chosen;
+        }
         // Each segment's last vertex is the next one's first: leave it out.
         if (forward)
-            outline.insert(outline.end(), path.begin(), path.end() - 1);
+            outline.insert(outline.end(), path->begin(), path->end() - 1);
         else
-            outline.insert(outline.end(), path.rbegin(), path.rend() - 1);
+            outline.insert(outline.end(), path->rbegin(), path->rend() - 1);
     }
     return outline;
 }
 
-SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy) {
+SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy,
+                       OutlineSide side) {
     CV_Assert(static_cast<int>(xy.size()) == rig.numPoints());
     SnappedFrame f;
     for (const auto& s : rig.segments()) f.segments.push_back(snapper.snap(grey, xy[s.a], xy[s.b]));
-    for (int p = 0; p < rig.numParts(); ++p) f.outlines.push_back(partOutline(rig, p, f.segments));
+    for (int p = 0; p < rig.numParts(); ++p) f.outlines.push_back(partOutline(rig, p, f.segments, side, &xy));
     return f;
 }
 
 std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig, const std::map<int, Positions>& positions,
                                        const std::function<cv::Mat(int)>& loadImage,
                                        const std::function<void(int, const SnappedFrame&, const cv::Mat&)>& perFrame,
-                                       const ProgressFn& progress) {
+                                       const ProgressFn& progress, OutlineSide side) {
     std::vector<int> frames;
     for (const auto& kv : positions) frames.push_back(kv.first);
     const int n = static_cast<int>(frames.size());
@@ -575,7 +626,7 @@ std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig, c
             const int frame = frames[i];
             try {
                 const cv::Mat image = loadImage(frame);
-                slots[i] = snapFrame(snapper, snapGrey(image), rig, positions.at(frame));
+                slots[i] = snapFrame(snapper, snapGrey(image), rig, positions.at(frame), side);
                 if (perFrame) perFrame(frame, slots[i], image);
             } catch (...) {
                 errors[i] = std::current_exception();

@@ -73,6 +73,7 @@ struct SnapParams {
 //! The snapped form of one segment.
 struct SegmentSnap {
     std::vector<cv::Point2d> path;  //!< from a to b; first and last vertex are exactly a and b
+    std::vector<cv::Point2d> left, right;  //!< the ink line's two edges (half-depth crossings), same vertex count; not stored in SNAPPED.json
     bool fallback = false;          //!< the path is the chord
     std::string reason;             //!< why it fell back (empty otherwise)
     double deviation = 0;           //!< largest distance of the search path from the chord, px
@@ -102,12 +103,22 @@ struct SnappedFrame {
     std::vector<std::vector<cv::Point2d>> outlines;  //!< per part, closed (last vertex not repeated)
 };
 
+/** Which contour of the ink line a part's outline follows: the line's centre (the segment
+paths), or its edge away from the part (Outer: the matte includes the ink) or towards it (Inner). */
+enum class OutlineSide { Centre, Outer, Inner };
+std::string outlineSideName(OutlineSide s);
+OutlineSide parseOutlineSide(const std::string& name);  //!< "centre", "outer", "inner"
+
 /** @brief The closed outline of part @p part: its segments' paths concatenated in the part's
-drawing order, each reversed where the segment runs against it. */
-std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments);
+drawing order, each reversed where the segment runs against it. Outer and Inner take each
+segment's left or right edge, whichever lies outside (inside) the part; the part's orientation
+comes from @p xy (or from the segment endpoints when null). */
+std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments,
+                                     OutlineSide side = OutlineSide::Centre, const Positions* xy = nullptr);
 
 //! Snaps every segment of a frame and builds the part outlines.
-SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy);
+SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy,
+                       OutlineSide side = OutlineSide::Centre);
 
 /** @brief Anti-aliased coverage (CV_32F, 0..1) of a closed polygon, by @p supersample^2 samples
 per pixel (pixel centres at integer coordinates). */
@@ -152,7 +163,8 @@ std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig,
                                        const std::map<int, Positions>& positions,
                                        const std::function<cv::Mat(int)>& loadImage,
                                        const std::function<void(int, const SnappedFrame&, const cv::Mat&)>& perFrame = {},
-                                       const ProgressFn& progress = {});
+                                       const ProgressFn& progress = {},
+                                       OutlineSide side = OutlineSide::Centre);
 
 }  // namespace ccap
 }  // namespace cv
