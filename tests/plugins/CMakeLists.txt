@@ -28,6 +28,9 @@ if(Python3_Interpreter_FOUND)
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_nuke_logic.py
             ${CCAP_PLUGIN_SHOT}/snapped.json $<TARGET_FILE_DIR:ccap-label>)
   set_tests_properties(plugins_nuke_logic PROPERTIES FIXTURES_REQUIRED ccap_plugin_shot TIMEOUT 120)
+  # The add-on's bpy-free part (files, mapping, PINS), so it is checked where Blender is missing too.
+  add_test(NAME plugins_blender_logic COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_blender_logic.py)
+  set_tests_properties(plugins_blender_logic PROPERTIES TIMEOUT 60)
 else()
-  message(STATUS "python3 not found: the Nuke plug-in logic test (plugins_nuke_logic) is skipped")
+  message(STATUS "python3 not found: the plug-in logic tests (plugins_nuke_logic, plugins_blender_logic) are skipped")
 endif()
