@@ -237,6 +237,7 @@ inline cv::ccap::SolveInputs synthInputs(const FixtureShot& s) {
     in.shot = &s.shot;
     in.centers = &s.centers;
     in.fields = [&s](int f) { return s.fields.at(f); };
+    in.plates = [&s](int f) { return s.plates.at(f); };
     return in;
 }
 

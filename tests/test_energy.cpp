@@ -306,3 +306,72 @@ TEST(EnergyTotal, FrameRangesOfEachSumFollowThePaper) {
     EXPECT_NEAR(e.region, dc.dot(dc), 1e-9);
     EXPECT_NEAR(e.total, 8 * el + 9 * ec + 3 * ea + 4 * ev + 4 * ee + 32 * dc.dot(dc), 1e-6);
 }
+
+namespace {
+//! A textured quad on grey, drawn at offset (dx, dy).
+cv::Mat quadImage(double dx, double dy) {
+    cv::Mat img(60, 80, CV_8UC3, cv::Scalar(128, 128, 128));
+    std::vector<cv::Point> q;
+    for (auto p : {cv::Point2d(20, 15), cv::Point2d(50, 18), cv::Point2d(48, 42), cv::Point2d(22, 40)})
+        q.emplace_back(cvRound((p.x + dx) * 16), cvRound((p.y + dy) * 16));
+    cv::fillPoly(img, std::vector<std::vector<cv::Point>>{q}, cv::Scalar(40, 90, 200), cv::LINE_AA, 4);
+    cv::circle(img, cv::Point(cvRound((35 + dx) * 16), cvRound((28 + dy) * 16)), 6 * 16, cv::Scalar(230, 230, 60), -1,
+               cv::LINE_AA, 4);
+    cv::Mat blurred;
+    cv::GaussianBlur(img, blurred, cv::Size(), 1.0);
+    return blurred;
+}
+const std::vector<cv::Point2d> kQuad = {{20, 15}, {50, 18}, {48, 42}, {22, 40}};
+}  // namespace
+
+TEST(EnergyAppearance, SamplesAreAffineCoordinatesOfTheKeyPolygon) {
+    const AppearanceSamples s = appearanceSamples(quadImage(0, 0), kQuad, 50);
+    ASSERT_FALSE(s.points.empty());
+    EXPECT_LE(s.points.size(), 50u);
+    for (size_t i = 0; i < s.points.size(); ++i) {
+        cv::Point2d back(0, 0);
+        double sum = 0;
+        for (size_t v = 0; v < kQuad.size(); ++v) {
+            back += kQuad[v] * s.weights[i][v];
+            sum += s.weights[i][v];
+        }
+        EXPECT_NEAR(sum, 1.0, 1e-9);
+        EXPECT_NEAR(back.x, s.points[i].x, 1e-9);
+        EXPECT_NEAR(back.y, s.points[i].y, 1e-9);
+    }
+    // At the key polygon itself every residual is zero.
+    std::unique_ptr<ceres::CostFunction> c(createAppearanceCost(ImageSampler(quadImage(0, 0)), s, 0.2, 1.0));
+    std::vector<std::vector<double>> v;
+    for (const auto& p : kQuad) v.push_back({p.x, p.y});
+    std::vector<const double*> ptrs;
+    for (auto& p : v) ptrs.push_back(p.data());
+    std::vector<double> r(static_cast<size_t>(c->num_residuals()));
+    c->Evaluate(ptrs.data(), r.data(), nullptr);
+    for (double e : r) EXPECT_NEAR(e, 0.0, 1e-5);
+}
+
+TEST(EnergyAppearance, GradientMatchesNumericDifferencesAndPointsTowardsTheMotion) {
+    const AppearanceSamples s = appearanceSamples(quadImage(0, 0), kQuad, 40);
+    const ImageSampler moved(quadImage(2.5, -1.5));
+    std::unique_ptr<ceres::CostFunction> c(createAppearanceCost(moved, s, 0.2, 3.0));
+    std::vector<std::vector<double>> v;
+    for (const auto& p : kQuad) v.push_back({p.x + 0.3, p.y + 0.2});
+    expectGradientsMatch(c.get(), v, 1e-4);
+    // Gauss-Newton step of the appearance alone moves the polygon with the picture (+x, -y).
+    std::vector<const double*> ptrs;
+    for (auto& p : v) ptrs.push_back(p.data());
+    const int nr = c->num_residuals();
+    std::vector<double> r(static_cast<size_t>(nr));
+    std::vector<std::vector<double>> jac(4, std::vector<double>(static_cast<size_t>(nr) * 2));
+    std::vector<double*> jp;
+    for (auto& j : jac) jp.push_back(j.data());
+    c->Evaluate(ptrs.data(), r.data(), jp.data());
+    double gx = 0, gy = 0;  // gradient of 1/2 |r|^2 wrt a common translation
+    for (int k = 0; k < nr; ++k)
+        for (int i = 0; i < 4; ++i) {
+            gx += r[static_cast<size_t>(k)] * jac[static_cast<size_t>(i)][static_cast<size_t>(k) * 2];
+            gy += r[static_cast<size_t>(k)] * jac[static_cast<size_t>(i)][static_cast<size_t>(k) * 2 + 1];
+        }
+    EXPECT_LT(gx, 0);  // descent direction -g has +x
+    EXPECT_GT(gy, 0);  // and -y
+}

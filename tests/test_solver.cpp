@@ -6,7 +6,10 @@
 #include <cstdlib>
 
 #include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/sequence.hpp>
 #include <opencv2/ccap/solver.hpp>
+#include <opencv2/ccap/synth.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "support_solver.hpp"
@@ -229,12 +232,9 @@ TEST(SolverMeasure, DISABLED_SynthTable) {
         }
     };
     run("paper", paperOptions());
-    SolveOptions pb = paperOptions();
-    pb.interpolation = FieldInterpolation::Bicubic;
-    run("paper bicubic", pb);
-    run("improved", SolveOptions());
+    if (!std::getenv("CCAP_SKIP")) run("improved", SolveOptions());
     SolveOptions w = SolveOptions();
-    w.weights.velocity = envOr("CCAP_WV", 4);
+
     w.weights.length = envOr("CCAP_WL", 8);
     w.weights.curvature = envOr("CCAP_WC", 9);
     w.weights.area = envOr("CCAP_WA", 3);
@@ -245,6 +245,10 @@ TEST(SolverMeasure, DISABLED_SynthTable) {
     w.regionLossScale = envOr("CCAP_RL", 12);
     w.centreStart = envOr("CCAP_CS", 1) > 0;
     w.localCurvature = envOr("CCAP_LC", 1) > 0;
+    w.sequentialStart = envOr("CCAP_SEQ", 1) > 0;
+    w.appearanceWeight = envOr("CCAP_AW", 1);
+    w.appearanceRobust = envOr("CCAP_AR", 0.15);
+    w.improvedVelocityWeight = envOr("CCAP_IWV", 4);
     if (const char* sg = std::getenv("CCAP_SIGMAS")) {
         w.blurSigmas.clear();
         for (std::string t = sg; !t.empty();) {
@@ -276,5 +280,89 @@ TEST(SolverMeasure, DISABLED_SynthTable) {
         SolveOptions cw = w;
         const Solved r2 = solveShot(in, cw);
         report("improved env from truth", stats(pointErrors(s, solvedPositions(r2))));
+    }
+}
+
+// Measurement on a shot written by ccap-synth + ccap-label + ccap-pretrack (CCAP_DIR holds SHOT.json,
+// CENTERS.json, fields/, groundtruth.json). Options from the environment, as in SynthTable.
+TEST(SolverMeasure, DISABLED_DiskShot) {
+    const char* dirEnv = std::getenv("CCAP_DIR");
+    if (!dirEnv) GTEST_SKIP();
+    const std::string dir = dirEnv;
+    const Shot shot = readShotFile(dir + "/SHOT.json");
+    Centers centers = readCentersFile(dir + "/CENTERS.json", shot);
+    const GroundTruth gt = readGroundTruthFile(dir + "/groundtruth.json");
+    if (std::getenv("CCAP_TRUE_CENTRES"))
+        for (auto& [f, cs] : centers.frames)
+            for (size_t j = 0; j < cs.size(); ++j) cs[j].xy = gt.at(f).centres[j];
+    PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+    SolveInputs in;
+    in.shot = &shot;
+    in.centers = &centers;
+    in.fields = [&](int f) { return readDistanceField(distanceFieldPath(dir + "/fields", f), shot.imageSize); };
+    in.plates = [&](int f) { return plates.readWorking(f); };
+    SolveOptions w = std::getenv("CCAP_PAPER") ? paperOptions() : SolveOptions();
+    w.weights.length = envOr("CCAP_WL", 8);
+    w.weights.curvature = envOr("CCAP_WC", 9);
+    w.weights.area = envOr("CCAP_WA", 3);
+    w.weights.edge = envOr("CCAP_WE", 4);
+    w.weights.region = envOr("CCAP_WR", 32);
+    if (!std::getenv("CCAP_PAPER")) {
+        w.edgeLossScale = envOr("CCAP_EL", w.edgeLossScale);
+        w.regionLossScale = envOr("CCAP_RL", w.regionLossScale);
+        w.centreStart = envOr("CCAP_CS", w.centreStart) > 0;
+        w.localCurvature = envOr("CCAP_LC", 1) > 0;
+        w.sequentialStart = envOr("CCAP_SEQ", 1) > 0;
+        w.appearanceWeight = envOr("CCAP_AW", w.appearanceWeight);
+        w.appearanceRobust = envOr("CCAP_AR", w.appearanceRobust);
+        w.appearanceSamples = static_cast<int>(envOr("CCAP_AS", w.appearanceSamples));
+        w.improvedVelocityWeight = envOr("CCAP_IWV", w.improvedVelocityWeight);
+        w.confidenceWeights = envOr("CCAP_CONF", 0) > 0;
+    }
+    auto parseList = [](const char* sg, std::vector<double>& out) {
+        out.clear();
+        for (std::string t = sg; !t.empty();) {
+            const size_t c = t.find(',');
+            out.push_back(std::atof(t.substr(0, c).c_str()));
+            t = c == std::string::npos ? "" : t.substr(c + 1);
+        }
+    };
+    if (const char* sg = std::getenv("CCAP_SIGMAS")) parseList(sg, w.blurSigmas);
+    if (const char* sg = std::getenv("CCAP_SEQSIGMAS")) parseList(sg, w.sequentialSigmas);
+    const auto t0 = std::chrono::steady_clock::now();
+    const Solved r = solveShot(in, w);
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::vector<double> e, lin;
+    std::vector<double> perPart(static_cast<size_t>(shot.rig.numParts()), 0.0);
+    std::vector<int> perPartN(perPart.size(), 0);
+    for (const auto& [f, sf] : r.frames) {
+        if (shot.isKey(f)) continue;
+        const Positions& t = gt.at(f).points;
+        const Positions li = shot.interpolate(f);
+        for (size_t i = 0; i < t.size(); ++i) {
+            e.push_back(cv::norm(sf.xy[i] - t[i]));
+            lin.push_back(cv::norm(li[i] - t[i]));
+        }
+        for (int j = 0; j < shot.rig.numParts(); ++j)
+            for (int p : shot.rig.parts()[static_cast<size_t>(j)].points) {
+                perPart[static_cast<size_t>(j)] += cv::norm(sf.xy[p] - t[p]);
+                ++perPartN[static_cast<size_t>(j)];
+            }
+    }
+    report("linear", stats(lin));
+    report(std::getenv("CCAP_PAPER") ? "paper" : "improved", stats(e), sec);
+    std::printf("   per part:");
+    for (size_t j = 0; j < perPart.size(); ++j)
+        std::printf(" %s:%.1f", shot.rig.parts()[j].name.c_str(), perPart[j] / std::max(1, perPartN[j]));
+    std::printf("\n");
+    for (const auto& sub : r.subsequences) {
+        std::printf("   sub %d:", sub.index);
+        for (const auto& st : sub.stages) std::printf(" [%s %d %s]", st.name.c_str(), st.iterations, st.termination.c_str());
+        std::printf("\n");
+    }
+    if (const char* out = std::getenv("CCAP_OUT")) {
+        Solved copy = r;
+        copy.shotPath = dir + "/SHOT.json";
+        writeSolvedFile(out, copy);
     }
 }

@@ -147,6 +147,11 @@ int main(int argc, char** argv) {
             in.initFile = initPath;
         }
         in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
+        PlateSequence plateSeq(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+        if (opt.mode == EnergyMode::Improved && opt.appearanceWeight > 0) {
+            plateSeq.checkAll();
+            in.plates = [&](int frame) { return plateSeq.readWorking(frame); };
+        }
 
         Solved solved;
         {

@@ -10,6 +10,8 @@
 #include <ceres/cubic_interpolation.h>
 #include <ceres/dynamic_autodiff_cost_function.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include <opencv2/ccap/error.hpp>
 
 namespace cv {
@@ -180,6 +182,161 @@ private:
 };
 
 }  // namespace
+
+struct ImageSampler::Impl {
+    cv::Mat image;  // CV_32FC3, continuous
+    std::unique_ptr<ceres::Grid2D<float, 3>> grid;
+    std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<float, 3>>> cubic;
+};
+
+ImageSampler::ImageSampler(const cv::Mat& image) {
+    CV_Assert(image.channels() == 3 && image.cols >= 2 && image.rows >= 2);
+    auto impl = std::make_shared<Impl>();
+    if (image.depth() == CV_8U)
+        image.convertTo(impl->image, CV_32F, 1.0 / 255.0);
+    else
+        image.convertTo(impl->image, CV_32F);
+    if (!impl->image.isContinuous()) impl->image = impl->image.clone();
+    impl->grid = std::make_unique<ceres::Grid2D<float, 3>>(impl->image.ptr<float>(), 0, impl->image.rows, 0,
+                                                          impl->image.cols);
+    impl->cubic = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<float, 3>>>(*impl->grid);
+    impl_ = impl;
+}
+
+cv::Vec3d ImageSampler::operator()(double x, double y) const {
+    CV_Assert(impl_);
+    double f[3];
+    impl_->cubic->Evaluate(y, x, f);
+    return {f[0], f[1], f[2]};
+}
+
+const cv::Mat& ImageSampler::image() const {
+    static const cv::Mat empty;
+    return impl_ ? impl_->image : empty;
+}
+
+namespace {
+//! Least-squares affine coordinates of points in a polygon: rows of Bh^T (Bh Bh^T)^-1.
+cv::Mat affineCoordinates(const std::vector<cv::Point2d>& poly) {
+    const int n = static_cast<int>(poly.size());
+    cv::Mat bh(3, n, CV_64F);
+    for (int i = 0; i < n; ++i) {
+        bh.at<double>(0, i) = poly[static_cast<size_t>(i)].x;
+        bh.at<double>(1, i) = poly[static_cast<size_t>(i)].y;
+        bh.at<double>(2, i) = 1.0;
+    }
+    cv::Mat gram = bh * bh.t();
+    return bh.t() * gram.inv(cv::DECOMP_SVD);  // n x 3
+}
+}  // namespace
+
+AppearanceSamples appearanceSamples(const cv::Mat& keyImage, const std::vector<cv::Point2d>& keyPolygon,
+                                    int maxSamples) {
+    CV_Assert(keyImage.channels() == 3 && keyPolygon.size() >= 3 && maxSamples > 0);
+    AppearanceSamples out;
+    const ImageSampler sampler(keyImage);
+    cv::Mat grey;
+    cv::cvtColor(sampler.image(), grey, cv::COLOR_BGR2GRAY);
+    cv::Mat gx, gy, mag;
+    cv::Sobel(grey, gx, CV_32F, 1, 0, 3);
+    cv::Sobel(grey, gy, CV_32F, 0, 1, 3);
+    cv::magnitude(gx, gy, mag);
+    // Inside the polygon only: what lies outside moves with another part or the background.
+    cv::Mat mask = cv::Mat::zeros(keyImage.size(), CV_8U);
+    std::vector<cv::Point> pts;
+    for (const auto& p : keyPolygon) pts.emplace_back(cvRound(p.x * 16), cvRound(p.y * 16));
+    cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{pts}, cv::Scalar(255), cv::LINE_8, 4);
+    std::vector<cv::Point> candidates;
+    for (int y = 0; y < mask.rows; ++y)
+        for (int x = 0; x < mask.cols; ++x)
+            if (mask.at<uchar>(y, x) && mag.at<float>(y, x) > 0.05f) candidates.emplace_back(x, y);
+    if (candidates.empty()) return out;
+    // Evenly spread: every k-th candidate in raster order.
+    const size_t step = std::max<size_t>(1, (candidates.size() + static_cast<size_t>(maxSamples) - 1) /
+                                                static_cast<size_t>(maxSamples));
+    const cv::Mat m = affineCoordinates(keyPolygon);
+    const int n = static_cast<int>(keyPolygon.size());
+    for (size_t i = 0; i < candidates.size(); i += step) {
+        const cv::Point2d p(candidates[i].x, candidates[i].y);
+        std::vector<double> w(static_cast<size_t>(n));
+        for (int v = 0; v < n; ++v)
+            w[static_cast<size_t>(v)] = m.at<double>(v, 0) * p.x + m.at<double>(v, 1) * p.y + m.at<double>(v, 2);
+        out.points.push_back(p);
+        out.weights.push_back(std::move(w));
+        const cv::Vec3d c = sampler(p.x, p.y);
+        out.colours.emplace_back(static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2]));
+    }
+    return out;
+}
+
+AppearanceSamples recolour(const AppearanceSamples& samples, const ImageSampler& keyImage) {
+    AppearanceSamples out = samples;
+    for (size_t i = 0; i < out.points.size(); ++i) {
+        const cv::Vec3d c = keyImage(out.points[i].x, out.points[i].y);
+        out.colours[i] = cv::Vec3f(static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2]));
+    }
+    return out;
+}
+
+namespace {
+// Analytic: one bicubic lookup (value and gradient) per sample, chained through the affine weights.
+class AppearanceCost final : public ceres::CostFunction {
+public:
+    AppearanceCost(std::shared_ptr<const ImageSampler::Impl> image, const AppearanceSamples& s, double scale,
+                   double robust)
+        : image_(std::move(image)), n_(static_cast<int>(s.weights.front().size())), scale_(scale), robust_(robust) {
+        for (const auto& w : s.weights) weights_.insert(weights_.end(), w.begin(), w.end());
+        for (const auto& c : s.colours) colours_.insert(colours_.end(), {c[0], c[1], c[2]});
+        set_num_residuals(static_cast<int>(s.points.size()) * 3);
+        for (int i = 0; i < n_; ++i) mutable_parameter_block_sizes()->push_back(2);
+    }
+
+    bool Evaluate(double const* const* v, double* r, double** J) const override {
+        const size_t ns = colours_.size() / 3, n = static_cast<size_t>(n_);
+        for (size_t s = 0; s < ns; ++s) {
+            const double* w = &weights_[s * n];
+            double x = 0, y = 0;
+            for (size_t i = 0; i < n; ++i) {
+                x += w[i] * v[i][0];
+                y += w[i] * v[i][1];
+            }
+            double c[3], dy[3], dx[3];
+            image_->cubic->Evaluate(y, x, c, dy, dx);
+            for (size_t k = 0; k < 3; ++k) {
+                const size_t row = s * 3 + k;
+                const double e = c[k] - colours_[row];
+                double value = e, slope = 1;
+                if (robust_ > 0) {
+                    const double t = std::tanh(e / robust_);
+                    value = robust_ * t;
+                    slope = 1 - t * t;
+                }
+                r[row] = scale_ * value;
+                if (!J) continue;
+                const double gx = scale_ * slope * dx[k], gy = scale_ * slope * dy[k];
+                for (size_t i = 0; i < n; ++i)
+                    if (J[i]) {
+                        J[i][row * 2] = gx * w[i];
+                        J[i][row * 2 + 1] = gy * w[i];
+                    }
+            }
+        }
+        return true;
+    }
+
+private:
+    std::shared_ptr<const ImageSampler::Impl> image_;
+    int n_;
+    std::vector<double> weights_, colours_;
+    double scale_, robust_;
+};
+}  // namespace
+
+ceres::CostFunction* createAppearanceCost(const ImageSampler& image, const AppearanceSamples& samples,
+                                          double robustScale, double weight) {
+    CV_Assert(!image.empty() && !samples.points.empty());
+    return new AppearanceCost(image.impl(), samples, std::sqrt(weight), robustScale);
+}
 
 ceres::CostFunction* createLengthCost(double weight) {
     return new ceres::AutoDiffCostFunction<LengthResidual, 1, 2, 2, 2, 2>(new LengthResidual{std::sqrt(weight)});

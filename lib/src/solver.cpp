@@ -54,6 +54,12 @@ Json SolveOptions::toJson() const {
         j["regionLossScale"] = regionLossScale;
         j["confidenceWeights"] = confidenceWeights;
         j["localCurvature"] = localCurvature;
+        j["velocityWeight"] = improvedVelocityWeight;
+        j["sequentialStart"] = sequentialStart;
+        j["sequentialSigmas"] = sequentialSigmas;
+        j["appearanceWeight"] = appearanceWeight;
+        j["appearanceRobust"] = appearanceRobust;
+        j["appearanceSamples"] = appearanceSamples;
     }
     if (subsequence >= 0) j["subsequence"] = subsequence;
     return j;
@@ -69,6 +75,8 @@ SolveOptions paperOptions() {
     o.regionLossScale = 0;
     o.confidenceWeights = false;
     o.localCurvature = false;
+    o.sequentialStart = false;
+    o.appearanceWeight = 0;
     return o;
 }
 
@@ -89,7 +97,10 @@ struct Blocks {
     Blocks(int firstFrame, int frames, int points)
         : first(firstFrame), numFrames(frames), numPoints(points), data(static_cast<size_t>(frames * points * 2)) {}
     double* at(int frame, int point) { return &data[static_cast<size_t>(((frame - first) * numPoints + point) * 2)]; }
-    cv::Point2d xy(int frame, int point) {
+    const double* at(int frame, int point) const {
+        return &data[static_cast<size_t>(((frame - first) * numPoints + point) * 2)];
+    }
+    cv::Point2d xy(int frame, int point) const {
         const double* p = at(frame, point);
         return {p[0], p[1]};
     }
@@ -98,6 +109,20 @@ struct Blocks {
         p[0] = v.x;
         p[1] = v.y;
     }
+};
+
+//! Frames of one Ceres problem: [lo, hi] hold parameter blocks (temporal terms run over them);
+//! intermediate frames in [varLo, varHi] are variables and carry the spatial terms.
+struct Window {
+    int lo = 0, hi = 0, varLo = 0, varHi = 0;
+};
+
+//! Appearance references of one stage: per part, the samples of the first and the last key.
+struct AppearanceRefs {
+    const std::map<int, ImageSampler>* images = nullptr;  // frame -> plate (blurred for the stage)
+    const std::vector<AppearanceSamples>* first = nullptr;
+    const std::vector<AppearanceSamples>* last = nullptr;
+    double weight = 0, robust = 0;
 };
 
 //! What one Ceres problem holds (one stage).
@@ -110,6 +135,7 @@ struct TermConfig {
     double edgeLoss = 0, regionLoss = 0;                      // robust scales in residual units (px), 0: none
     bool confidence = false;
     bool localCurvature = false;
+    AppearanceRefs appearance;
 };
 
 struct BuiltProblem {
@@ -118,23 +144,24 @@ struct BuiltProblem {
 };
 
 BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
-                          const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg) {
+                          const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg, Window win) {
     const Rig& rig = shot.rig;
     BuiltProblem bp;
     ceres::Problem::Options po;
     bp.problem = std::make_unique<ceres::Problem>(po);
     ceres::Problem& pr = *bp.problem;
-    for (int f = sub.firstKey; f <= sub.lastKey; ++f)
+    auto variable = [&](int f) { return f >= win.varLo && f <= win.varHi && sub.isIntermediate(f); };
+    for (int f = win.lo; f <= win.hi; ++f)
         for (int p = 0; p < rig.numPoints(); ++p) {
             pr.AddParameterBlock(blocks.at(f, p), 2);
             // Keys are not variables (paper 2.2.2); pins are hard constraints (2.2.3).
-            if (!sub.isIntermediate(f) || pinned.count({f, p})) pr.SetParameterBlockConstant(blocks.at(f, p));
+            if (!variable(f) || pinned.count({f, p})) pr.SetParameterBlockConstant(blocks.at(f, p));
         }
     const auto& segs = rig.segments();
     const auto& nb = rig.curvatureNeighbours();
     const EnergyWeights& w = cfg.weights;
     if (cfg.temporal) {
-        for (int f = sub.firstKey; f < sub.lastKey; ++f) {
+        for (int f = win.lo; f < win.hi; ++f) {
             const int g = f + 1;
             if (w.length > 0)
                 for (const Segment& s : segs)
@@ -144,8 +171,8 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                 for (int p = 0; p < rig.numPoints(); ++p)
                     bp.ids[kCurvature].push_back(pr.AddResidualBlock(
                         cfg.localCurvature ? createLocalCurvatureCost(w.curvature) : createCurvatureCost(w.curvature),
-                        nullptr, blocks.at(f, p), blocks.at(f, nb[p][0]),
-                        blocks.at(f, nb[p][1]), blocks.at(g, p), blocks.at(g, nb[p][0]), blocks.at(g, nb[p][1])));
+                        nullptr, blocks.at(f, p), blocks.at(f, nb[p][0]), blocks.at(f, nb[p][1]), blocks.at(g, p),
+                        blocks.at(g, nb[p][0]), blocks.at(g, nb[p][1])));
             if (w.area > 0)
                 for (const Part& part : rig.parts()) {
                     std::vector<double*> v;
@@ -156,14 +183,14 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                 }
         }
         if (w.velocity > 0)
-            for (int f = sub.firstKey; f + 2 <= sub.lastKey; ++f)
+            for (int f = win.lo; f + 2 <= win.hi; ++f)
                 for (int p = 0; p < rig.numPoints(); ++p)
                     bp.ids[kVelocity].push_back(pr.AddResidualBlock(createVelocityCost(w.velocity), nullptr,
                                                                     blocks.at(f, p), blocks.at(f + 1, p),
                                                                     blocks.at(f + 2, p)));
     }
     // Spatial terms: intermediate frames only (Eqs. 8 and 9 run i = 2..N_f-1).
-    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+    for (int f = std::max(win.varLo, sub.firstKey + 1); f <= std::min(win.varHi, sub.lastKey - 1); ++f) {
         if (cfg.edge && w.edge > 0 && cfg.fields) {
             const DistanceSampler& field = cfg.fields->at(f);
             const bool perSample = cfg.edgeKind == EdgeResidualKind::PerSample;
@@ -177,22 +204,47 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
         }
         if (cfg.region && w.region > 0 && centers) {
             auto it = centers->frames.find(f);
-            if (it == centers->frames.end()) continue;
-            for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
-                const PartCenter& c = it->second[static_cast<size_t>(j)];
-                const double weight = w.region * (cfg.confidence ? std::clamp(c.confidence, 0.0, 1.0) : 1.0);
-                if (weight <= 0) continue;
-                const Part& part = rig.parts()[static_cast<size_t>(j)];
-                std::vector<double*> v;
-                for (int p : part.points) v.push_back(blocks.at(f, p));
-                ceres::LossFunction* loss =
-                    cfg.regionLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.regionLoss) : nullptr;
-                bp.ids[kRegion].push_back(pr.AddResidualBlock(
-                    createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
+            if (it != centers->frames.end())
+                for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
+                    const PartCenter& c = it->second[static_cast<size_t>(j)];
+                    // A centre a person edited is trusted fully.
+                    const double trust = cfg.confidence && !isEdited(c) ? std::clamp(c.confidence, 0.0, 1.0) : 1.0;
+                    const double weight = w.region * trust;
+                    if (weight <= 0) continue;
+                    const Part& part = rig.parts()[static_cast<size_t>(j)];
+                    std::vector<double*> v;
+                    for (int p : part.points) v.push_back(blocks.at(f, p));
+                    ceres::LossFunction* loss =
+                        cfg.regionLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.regionLoss) : nullptr;
+                    bp.ids[kRegion].push_back(pr.AddResidualBlock(
+                        createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
+                }
+        }
+        const AppearanceRefs& ap = cfg.appearance;
+        if (ap.images && ap.weight > 0) {
+            const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
+            const std::pair<const std::vector<AppearanceSamples>*, double> refs[2] = {{ap.first, 1 - s}, {ap.last, s}};
+            for (const auto& [ref, share] : refs) {
+                if (!ref || share <= 0) continue;
+                for (int j = 0; j < rig.numParts(); ++j) {
+                    const AppearanceSamples& smp = (*ref)[static_cast<size_t>(j)];
+                    if (smp.points.empty()) continue;
+                    std::vector<double*> v;
+                    for (int p : rig.parts()[static_cast<size_t>(j)].points) v.push_back(blocks.at(f, p));
+                    // Per part, the weight is spread over its samples: a big part does not outvote the rest.
+                    const double weight = ap.weight * share * 100.0 / static_cast<double>(smp.points.size());
+                    pr.AddResidualBlock(createAppearanceCost(ap.images->at(f), smp, ap.robust, weight), nullptr, v);
+                }
             }
         }
     }
     return bp;
+}
+
+BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
+                          const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg) {
+    return buildProblem(shot, sub, blocks, centers, pinned, cfg,
+                        Window{sub.firstKey, sub.lastKey, sub.firstKey + 1, sub.lastKey - 1});
 }
 
 //! Unweighted, loss-free sum of squares per term (the paper's E_term), and the weighted total.
@@ -252,6 +304,49 @@ struct SubResult {
     std::map<int, SolvedFrame> frames;
 };
 
+//! Blurred copies of the fields and plates of a subsequence, made once per sigma.
+class StageData {
+public:
+    StageData(const std::map<int, cv::Mat>& fields, const std::map<int, cv::Mat>& plates, double outsidePenalty)
+        : fields_(fields), plates_(plates), penalty_(outsidePenalty) {}
+
+    const std::map<int, DistanceSampler>& fields(double sigma, FieldInterpolation sharp) {
+        auto key = std::make_pair(sigma, static_cast<int>(sharp));
+        auto it = fieldCache_.find(key);
+        if (it != fieldCache_.end()) return it->second;
+        std::map<int, DistanceSampler>& out = fieldCache_[key];
+        for (const auto& [f, d] : fields_) {
+            if (sigma <= 0) {
+                out[f] = DistanceSampler(d, sharp, penalty_);
+            } else {
+                cv::Mat b;
+                cv::GaussianBlur(d, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+                out[f] = DistanceSampler(b, FieldInterpolation::Bilinear, penalty_);
+            }
+        }
+        return out;
+    }
+    const std::map<int, ImageSampler>& images(double sigma) {
+        auto it = imageCache_.find(sigma);
+        if (it != imageCache_.end()) return it->second;
+        std::map<int, ImageSampler>& out = imageCache_[sigma];
+        for (const auto& [f, img] : plates_) {
+            cv::Mat b;
+            img.convertTo(b, CV_32F, 1.0 / 255.0);
+            if (sigma > 0) cv::GaussianBlur(b, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+            out[f] = ImageSampler(b);
+        }
+        return out;
+    }
+
+private:
+    const std::map<int, cv::Mat>& fields_;
+    const std::map<int, cv::Mat>& plates_;
+    double penalty_;
+    std::map<std::pair<double, int>, std::map<int, DistanceSampler>> fieldCache_;
+    std::map<double, std::map<int, ImageSampler>> imageCache_;
+};
+
 SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o) {
     const auto t0 = std::chrono::steady_clock::now();
     const Shot& shot = *in.shot;
@@ -287,65 +382,154 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
     rep.lastKey = sub.lastKey;
     rep.pins = static_cast<int>(pinned.size());
 
-    // Fields of the intermediate frames, read through the paper's extension and the final interpolation.
-    std::map<int, cv::Mat> raw;
-    std::map<int, DistanceSampler> paperFields, finalFields;
-    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
-        cv::Mat d = in.fields(f);
-        raw[f] = d;
-        paperFields[f] = DistanceSampler(d, FieldInterpolation::Paper, o.outsidePenalty);
-        finalFields[f] = DistanceSampler(d, o.interpolation, o.outsidePenalty);
-    }
+    std::map<int, cv::Mat> raw, plates;
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) raw[f] = in.fields(f);
+    const bool improved = o.mode == EnergyMode::Improved;
+    const bool useAppearance = improved && in.plates && o.appearanceWeight > 0;
+    if (useAppearance)
+        for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = in.plates(f);
+    StageData data(raw, plates, o.outsidePenalty);
 
     TermConfig paperCfg;
     paperCfg.weights = o.weights;
     paperCfg.samples = o.edgeSamples;
-    paperCfg.fields = &paperFields;
+    paperCfg.fields = &data.fields(0, FieldInterpolation::Paper);
     auto evaluate = [&]() {
         BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, paperCfg);
         return termEnergies(bp, o.weights);
     };
     rep.before = evaluate();
 
-    if (sub.numFrames() >= 3) {
-        if (o.mode == EnergyMode::Paper) {
-            TermConfig cfg = paperCfg;
-            cfg.fields = &finalFields;
-            BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
-            rep.stages.push_back(runStage(bp, o, "paper"));
-        } else {
-            const double scale = shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0;
-            TermConfig base = paperCfg;
-            base.edgeKind = EdgeResidualKind::PerSample;
-            base.edgeLoss = o.edgeLossScale * scale;
-            base.regionLoss = o.regionLossScale * scale;
-            base.confidence = o.confidenceWeights;
-            base.localCurvature = o.localCurvature;
-            if (o.centreStart && !fromInit && in.centers) {
-                TermConfig cfg = base;
-                cfg.edge = false;
-                BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
-                rep.stages.push_back(runStage(bp, o, "centres"));
+    if (sub.numFrames() >= 3 && !improved) {
+        TermConfig cfg = paperCfg;
+        cfg.fields = &data.fields(0, o.interpolation);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
+        rep.stages.push_back(runStage(bp, o, "paper"));
+    } else if (sub.numFrames() >= 3) {
+        const double scale = shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0;
+        TermConfig base = paperCfg;
+        base.edgeKind = EdgeResidualKind::PerSample;
+        base.edgeLoss = o.edgeLossScale * scale;
+        base.regionLoss = o.regionLossScale * scale;
+        base.confidence = o.confidenceWeights;
+        base.localCurvature = o.localCurvature;
+        base.weights.velocity = o.improvedVelocityWeight;
+
+        // Appearance samples of every part on both keys (colours re-read per blur level).
+        std::vector<AppearanceSamples> keySamples[2];
+        if (useAppearance)
+            for (int k = 0; k < 2; ++k) {
+                const int key = k == 0 ? sub.firstKey : sub.lastKey;
+                for (const Part& part : rig.parts())
+                    keySamples[k].push_back(appearanceSamples(plates.at(key), partPolygon(part, shot.keyPositions.at(key)),
+                                                              o.appearanceSamples));
             }
-            // A re-solve from --init starts where the last ended: only the fine stage.
-            std::vector<double> sigmas = fromInit ? std::vector<double>{0.0} : o.blurSigmas;
-            if (sigmas.empty()) sigmas.push_back(0.0);
-            for (double sigma : sigmas) {
-                std::map<int, DistanceSampler> blurred;
-                TermConfig cfg = base;
-                if (sigma > 0) {
-                    for (auto& [f, d] : raw) {
-                        cv::Mat b;
-                        cv::GaussianBlur(d, b, cv::Size(), sigma * scale, sigma * scale, cv::BORDER_REPLICATE);
-                        blurred[f] = DistanceSampler(b, FieldInterpolation::Bilinear, o.outsidePenalty);
-                    }
-                    cfg.fields = &blurred;
-                } else {
-                    cfg.fields = &finalFields;
+        std::map<double, std::vector<AppearanceSamples>> coloured[2];
+        auto refsFor = [&](double sigma, bool first, bool last) {
+            AppearanceRefs r;
+            if (!useAppearance) return r;
+            r.images = &data.images(sigma);
+            r.weight = o.appearanceWeight;
+            r.robust = o.appearanceRobust;
+            for (int k = 0; k < 2; ++k) {
+                if (!coloured[k].count(sigma)) {
+                    const int key = k == 0 ? sub.firstKey : sub.lastKey;
+                    for (const auto& smp : keySamples[k]) coloured[k][sigma].push_back(recolour(smp, r.images->at(key)));
                 }
-                BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
-                rep.stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
             }
+            r.first = first ? &coloured[0][sigma] : nullptr;
+            r.last = last ? &coloured[1][sigma] : nullptr;
+            return r;
+        };
+
+        if (o.centreStart && !fromInit && in.centers) {
+            TermConfig cfg = base;
+            cfg.edge = false;
+            BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
+            rep.stages.push_back(runStage(bp, o, "centres"));
+        }
+
+        // Sequential start: track frame by frame from each key (small steps stay in the right basin),
+        // then blend the two passes by distance to their key.
+        if (o.sequentialStart && !fromInit && sub.numFrames() >= 3) {
+            const Blocks start = blocks;
+            Blocks pass[2] = {blocks, blocks};
+            int iterations = 0;
+            for (int dir = 0; dir < 2; ++dir) {
+                Blocks& b = pass[dir];
+                const int step = dir == 0 ? 1 : -1;
+                const int from = dir == 0 ? sub.firstKey : sub.lastKey;
+                for (int f = from + step; sub.isIntermediate(f); f += step) {
+                    // Start from the previous frame moved by the interpolation's per-frame step.
+                    for (int p = 0; p < np; ++p)
+                        if (!pinned.count({f, p}))
+                            b.set(f, p, b.xy(f - step, p) + (start.xy(f, p) - start.xy(f - step, p)));
+                    const int lo = dir == 0 ? std::max(sub.firstKey, f - 2) : f;
+                    const int hi = dir == 0 ? f : std::min(sub.lastKey, f + 2);
+                    for (double sigma : o.sequentialSigmas) {
+                        TermConfig cfg = base;
+                        cfg.fields = &data.fields(sigma * scale, o.interpolation);
+                        cfg.appearance = refsFor(sigma * scale, dir == 0, dir == 1);
+                        if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
+                        BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg, Window{lo, hi, f, f});
+                        iterations += runStage(bp, o, "").iterations;
+                    }
+                }
+            }
+            // Blend: by distance to each pass's key, and per part by how well each pass still matches its
+            // key's appearance (a pass that lost a part, e.g. behind another, gives way to the other).
+            const double fine = (o.sequentialSigmas.empty() ? 0.0 : o.sequentialSigmas.back()) * scale;
+            for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+                const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
+                std::vector<double> wsum(static_cast<size_t>(np), 0.0), wf(static_cast<size_t>(np), 0.0);
+                for (int j = 0; j < rig.numParts(); ++j) {
+                    double share[2] = {1 - s, s};
+                    if (useAppearance) {
+                        const AppearanceRefs refs = refsFor(fine, true, true);
+                        for (int d = 0; d < 2; ++d) {
+                            const AppearanceSamples& smp = (*(d == 0 ? refs.first : refs.last))[static_cast<size_t>(j)];
+                            if (smp.points.empty()) continue;
+                            std::unique_ptr<ceres::CostFunction> c(
+                                createAppearanceCost(refs.images->at(f), smp, o.appearanceRobust, 1.0));
+                            std::vector<const double*> v;
+                            for (int p : rig.parts()[static_cast<size_t>(j)].points) v.push_back(pass[d].at(f, p));
+                            std::vector<double> r(static_cast<size_t>(c->num_residuals()));
+                            c->Evaluate(v.data(), r.data(), nullptr);
+                            double e = 0;
+                            for (double x : r) e += x * x;
+                            e /= static_cast<double>(r.size());
+                            share[d] /= e + 1e-4;
+                        }
+                    }
+                    const double total = share[0] + share[1];
+                    for (int p : rig.parts()[static_cast<size_t>(j)].points) {
+                        wf[static_cast<size_t>(p)] += share[0] / total;
+                        wsum[static_cast<size_t>(p)] += 1;
+                    }
+                }
+                for (int p = 0; p < np; ++p) {
+                    if (pinned.count({f, p})) continue;
+                    const double a = wsum[static_cast<size_t>(p)] > 0 ? wf[static_cast<size_t>(p)] / wsum[static_cast<size_t>(p)] : 1 - s;
+                    blocks.set(f, p, pass[0].xy(f, p) * a + pass[1].xy(f, p) * (1 - a));
+                }
+            }
+            StageReport st;
+            st.name = "sequential";
+            st.iterations = iterations;
+            st.termination = "CONVERGENCE";
+            rep.stages.push_back(st);
+        }
+
+        // A re-solve from --init starts where the last ended: only the fine stage.
+        std::vector<double> sigmas = fromInit ? std::vector<double>{o.blurSigmas.empty() ? 0.0 : o.blurSigmas.back()}
+                                              : o.blurSigmas;
+        if (sigmas.empty()) sigmas.push_back(0.0);
+        for (double sigma : sigmas) {
+            TermConfig cfg = base;
+            cfg.fields = &data.fields(sigma * scale, o.interpolation);
+            cfg.appearance = refsFor(sigma * scale, true, true);
+            BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
+            rep.stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
         }
     }
     for (const StageReport& s : rep.stages) rep.iterations += s.iterations;

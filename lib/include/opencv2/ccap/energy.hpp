@@ -200,6 +200,41 @@ enum class EdgeResidualKind {
 //! f_Segdist of Eq. 7 for the segment a-b on a field.
 double segmentDistance(const DistanceSampler& field, cv::Point2d a, cv::Point2d b, int t);
 
+/** @brief A colour image (CV_32FC3, values 0..1) read at real coordinates with Catmull-Rom bicubic
+interpolation (ceres::BiCubicInterpolator); outside the image the border is repeated. Used by the
+appearance term of ccap's improved mode (not in the paper). Copies share the image. */
+class ImageSampler {
+public:
+    ImageSampler() = default;
+    //! @param image CV_8UC3 (scaled to 0..1) or CV_32FC3.
+    explicit ImageSampler(const cv::Mat& image);
+    cv::Vec3d operator()(double x, double y) const;
+    bool empty() const { return !impl_; }
+    const cv::Mat& image() const;
+    struct Impl;
+    const std::shared_ptr<const Impl>& impl() const { return impl_; }
+
+private:
+    std::shared_ptr<const Impl> impl_;
+};
+
+/** @brief Pixels of one part on a key frame, for the appearance term. Each sample p is written in
+the affine coordinates of the key polygon (weights m with p = sum_i m_i v_i, sum m_i = 1, the least-
+squares affine map of paper Algorithm 1 step 1), so on another frame it lands at sum_i m_i c_i. */
+struct AppearanceSamples {
+    std::vector<cv::Point2d> points;           //!< on the key frame
+    std::vector<std::vector<double>> weights;  //!< per sample, one weight per polygon vertex
+    std::vector<cv::Vec3f> colours;            //!< reference colour per sample (0..1)
+};
+
+/** @brief Chooses up to @p maxSamples pixels inside the key polygon where the key image has
+contrast (ink, colour boundaries, texture: flat fill says nothing about position), spread evenly,
+and records their colours. */
+AppearanceSamples appearanceSamples(const cv::Mat& keyImage, const std::vector<cv::Point2d>& keyPolygon,
+                                    int maxSamples);
+//! The same samples with colours re-read from @p keyImage (e.g. a blurred copy for a coarse stage).
+AppearanceSamples recolour(const AppearanceSamples& samples, const ImageSampler& keyImage);
+
 // Cost-function factories (ownership passes to the caller, normally a ceres::Problem). `weight` is
 // the term weight w; residuals are scaled by sqrt(w).
 ceres::CostFunction* createLengthCost(double weight);
@@ -213,6 +248,12 @@ ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, doubl
 closed form autodiff could see through. Blocks: a, b (2 each). Residuals: 1 (SegmentSum) or t. */
 ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind,
                                     double weight);
+/** @brief Appearance term of one part on one frame (improved mode): for every sample, the colour of
+@p image at sum_i m_i c_i minus the key colour, per channel, passed through a*tanh(r/a) with a =
+@p robustScale so that occluded or changed pixels cost at most a bounded amount. Blocks: the part's
+vertices on this frame (dynamic). Residuals: 3 per sample. */
+ceres::CostFunction* createAppearanceCost(const ImageSampler& image, const AppearanceSamples& samples,
+                                          double robustScale, double weight);
 
 }  // namespace ccap
 }  // namespace cv

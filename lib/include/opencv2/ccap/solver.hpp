@@ -91,11 +91,17 @@ struct SolveOptions {
     // Improved mode only (ignored in paper mode). Lengths are in pixels at 540 image lines and scale
     // with the plate height.
     bool centreStart = true;         //!< stage 0: temporal + region terms only, to follow the centres
-    std::vector<double> blurSigmas = {6.0, 3.0, 0.0};  //!< edge stages, coarse to fine (0: the field itself)
+    std::vector<double> blurSigmas = {4.0, 2.0};  //!< space-time stages, coarse to fine (0: the field itself)
     double edgeLossScale = 4.0;      //!< Huber scale on each edge sample (px); 0: no robust loss
-    double regionLossScale = 12.0;   //!< Cauchy scale on the centre offset (px); 0: none
-    bool confidenceWeights = false;  //!< multiply the region weight by each centre's confidence
+    double regionLossScale = 4.0;    //!< Cauchy scale on the centre offset (px); 0: none
+    bool confidenceWeights = true;   //!< multiply the region weight by each centre's confidence (edited: 1)
     bool localCurvature = true;      //!< rotation-invariant curvature term instead of Eq. 3's screen-space one
+    double improvedVelocityWeight = 1.0;  //!< wV in improved mode (true limb swings accelerate)
+    bool sequentialStart = true;     //!< track frame by frame from both keys before the space-time solve
+    std::vector<double> sequentialSigmas = {8.0, 4.0, 2.0};  //!< blur levels of each sequential step
+    double appearanceWeight = 1000.0;  //!< appearance term (key-frame colours warped by each part's affine map); 0: off
+    double appearanceRobust = 0.15;  //!< a of a*tanh(r/a) per colour channel (0..1 units)
+    int appearanceSamples = 60;      //!< pixels per part and key
 
     int subsequence = -1;            //!< solve only this subsequence index (-1: all)
 
@@ -112,6 +118,7 @@ struct SolveInputs {
     const Shot* shot = nullptr;
     const Centers* centers = nullptr;
     FieldLoader fields;
+    FieldLoader plates;            //!< plates as CV_8UC3 BGR (for the appearance term); may be empty
     std::vector<Pin> pins;
     const Solved* init = nullptr;  //!< start from these positions where it has them (re-solve)
     std::string initFile = "init"; //!< for error messages
