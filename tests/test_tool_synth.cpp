@@ -58,4 +58,9 @@ TEST(ToolSynth, BadFlagsExitTwoAndWriteNothing) {
         EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
         EXPECT_FALSE(ccap_test::fileExists(dir / "out")) << extra[0];
     }
+    ccap_test::writeFile(dir / "file", "x");
+    const auto run = ccap_test::runTool("ccap-synth", {"-o", dir / "file", "--width", "160", "--height", "90"});
+    EXPECT_EQ(run.status, 2) << run.err;
+    EXPECT_NE(run.err.find("not a folder"), std::string::npos) << run.err;
+    EXPECT_EQ(ccap_test::readFile(dir / "file"), "x");
 }

@@ -107,6 +107,12 @@ int main(int argc, char** argv) {
         if (*oBu) p.bulge = cli.bulge;
         if (*oSq) p.squash = cli.squash;
         cv::ccap::validateSynthParams(p);
+        // Refuse unusable output folders before spending time on rendering.
+        for (const std::string& d : {out, overlayDir}) {
+            std::error_code ec;
+            if (!d.empty() && std::filesystem::exists(d, ec) && !std::filesystem::is_directory(d, ec))
+                throw cv::ccap::InputError(d, "", "exists and is not a folder");
+        }
 
         ccap_tool::Progress render(common, "render");
         const cv::ccap::SynthShot shot = cv::ccap::generateShot(p, render.callback());
