@@ -863,6 +863,13 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
     std::vector<Reconciled> out(static_cast<size_t>(n));
     const double tol = std::max(1.5, params.agreeTolerance * H);
     static const bool debug = std::getenv("CCAP_PRETRACK_DEBUG") != nullptr;
+    // The part's typical colour cost on this subsequence: costs are judged against it, since a
+    // textured or half-hidden part never matches as well as a flat one.
+    std::vector<double> chosen;
+    for (int fi = 1; fi < n - 1; ++fi) chosen.push_back(nodes[size_t(fi)][size_t(choice[size_t(fi)])].unary);
+    std::vector<double> sortedU = chosen;
+    std::sort(sortedU.begin(), sortedU.end());
+    const double typical = std::max(1e-3, sortedU.empty() ? 1.0 : sortedU[sortedU.size() / 2]);
     for (int fi = 1; fi < n - 1; ++fi) {
         const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];
         Reconciled r;
@@ -870,8 +877,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         r.theta = nd.p.theta;
         r.cost = std::min(nd.costA, nd.costB);
         r.fromKey = nd.costA <= nd.costB ? d.sub.firstKey : d.sub.lastKey;
-        // Confidence: both directions found the same place, the colours match, and no other
-        // candidate far away matches about as well.
+        // Confidence: both directions found the same place (the strongest sign, measured), no other
+        // candidate far away matches about as well, and the colours match as well as usual for this part.
         const cv::Point2d df = fw.steps[size_t(fi)].pick.c - r.centre, db = bw.steps[size_t(fi)].pick.c - r.centre;
         const bool fwAgrees = std::max(std::abs(df.x), std::abs(df.y)) <= tol;
         const bool bwAgrees = std::max(std::abs(db.x), std::abs(db.y)) <= tol;
@@ -879,13 +886,17 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (const Node& o : nodes[size_t(fi)]) {
             const cv::Point2d dd = o.p.c - nd.p.c;
             if (std::max(std::abs(dd.x), std::abs(dd.y)) <= 2 * tol) continue;
-            const double gap = o.unary - nd.unary;
+            // A rival within 20 % of the part's typical cost is an ambiguity.
+            const double gap = (o.unary - nd.unary) / typical;
             ambiguity = std::max(ambiguity, 1.0 - std::min(1.0, std::max(0.0, gap / 0.2)));
         }
-        const double agreement = (fwAgrees && bwAgrees) ? 1.0 : (fwAgrees || bwAgrees) ? 0.7 : 0.35;
-        const double colour = std::exp(-std::pow(nd.unary / 0.5, 2));
-        r.confidence = agreement * colour * (1.0 - 0.5 * ambiguity);
+        const double agreement = (fwAgrees && bwAgrees) ? 1.0 : (fwAgrees || bwAgrees) ? 0.6 : 0.3;
+        const double colour = std::exp(-std::max(0.0, nd.unary / typical - 1.5));
+        r.confidence = agreement * (1.0 - 0.5 * ambiguity) * colour;
         out[size_t(fi)] = r;
+        if (std::getenv("CCAP_PRETRACK_CONF"))
+            std::fprintf(stderr, "CONF %d %d %d %d %.4f %.4f %.3f\n", d.sub.firstKey + fi, j, int(fwAgrees), int(bwAgrees),
+                         nd.unary, ambiguity, r.confidence);
         if (debug) {
             std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f %.0f) bw (%.1f,%.1f %.0f) pick (%.1f,%.1f %.0f) u%.3f conf %.2f:", j,
                          d.sub.firstKey + fi, fw.steps[size_t(fi)].pick.c.x, fw.steps[size_t(fi)].pick.c.y,
