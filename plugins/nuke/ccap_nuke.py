@@ -191,36 +191,44 @@ def part_segments(shot, snapped, where="SNAPPED.json"):
 
 def roto_shapes(snapped, shot=None, spacing=4.0):
     """One shape per part with the same vertex count on every frame (Roto shapes need that; the
-    snapped outlines' counts change from frame to frame).
+    snapped outlines' counts change from frame to frame). Every vertex lies on the part's outline.
 
-    With the SHOT.json, each segment's snapped path is resampled to a fixed count (its longest
-    length over the shot / @spacing px, at least 1), so every control point is a shape vertex on
-    every frame. Without it, the whole outline is resampled from its first vertex (the part's first
-    control point). Returns [{"name", "count", "frames": {frame: [(X, Y) Nuke coordinates]}}].
+    With the SHOT.json, the outline is cut into its segments' pieces (a piece has as many vertices
+    as the segment's path, less the shared end; that holds for the centre, outer and inner outlines
+    of ccap-snap --outline) and each piece is resampled to a fixed count (its segment's longest
+    path over the shot / @spacing px, at least 1), so each control point keeps one shape vertex on
+    every frame - exactly at the point for centre outlines. Without it, or if the pieces do not add
+    up, the whole outline is resampled from its first vertex (the part's first control point).
+    Returns [{"name", "count", "frames": {frame: [(X, Y) Nuke coordinates]}}].
     """
     height = snapped["image"]["height"]
     frames = sorted(int(k) for k in snapped["frames"])
-    shapes = []
+    fr_of = {f: snapped["frames"][str(f)] for f in frames}
+    edges, counts = None, {}
     if shot is not None:
         edges = part_segments(shot, snapped)
-        counts = {}
         for s in range(len(snapped["segments"])):
-            longest = max(polyline_length(snapped["frames"][str(f)]["segments"][s]["path"]) for f in frames)
+            longest = max(polyline_length(fr_of[f]["segments"][s]["path"]) for f in frames)
             counts[s] = max(1, int(math.ceil(longest / spacing)))
+    shapes = []
     for p, name in enumerate(snapped["parts"]):
+        by_piece = edges is not None and all(
+            sum(len(fr_of[f]["segments"][s]["path"]) - 1 for s, _ in edges[p]) == len(fr_of[f]["parts"][p]["outline"])
+            for f in frames)
+        if not by_piece:
+            n = max(3, int(math.ceil(max(polyline_length(o + [o[0]]) for o in
+                                         (fr_of[f]["parts"][p]["outline"] for f in frames)) / spacing)))
         per_frame = {}
         for f in frames:
-            fr = snapped["frames"][str(f)]
-            if shot is not None:
-                pts = []
-                for s, rev in edges[p]:
-                    path = fr["segments"][s]["path"]
-                    pts.extend(resample(path[::-1] if rev else path, counts[s]))
+            outline = fr_of[f]["parts"][p]["outline"]
+            if by_piece:
+                pts, at = [], 0
+                for s, _ in edges[p]:
+                    size = len(fr_of[f]["segments"][s]["path"]) - 1
+                    piece = outline[at:at + size] + [outline[(at + size) % len(outline)]]
+                    pts.extend(resample(piece, counts[s]))
+                    at += size
             else:
-                outline = fr["parts"][p]["outline"]
-                n = max(3, int(math.ceil(max(polyline_length(snapped["frames"][str(g)]["parts"][p]["outline"]
-                                                             + [snapped["frames"][str(g)]["parts"][p]["outline"][0]])
-                                             for g in frames) / spacing)))
                 pts = resample(outline + [outline[0]], n)
             per_frame[f] = [to_nuke(x, y, height) for x, y in pts]
         shapes.append({"name": name, "count": len(per_frame[frames[0]]), "frames": per_frame})

@@ -148,6 +148,28 @@ class TinyRoto(unittest.TestCase):
                                      for f in ("1001", "1002")) / 2.0) for s, _ in edges[p])
             self.assertEqual(sh["count"], want)
 
+    def test_offset_outline_followed(self):
+        # Outer/inner outlines (ccap-snap --outline) run beside the segment paths with the same
+        # vertex counts: the shapes must follow the outline, one piece per segment.
+        _, centre = cn.load_roto_shapes(os.path.join(self.dir, "snapped.json"), spacing=2.0)
+        d = json.loads(json.dumps(self.snapped))
+        for fr in d["frames"].values():
+            for part in fr["parts"]:
+                part["outline"] = [[x + 0.5, y + 0.25] for x, y in part["outline"]]
+        _, shapes = cn.load_roto_shapes(self.write("outer.json", d), spacing=2.0)
+        for p, (sh, c) in enumerate(zip(shapes, centre)):
+            self.assertEqual(sh["count"], c["count"])
+            for f, pts in sh["frames"].items():
+                outline = d["frames"][str(f)]["parts"][p]["outline"]
+                for g in pts:
+                    self.assertLess(dist_to_polyline(cn.from_nuke(*g, self.H), outline + [outline[0]]), 1e-9)
+                q0 = self.xy[f][self.shot["parts"][p]["points"][0]]
+                self.assertEqual(cn.from_nuke(*pts[0], self.H), (q0[0] + 0.5, q0[1] + 0.25))
+        # Pieces that do not add up (a vertex less on one frame): the whole outline, resampled.
+        d["frames"]["1002"]["parts"][0]["outline"].pop(1)
+        _, shapes = cn.load_roto_shapes(self.write("odd.json", d), spacing=2.0)
+        self.assertEqual(len(shapes[0]["frames"][1001]), len(shapes[0]["frames"][1002]))
+
     def test_without_shot(self):
         os.remove(os.path.join(self.dir, "shot.json"))
         _, shapes = cn.load_roto_shapes(os.path.join(self.dir, "snapped.json"), spacing=2.0)
