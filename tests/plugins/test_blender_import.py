@@ -181,6 +181,26 @@ def main():
         worst = max([worst] + [max(abs(a[0] - b[0]), abs(a[1] - b[1])) for a, b in zip(got, want)])
     check(worst < 1e-3, "every curve vertex on frame %d = SOLVED xy through the mapping (max error %.2g px)" % (F, worst))
 
+    # The sidebar panel draws (a recording layout stands in for the UI, absent in background mode).
+    labels = []
+
+    class Layout:
+        def column(self, align=False):
+            return self
+
+        def box(self):
+            return self
+
+        def operator(self, idname, text="", icon="NONE"):
+            labels.append("op " + idname)
+
+        def label(self, text=""):
+            labels.append(text)
+
+    ccap_blender.CCAP_PT_panel.draw(type("P", (), {"layout": Layout()})(), bpy.context)
+    check(os.path.basename(SOLVED) in labels and any("keys " in t for t in labels)
+          and "op object.ccap_resolve" in labels, "sidebar panel draws: %s" % labels)
+
     # --- the refinement loop: move points on an intermediate frame, export PINS.json
     byidx = {int(e["ccap_point"]): e for e in empties}
     # A joint point (in two parts) shows the hooks share it.
