@@ -20,6 +20,7 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.normpath(os.path.join(HERE, "..", "..", "plugins", "blender")))
 sys.path.insert(0, HERE)
 import mini_schema  # noqa: E402

@@ -15,6 +15,7 @@ import tempfile
 import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.normpath(os.path.join(HERE, "..", "..", "plugins", "nuke")))
 sys.path.insert(0, HERE)
 import ccap_nuke as cn  # noqa: E402
