@@ -104,7 +104,9 @@ TEST(ToolSnap, WritesSnappedJsonMattesSvgAndOverlays) {
         EXPECT_TRUE(ccap_test::fileExists(dir / cv::format("overlay/snap.%04d.png", f)));
     }
 
-    // Any thread count: byte-identical JSON and SVG.
+    // Any thread count: byte-identical JSON, SVG and mattes.
+    std::vector<std::string> mattes;
+    for (int f = 1; f <= 3; ++f) mattes.push_back(ccap_test::readFile(dir / cv::format("mattes/matte.%04d.exr", f)));
     const auto run2 = ccap_test::runTool("ccap-snap", {"-q", fx.solved, "-o", dir / "out/SNAPPED.json", "--svg",
                                                        dir / "svg2", "--mattes", dir / "mattes", "-j", "3"});
     ASSERT_EQ(run2.status, 0) << run2.err;
@@ -112,9 +114,11 @@ TEST(ToolSnap, WritesSnappedJsonMattesSvgAndOverlays) {
     // Same outputs except the recorded svg folder.
     Json j2 = readJsonFile(dir / "out/SNAPPED.json", "snapped", kSnappedVersion);
     EXPECT_EQ(j2["frames"].dump(), j["frames"].dump());
-    for (int f = 1; f <= 3; ++f)
+    for (int f = 1; f <= 3; ++f) {
         EXPECT_EQ(ccap_test::readFile(dir / cv::format("svg/snapped.%04d.svg", f)),
                   ccap_test::readFile(dir / cv::format("svg2/snapped.%04d.svg", f)));
+        EXPECT_TRUE(ccap_test::readFile(dir / cv::format("mattes/matte.%04d.exr", f)) == mattes[f - 1]) << f;
+    }
 }
 
 TEST(ToolSnap, BadInputExitsTwoAndWritesNothing) {

@@ -108,7 +108,8 @@ int main(int argc, char** argv) {
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
             if (!mattesDir.empty()) {
                 writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), renderMattes(f, rig, size, supersample, CV_16F),
-                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}}, channels);
+                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}, {"DateTime", ""}},
+                                 channels);
             }
             if (!svgDir.empty()) {
                 const std::string svgPath = framePath(svgDir, "snapped", frame, "svg");
@@ -119,7 +120,8 @@ int main(int argc, char** argv) {
             }
             if (!overlayDir.empty())
                 writeImageAtomic(framePngPath(overlayDir, "snap", frame),
-                                 snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)));
+                                 snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)),
+                                 {{"DateTime", ""}});
         };
         ccap_tool::Progress progress(common, "snap");
         Snapped out;
