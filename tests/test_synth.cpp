@@ -386,6 +386,19 @@ TEST(Synth, DegradationsChangeThePlateButNotTheTruth) {
     cv::Mat d;
     cv::absdiff(ia, ib, d);
     EXPECT_GT(cv::mean(d)[0], 2.0);
+
+    // Cel shadows darken part of the fills only: the background and the truth stay.
+    SynthParams shaded = clean;
+    shaded.shading = 1.0;
+    GroundTruthFrame c;
+    const cv::Mat ic = renderSynthFrame(shaded, 1002, &c);
+    EXPECT_EQ(a.curves, c.curves);
+    cv::Mat darker;
+    cv::compare(ic, ia, darker, cv::CMP_LT);
+    cv::Mat lighter;
+    cv::compare(ic, ia, lighter, cv::CMP_GT);
+    EXPECT_GT(cv::countNonZero(darker.reshape(1)), 200);
+    EXPECT_EQ(cv::countNonZero(lighter.reshape(1)), 0);
 }
 
 TEST(Synth, CurveErrorMeasuresDistanceToTheDrawnCurve) {

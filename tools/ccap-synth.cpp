@@ -73,6 +73,7 @@ int main(int argc, char** argv) {
     auto* oI = app.add_option("--ink-width", cli.inkWidth, "Widest ink line in px (0: 3 px at 540 lines)");
     auto* oBu = app.add_option("--bulge", cli.bulge, "Scale of the curve bulge (default 1)");
     auto* oSq = app.add_option("--squash", cli.squash, "Scale of squash and stretch (default 1)");
+    auto* oSh = app.add_option("--shading", cli.shading, "Cel shadows inside parts 0..1 (default 0)");
     app.add_option("--format", format, "Plate format: png (8-bit sRGB) or exr (float, scene-linear)")
         ->check(CLI::IsMember({"png", "exr"}));
     app.add_option("--overlay", overlayDir, "Also write the ground truth drawn on each plate, and a contact sheet");
@@ -106,6 +107,7 @@ int main(int argc, char** argv) {
         if (*oI) p.inkWidth = cli.inkWidth;
         if (*oBu) p.bulge = cli.bulge;
         if (*oSq) p.squash = cli.squash;
+        if (*oSh) p.shading = cli.shading;
         cv::ccap::validateSynthParams(p);
         // Refuse unusable output folders before spending time on rendering.
         for (const std::string& d : {out, overlayDir}) {

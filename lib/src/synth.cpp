@@ -518,6 +518,7 @@ void validateSynthParams(const SynthParams& p) {
     require(p.inkWidth >= 0 && p.inkWidth <= 64, f, "inkWidth", "must be 0 (auto) or up to 64 px");
     require(p.bulge >= 0 && p.bulge <= 3, f, "bulge", "must be 0..3");
     require(p.squash >= 0 && p.squash <= 3, f, "squash", "must be 0..3");
+    require(p.shading >= 0 && p.shading <= 1, f, "shading", "must be 0..1");
     const int last = p.firstFrame + p.frames - 1;
     if (!p.keys.empty()) {
         require(p.keys.size() >= 2, f, "keys", "needs at least the first and the last frame");
@@ -550,7 +551,8 @@ Json synthParamsToJson(const SynthParams& p) {
                 {"jpegQuality", p.jpegQuality},
                 {"inkWidth", p.inkWidth},
                 {"bulge", p.bulge},
-                {"squash", p.squash}};
+                {"squash", p.squash},
+                {"shading", p.shading}};
 }
 
 SynthParams synthParamsFromJson(const Json& j) {
@@ -576,6 +578,7 @@ SynthParams synthParamsFromJson(const Json& j) {
     p.inkWidth = j.value("inkWidth", p.inkWidth);
     p.bulge = j.value("bulge", p.bulge);
     p.squash = j.value("squash", p.squash);
+    p.shading = j.value("shading", p.shading);
     return p;
 }
 
@@ -1087,11 +1090,28 @@ cv::Mat SynthScene::Impl::renderFrame(int frame, GroundTruthFrame* truth) const 
         cvs.ss = params.height <= 1200 ? 4 : 2;
         cv::Mat colour(roi.height * cvs.ss, roi.width * cvs.ss, CV_8UC3, cv::Scalar::all(0));
         cv::Mat cover(colour.size(), CV_8UC1, cv::Scalar(0));
+        cv::Mat partMask, litMask;
         for (int p : g.drawOrder) {
             const PartDef& pd = ch.parts[static_cast<size_t>(p)];
             const cv::Scalar fill(pd.colour[0], pd.colour[1], pd.colour[2]);
             fillPolygon(colour, cvs, contours[static_cast<size_t>(p)], fill);
             fillPolygon(cover, cvs, contours[static_cast<size_t>(p)], cv::Scalar(255));
+            if (params.shading > 0) {
+                // Cel shadow: the part minus itself moved towards the light (top left) leaves a flat
+                // darker crescent on the far side; a colour edge with no ink, on purpose.
+                const double d = 8.0 * k;
+                std::vector<cv::Point2d> moved = contours[static_cast<size_t>(p)];
+                for (auto& q : moved) q += cv::Point2d(-0.6 * d, -0.8 * d);
+                partMask.create(colour.size(), CV_8UC1);
+                litMask.create(colour.size(), CV_8UC1);
+                partMask.setTo(0);
+                litMask.setTo(0);
+                fillPolygon(partMask, cvs, contours[static_cast<size_t>(p)], cv::Scalar(255));
+                fillPolygon(litMask, cvs, moved, cv::Scalar(255));
+                cv::bitwise_and(partMask, ~litMask, partMask);
+                const double f = 1.0 - 0.28 * params.shading;
+                colour.setTo(cv::Scalar(pd.colour[0] * f, pd.colour[1] * f, pd.colour[2] * f), partMask);
+            }
             // Interior details move with the part's bone (through the same squash and mirror).
             for (const auto& d : ch.details) {
                 if (d.part != p) continue;

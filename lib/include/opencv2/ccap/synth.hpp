@@ -43,6 +43,7 @@ struct SynthParams {
     double inkWidth = 0.0;            //!< widest ink line in px; 0: 3 px at 540 lines
     double bulge = 1.0;               //!< scale of each segment's bulge away from its chord
     double squash = 1.0;              //!< scale of squash and stretch
+    double shading = 0.0;             //!< 0 flat fills; up to 1: cel shadows (uninked colour edges inside parts)
     std::string preset;               //!< the preset these came from, "" if none (recorded only)
 };
 
