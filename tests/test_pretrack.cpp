@@ -220,7 +220,10 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
     const ArcShot arc;
     Shot shot = arc.shot();
     shot.path = dir / "shot.json";
-    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, {});
+    // The file logic does not depend on the search: the fast paper mode makes the centres.
+    PretrackParams paper;
+    paper.mode = SearchMode::Paper;
+    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
     c.shotPath = dir / "shot.json";
     c.fieldsDir = dir / "fields";
     writeCentersFile(dir / "centers.json", c);
@@ -231,7 +234,7 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
 
     const Centers back = readCentersFile(dir / "centers.json", shot);
     EXPECT_EQ(back.shotPath, c.shotPath);
-    EXPECT_EQ(back.mode, "robust");
+    EXPECT_EQ(back.mode, "paper");
     for (const auto& [f, pcs] : back.frames)
         for (const auto& pc : pcs) EXPECT_FALSE(isEdited(pc));
 
@@ -244,7 +247,7 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
     EXPECT_TRUE(isEdited(edited.frames.at(7)[2]));
     EXPECT_FALSE(isEdited(edited.frames.at(5)[0]));
 
-    Centers fresh = pretrackShot(shot, [&](int f) { return arc.frame(f); }, {});
+    Centers fresh = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
     EXPECT_EQ(keepEdits(fresh, edited), 2);
     EXPECT_EQ(fresh.frames.at(5)[1].xy, cv::Point2d(123.5, 45.25));
     EXPECT_TRUE(isEdited(fresh.frames.at(5)[1]));
@@ -260,7 +263,9 @@ TEST(Pretrack, CentersFileRefusesBadInput) {
     ccap_test::ScratchDir dir("pretrack_centers_bad");
     const ArcShot arc;
     const Shot shot = arc.shot();
-    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, {});
+    PretrackParams paper;
+    paper.mode = SearchMode::Paper;
+    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
     c.shotPath = dir / "shot.json";
     c.fieldsDir = dir / "fields";
     writeCentersFile(dir / "centers.json", c);

@@ -921,8 +921,8 @@ Reconciled paperSearch(const SubseqData& d, int fi, int j, int radius) {
     r.cost = w.cost;
     r.fromKey = a.cost <= b.cost ? d.sub.firstKey : d.sub.lastKey;
     // The paper has no confidence; a minimum on the window border means the part was likely lost.
-    const double colour = std::exp(-std::pow(std::sqrt(w.cost) / 40.0, 2));
-    r.confidence = w.atBorder ? 0.2 * colour : colour;
+    // The colour part is added once the part's typical cost over the subsequence is known.
+    r.confidence = w.atBorder ? 0.3 : 1.0;
     return r;
 }
 
@@ -999,6 +999,16 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     report(1, "frame " + std::to_string(sub.firstKey + i));
                 }
             });
+            for (int j = 0; j < np; ++j) {
+                std::vector<double> costs;
+                for (int i = 1; i < n - 1; ++i) costs.push_back(result[size_t(i)][size_t(j)].cost);
+                std::sort(costs.begin(), costs.end());
+                const double typical = std::max(1.0, costs[costs.size() / 2]);
+                for (int i = 1; i < n - 1; ++i) {
+                    Reconciled& r = result[size_t(i)][size_t(j)];
+                    r.confidence *= std::exp(-std::max(0.0, r.cost / typical - 1.5));
+                }
+            }
         } else {
             // Parts in rig order; each is tracked from both keys and reconciled before its children,
             // which then hang from where it settled.
