@@ -560,3 +560,30 @@ TEST(SnapFrame, OuterAndInnerOutlinesFollowTheInkEdges) {
         EXPECT_NEAR(ac - std::abs(signedArea(in.outlines[p])), expected, 0.25 * expected) << p;
     }
 }
+
+TEST(Snap, SyntheticShotCurvesWithinOnePixel) {
+    // One frame of the synthetic walk: every well-visible segment, snapped from the true control
+    // points, lies on the true drawn line.
+    SynthParams sp = synthPreset("easy");
+    const SynthScene scene(sp);
+    GroundTruthFrame truth;
+    const cv::Mat grey = snapGrey(scene.render(sp.firstFrame + 4, &truth));
+    const auto snapper = Snapper::create();
+    double mean = 0, within = 0;
+    int n = 0, fallbacks = 0;
+    for (size_t i = 0; i < scene.rig().segments().size(); ++i) {
+        const std::string& vis = truth.visible[i];
+        if (static_cast<double>(std::count(vis.begin(), vis.end(), '1')) < 0.9 * static_cast<double>(vis.size())) continue;
+        const auto& sg = scene.rig().segments()[i];
+        const SegmentSnap s = snapper->snap(grey, truth.points[sg.a], truth.points[sg.b]);
+        fallbacks += s.fallback;
+        const auto e = snaptest::curveError(s.path, truth.curves[i]);
+        mean += e.mean;
+        within += e.within1;
+        ++n;
+    }
+    ASSERT_GT(n, 40);
+    EXPECT_LT(mean / n, 0.25);
+    EXPECT_GT(within / n, 0.95);
+    EXPECT_LE(fallbacks, 1);
+}
