@@ -1,5 +1,7 @@
 // Snap kernels (Google Benchmark): one frame of the synthetic human, every segment snapped from
 // the true control points, at 960x540, 1920x1080 and 3840x2160; the engines and features.
+#include <map>
+
 #include <benchmark/benchmark.h>
 
 #include <opencv2/ccap/snap.hpp>
