@@ -451,7 +451,10 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
 
         // Sequential start: track frame by frame from each key (small steps stay in the right basin),
         // then blend the two passes by distance to their key.
+        Blocks centreStartBlocks = blocks;
+        bool multiStart = false;
         if (o.sequentialStart && !fromInit && sub.numFrames() >= 3) {
+            multiStart = true;
             const Blocks start = blocks;
             Blocks pass[2] = {blocks, blocks};
             int iterations = 0;
@@ -524,12 +527,32 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         std::vector<double> sigmas = fromInit ? std::vector<double>{o.blurSigmas.empty() ? 0.0 : o.blurSigmas.back()}
                                               : o.blurSigmas;
         if (sigmas.empty()) sigmas.push_back(0.0);
-        for (double sigma : sigmas) {
-            TermConfig cfg = base;
-            cfg.fields = &data.fields(sigma * scale, o.interpolation);
-            cfg.appearance = refsFor(sigma * scale, true, true);
-            BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
-            rep.stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
+        auto spaceTime = [&](Blocks& b, std::vector<StageReport>& stages) {
+            for (double sigma : sigmas) {
+                TermConfig cfg = base;
+                cfg.fields = &data.fields(sigma * scale, o.interpolation);
+                cfg.appearance = refsFor(sigma * scale, true, true);
+                BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg);
+                stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
+            }
+            return stages.back().finalCost;
+        };
+        std::vector<StageReport> seqStages;
+        const double seqCost = spaceTime(blocks, seqStages);
+        if (multiStart) {
+            // Two starts, one energy: the space-time solve from the centre-driven start too, and the lower
+            // final cost wins (the sequential start can lose a fast part that the centres place well).
+            std::vector<StageReport> cStages;
+            const double cCost = spaceTime(centreStartBlocks, cStages);
+            const bool useCentres = cCost < seqCost;
+            StageReport pick;
+            pick.name = useCentres ? "start: centres" : "start: sequential";
+            pick.termination = "CONVERGENCE";
+            rep.stages.push_back(pick);
+            if (useCentres) blocks = centreStartBlocks;
+            for (const auto& st : useCentres ? cStages : seqStages) rep.stages.push_back(st);
+        } else {
+            for (const auto& st : seqStages) rep.stages.push_back(st);
         }
     }
     for (const StageReport& s : rep.stages) rep.iterations += s.iterations;
