@@ -234,8 +234,9 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     out.centre = vertexMean(targetPolygon);
     out.mask = cv::Mat::zeros(box.size(), CV_8U);
     fillPolygon(out.mask, targetPolygon, out.origin);
-    cv::Mat band;
+    cv::Mat band, inner;
     if (ring > 0) {
+        inner = out.mask.clone();
         // The outline's ink belongs to the part: take a ring outside the polygon, and weight the band
         // along the outline (inside and out) so flat fills of the same colour do not match as well.
         const cv::Mat k = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * ring + 1, 2 * ring + 1));
@@ -313,6 +314,13 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     }
     out.mask.convertTo(out.weight, CV_32F, 1.0 / 255.0);
     if (ring > 0 && edgeWeight != 1.0) out.weight.setTo(cv::Scalar(edgeWeight), band);
+    if (ring > 0) {
+        // Outside the polygon only the ink counts: what lies beyond it (paper, another part) moves.
+        std::vector<cv::Mat> ch;
+        cv::split(out.image, ch);
+        const cv::Mat dark = cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
+        out.weight.setTo(cv::Scalar(0), (inner == 0) & (dark == 0));
+    }
     out.weightSum = cv::sum(out.weight.mul(out.weight))[0];
     return out;
 }
@@ -734,7 +742,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a}});
                 };
                 // Free search around the position predictions: every angle for a root, the predicted one for a limb.
-                if (pj < 0 || k == 0) scan(mid, radiusFull, k == 0 ? std::max(1, params.candidates) : 1);
+                if (pj < 0 || k == 0 || params.limbFreeSearch) scan(mid, radiusFull, k == 0 ? std::max(1, params.candidates) : 1);
                 // A limb hangs from its parent's joint, give or take a little.
                 if (pj >= 0) scan(hungAt(a), params.jointSlack * H, 1);
             }

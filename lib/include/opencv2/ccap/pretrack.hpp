@@ -129,6 +129,7 @@ struct PretrackParams {
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill
+    bool limbFreeSearch = false;    //!< also search limbs freely (not hung from the parent) at every turn: ~2x slower
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
