@@ -48,6 +48,9 @@ int main(int argc, char** argv) {
         ->check(CLI::PositiveNumber);
     app.add_option("--band-rel", params.bandRel, "... plus this share of the segment length")->capture_default_str()
         ->check(CLI::NonNegativeNumber);
+    app.add_option("--band-max", params.bandMaxPx, "... at most this many px")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
     app.add_option("--max-deviation", params.maxDeviation,
                    "Fall back to the chord beyond this share of the band half-width from it")->capture_default_str()
         ->check(CLI::PositiveNumber);

@@ -28,13 +28,13 @@ std::string snapWeightsName(SnapWeights w) { return w == SnapWeights::Paper ? "p
 SnapWeights parseSnapWeights(const std::string& name) {
     if (name == "paper") return SnapWeights::Paper;
     if (name == "mb" || name == "mortensen-barrett") return SnapWeights::MortensenBarrett;
-    throw InputError("", "--weights", "unknown weighting '" + name + "' (paper, mb)");
+    throw InputError("--weights", "", "unknown weighting '" + name + "' (paper, mb)");
 }
 std::string snapFeatureName(SnapFeature f) { return f == SnapFeature::Edge ? "edge" : "ridge"; }
 SnapFeature parseSnapFeature(const std::string& name) {
     if (name == "edge") return SnapFeature::Edge;
     if (name == "ridge") return SnapFeature::Ridge;
-    throw InputError("", "--feature", "unknown feature '" + name + "' (edge, ridge)");
+    throw InputError("--feature", "", "unknown feature '" + name + "' (edge, ridge)");
 }
 std::string snapSideName(SnapSide s) {
     switch (s) {
@@ -47,7 +47,7 @@ SnapSide parseSnapSide(const std::string& name) {
     if (name == "centre" || name == "center") return SnapSide::Centre;
     if (name == "left") return SnapSide::Left;
     if (name == "right") return SnapSide::Right;
-    throw InputError("", "--side", "unknown side '" + name + "' (centre, left, right)");
+    throw InputError("--side", "", "unknown side '" + name + "' (centre, left, right)");
 }
 
 Json snapParamsToJson(const SnapParams& p) {
@@ -386,10 +386,10 @@ Crossing crossLine(const cv::Mat& img, cv::Point2d p, cv::Point2d nL, double hal
 class SnapperImpl : public Snapper {
 public:
     explicit SnapperImpl(const SnapParams& p) : p_(p) {
-        require(p.engine == "band" || p.engine == "opencv", "", "engine", "unknown snap engine '" + p.engine + "' (band, opencv)");
-        require(p.bandPx > 0 && p.bandRel >= 0 && p.bandMaxPx >= p.bandPx, "", "band",
-                "band half-width must be positive and bandMaxPx >= bandPx");
-        require(p.maxDeviation > 0, "", "maxDeviation", "must be positive");
+        require(p.engine == "band" || p.engine == "opencv", "--engine", "", "unknown snap engine '" + p.engine + "' (band, opencv)");
+        require(p.bandPx > 0 && p.bandRel >= 0 && p.bandMaxPx >= p.bandPx, "--band", "",
+                "band half-width must be positive and --band-max (bandMaxPx) at least --band (bandPx)");
+        require(p.maxDeviation > 0, "--max-deviation", "", "must be positive");
     }
     const SnapParams& params() const override { return p_; }
 
@@ -549,7 +549,7 @@ OutlineSide parseOutlineSide(const std::string& name) {
     if (name == "centre" || name == "center") return OutlineSide::Centre;
     if (name == "outer") return OutlineSide::Outer;
     if (name == "inner") return OutlineSide::Inner;
-    throw InputError("", "--outline", "unknown outline '" + name + "' (centre, outer, inner)");
+    throw InputError("--outline", "", "unknown outline '" + name + "' (centre, outer, inner)");
 }
 
 std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments,
