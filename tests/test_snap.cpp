@@ -587,3 +587,11 @@ TEST(Snap, SyntheticShotCurvesWithinOnePixel) {
     EXPECT_GT(within / n, 0.95);
     EXPECT_LE(fallbacks, 1);
 }
+
+TEST(SnapMatte, FarOffVerticesAreClippedNotUndefined) {
+    const std::vector<cv::Point2d> poly{{-1e12, -5}, {1e12, 10}, {20, 1e15}};
+    const cv::Mat m = renderCoverage(poly, cv::Size(40, 30), 4);
+    EXPECT_GT(cv::sum(m)[0], 0.0);
+    const cv::Mat empty = renderCoverage({{500, 500}, {600, 500}, {550, 600}}, cv::Size(40, 30), 4);
+    EXPECT_EQ(cv::sum(empty)[0], 0.0);
+}

@@ -659,7 +659,10 @@ cv::Mat coverageOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Re
     const int W = box.width * S, R = box.height * S;
     const cv::Point2d origin(box.x, box.y);
     // Sample row v lies at y = (v + 0.5) / S - 0.5; an edge crosses it when y is in [ymin, ymax).
-    auto firstRowAtOrAbove = [S](double y) { return static_cast<int>(std::ceil((y + 0.5) * S - 0.5)); };
+    // Clamped so that far-off vertices (a wild solve) cannot overflow the int conversion.
+    auto firstRowAtOrAbove = [S](double y) {
+        return static_cast<int>(std::min(1e8, std::max(-1e8, std::ceil((y + 0.5) * S - 0.5))));
+    };
     std::vector<std::vector<std::pair<int, int>>> spans(static_cast<size_t>(R));
     std::vector<std::vector<double>> xs;
     for (const auto& polyFull : polygons) {
@@ -730,6 +733,11 @@ cv::Rect boxOf(const std::vector<std::vector<cv::Point2d>>& polygons, cv::Size s
         }
     }
     if (x1 < x0) return {};
+    const double lim = 1e8;  // keep the int conversions defined for far-off vertices
+    x0 = std::min(lim, std::max(-lim, x0));
+    x1 = std::min(lim, std::max(-lim, x1));
+    y0 = std::min(lim, std::max(-lim, y0));
+    y1 = std::min(lim, std::max(-lim, y1));
     // Pixel i spans [i - 0.5, i + 0.5].
     const cv::Rect r(cv::Point(static_cast<int>(std::floor(x0 + 0.5)), static_cast<int>(std::floor(y0 + 0.5))),
                      cv::Point(static_cast<int>(std::floor(x1 + 0.5)) + 1, static_cast<int>(std::floor(y1 + 0.5)) + 1));
