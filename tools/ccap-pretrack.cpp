@@ -99,6 +99,10 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     app.add_option("--sp", ep.spatialRadius, "Mean shift spatial radius")->capture_default_str();
     app.add_option("--sr", ep.colorRadius, "Mean shift colour radius")->capture_default_str();
+    app.add_option("--meanshift-levels", ep.meanShiftLevels,
+                   "pyrMeanShiftFiltering maxLevel (0: mean shift at full resolution everywhere, ~4x slower)")
+        ->check(CLI::Range(0, 4))
+        ->capture_default_str();
     app.add_option("--canny-low", ep.cannyLow, "Canny low threshold")->capture_default_str();
     app.add_option("--canny-high", ep.cannyHigh, "Canny high threshold")->capture_default_str();
     app.add_flag("--edges", writeEdges, "Also write the edge maps edges.FRAME.png into the fields folder");
