@@ -5,7 +5,7 @@ target_include_directories(ccap_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ccap_bench_core PUBLIC ccap PRIVATE ccap_warnings)
 
 add_executable(ccap-bench ccap_bench.cpp)
-target_link_libraries(ccap-bench PRIVATE ccap_bench_core CLI11::CLI11 ccap_warnings)
+target_link_libraries(ccap-bench PRIVATE ccap_bench_core CLI11::CLI11 OpenImageIO::OpenImageIO ccap_warnings)
 target_compile_definitions(ccap-bench PRIVATE
   CCAP_BENCH_TOOLS_DIR="$<TARGET_FILE_DIR:ccap-label>"
   CCAP_BENCH_KERNELS="$<TARGET_FILE_DIR:ccap-label>/../bench/ccap-bench-kernels"

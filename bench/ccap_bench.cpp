@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <OpenImageIO/imageio.h>
 #include <opencv2/imgproc.hpp>
 
 #include <opencv2/ccap/edges.hpp>
@@ -62,6 +63,7 @@ struct Options {
     bool speed = true, scaling = true, runKernels = true;
     std::vector<std::string> only;
     std::vector<std::string> missing;  // tools (or ccap-bench-kernels) that did not build
+    double budgetMinutes = 0;          // after this, optional sections are skipped (0: no limit)
 };
 
 Options g;
@@ -75,7 +77,7 @@ struct ShotSpec {
     bool middleKey = false;
 };
 
-std::string fmt(double v, int prec = 2) {
+std::string num(double v, int prec = 2) {
     if (!std::isfinite(v)) return "-";
     std::ostringstream s;
     s << std::fixed << std::setprecision(prec) << v;
@@ -224,19 +226,30 @@ ShotFiles generate(const ShotSpec& spec, const std::string& dir) {
     return f;
 }
 
-//! Median per-frame time of decoding every plate (the floor), over @p repeats passes.
-double decodeFloor(const ShotFiles& s, int repeats) {
+struct DecodeTimes {
+    double decode = 0;   //!< s/frame: OpenImageIO read_image to 8 bits, nothing else (the floor)
+    double working = 0;  //!< s/frame: PlateSequence::readWorking, what every stage calls per plate
+};
+//! Median per-frame times of reading every plate, over @p repeats passes.
+DecodeTimes decodeFloor(const ShotFiles& s, int repeats) {
     PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
-    std::vector<double> perFrame;
+    std::vector<double> dec, work;
     for (int r = 0; r < std::max(1, repeats); ++r) {
-        const auto t0 = std::chrono::steady_clock::now();
+        auto t0 = std::chrono::steady_clock::now();
         for (int f = s.truth.firstFrame; f <= s.truth.lastFrame; ++f) {
-            cv::Mat m = seq.readWorking(f);
-            CV_Assert(!m.empty());
+            auto in = OIIO::ImageInput::open(seq.framePath(f));
+            if (!in) throw std::runtime_error("cannot open " + seq.framePath(f));
+            const OIIO::ImageSpec& spec = in->spec();
+            std::vector<unsigned char> buf(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
+            if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, buf.data()))
+                throw std::runtime_error("cannot decode " + seq.framePath(f));
         }
-        perFrame.push_back(secondsSince(t0) / s.frames);
+        dec.push_back(secondsSince(t0) / s.frames);
+        t0 = std::chrono::steady_clock::now();
+        for (int f = s.truth.firstFrame; f <= s.truth.lastFrame; ++f) CV_Assert(!seq.readWorking(f).empty());
+        work.push_back(secondsSince(t0) / s.frames);
     }
-    return median(perFrame);
+    return {median(dec), median(work)};
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -424,8 +437,10 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
     const int np = s.truth.rig.numPoints();
     const int total = np * static_cast<int>(inter.size());
     const int pinBudget = std::max(1, static_cast<int>(std::floor(g.userBudget * total)));
-    const int maxRounds = g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 5);
-    const int perRound = g.userPolicy == "single" ? 1 : static_cast<int>(inter.size());
+    const int maxRounds = g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4);
+    const int perRound = g.userPolicy == "single"
+                             ? 1
+                             : std::max(static_cast<int>(inter.size()), static_cast<int>(std::ceil(0.025 * total)));
 
     Json report{{"tau", tau}, {"r", radius}, {"policy", g.userPolicy}, {"pinBudget", pinBudget},
                 {"roundBudget", maxRounds}, {"intermediatePoints", total}};
@@ -612,7 +627,7 @@ void comparisonSheet(const ShotFiles& s, const std::vector<MethodResult>& method
         cv::Mat tile = c(crop).clone();
         drawTitle(tile, m.method);
         tiles.push_back(tile);
-        captions.push_back(m.method + "  pts " + fmt(m.points.mean) + " px, contour " + fmt(m.contour.mean) + " px");
+        captions.push_back(m.method + "  pts " + num(m.points.mean) + " px, contour " + num(m.contour.mean) + " px");
     }
     if (!tiles.empty()) writeImageAtomic(path, contactSheet(tiles, captions, 4, 360));
 }
@@ -686,7 +701,8 @@ ScalePoint scaleRun(const std::string& axis, int frames, int copies, const std::
         Centers cs;
         cs.shotPath = fs::absolute(shotPath).string();
         cs.fieldsDir = fs::absolute(fields).string();
-        cs.mode = "truth";
+        cs.mode = "paper";  // the schema's names; parameters say where the centres really came from
+        cs.parameters = Json{{"source", "ccap-bench: the true centres"}};
         for (const Part& pt : sh.rig.parts()) cs.partNames.push_back(pt.name);
         for (int f = sh.firstFrame; f <= sh.lastFrame; ++f) {
             if (sh.isKey(f)) continue;
@@ -760,7 +776,7 @@ Json runKernels(const std::string& dir) {
 
 struct ShotReport {
     ShotFiles files;
-    double decode = 0;  // s/frame
+    DecodeTimes decode;
     std::vector<MethodResult> methods;
     Json json;
 };
@@ -790,7 +806,7 @@ int main(int argc, char** argv) {
     app.add_option("--repeats", g.repeats, "Runs per timed stage, median reported (default 3, quick 1)");
     app.add_option("--tau", g.tau, "Simulated user: pin tolerance, px at 540 lines")->capture_default_str();
     app.add_option("--radius", g.radius, "Simulated user: centre tolerance r, px at 540 lines")->capture_default_str();
-    app.add_option("--user-rounds", g.userRounds, "Simulated user: pin rounds at most (default 5, quick 3)");
+    app.add_option("--user-rounds", g.userRounds, "Simulated user: pin rounds at most (default 4, quick 3)");
     app.add_option("--user-budget", g.userBudget, "Simulated user: pins at most this share of intermediate points")
         ->capture_default_str();
     app.add_option("--user-policy", g.userPolicy,
@@ -804,6 +820,10 @@ int main(int argc, char** argv) {
     app.add_flag("!--no-kernels", g.runKernels, "Skip the Google Benchmark kernels");
     app.add_option("--only", g.only, "Run only these shots (names)");
     app.add_option("--missing", g.missing, "Tools that did not build (reported as missing, not run)");
+    app.add_option("--budget", g.budgetMinutes,
+                   "Minutes after which the optional sections (paper-mode user, 1080p/2160p speed, scaling, "
+                   "kernels) are skipped and reported as such (0: no limit)")
+        ->capture_default_str();
     CLI11_PARSE(app, argc, argv);
 
     if (g.work.empty()) g.work = (fs::path(g.toolsDir).parent_path() / "bench-work").string();
@@ -817,13 +837,22 @@ int main(int argc, char** argv) {
     cv::setNumThreads(g.threads);
     const auto tStart = std::chrono::steady_clock::now();
     const double loadStart = loadAverage();
+    std::vector<std::string> skipped;
+    auto overBudget = [&](const std::string& what) {
+        if (g.budgetMinutes > 0 && secondsSince(tStart) > 60 * g.budgetMinutes) {
+            skipped.push_back(what);
+            progress("time budget spent: skipping " + what);
+            return true;
+        }
+        return false;
+    };
 
     // The shots: six kinds and a middle-key shot at 960x540 (accuracy and speed), the same at
     // 1920x1080 (speed) and one at 3840x2160 (speed).
     std::vector<ShotSpec> shots = {
-        {"easy", "easy", 12, 101},          {"fast", "fast", 12, 102},     {"occlusion", "occlusion", 16, 103},
-        {"clutter", "clutter", 12, 104},    {"noisy", "noisy", 12, 105},   {"nonhuman", "nonhuman", 16, 106},
-        {"midkey", "sample", 24, 107, 960, 540, true},
+        {"easy", "easy", 12, 101},          {"fast", "fast", 12, 102},     {"occlusion", "occlusion", 12, 103},
+        {"clutter", "clutter", 12, 104},    {"noisy", "noisy", 12, 105},   {"nonhuman", "nonhuman", 12, 106},
+        {"midkey", "sample", 17, 107, 960, 540, true},
     };
     if (g.quick) shots = {shots[0], shots[2], shots[6]};
     if (!g.only.empty()) {
@@ -843,7 +872,7 @@ int main(int argc, char** argv) {
     results["machine"] = machineJson();
     results["options"] = {{"quick", g.quick}, {"threads", g.threads}, {"repeats", g.repeats}, {"tau540", g.tau},
                           {"r540", g.radius}, {"userPolicy", g.userPolicy}, {"userBudget", g.userBudget},
-                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 5)}};
+                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4)}};
 
     // ---- accuracy at 960x540 --------------------------------------------------------------------
     std::vector<ShotReport> reports;
@@ -862,7 +891,7 @@ int main(int argc, char** argv) {
         PipelineOut ccapOut, paperOut;
         // Timing repeats on the first shot only (the median), single runs elsewhere.
         const int reps = &spec == &shots.front() ? g.repeats : 1;
-        rep.decode = decodeFloor(s, std::max(reps, 3));
+        rep.decode = decodeFloor(s, 3);
         rep.methods.push_back(runCcap("ccap", s, reps, ccapOut));
         if (!s.labelled) {
             reports.push_back(rep);
@@ -874,7 +903,8 @@ int main(int argc, char** argv) {
             rep.methods.push_back(simulateUser("ccap", s, ccapOut));
         }
         if (paperOut.solvedOk &&
-            std::find(g.userPaperShots.begin(), g.userPaperShots.end(), spec.name) != g.userPaperShots.end()) {
+            std::find(g.userPaperShots.begin(), g.userPaperShots.end(), spec.name) != g.userPaperShots.end() &&
+            !overBudget("simulated user on ccap-paper (" + spec.name + ")")) {
             progress("  simulated user on ccap-paper");
             rep.methods.push_back(simulateUser("ccap-paper", s, paperOut));
         }
@@ -897,7 +927,7 @@ int main(int argc, char** argv) {
                     {"size", {spec.width, spec.height}}, {"keys", s.truth.keys},
                     {"points", s.truth.rig.numPoints()}, {"parts", s.truth.rig.numParts()},
                     {"intermediatePoints", s.truth.rig.numPoints() * static_cast<int>(intermediateFrames(s.truth).size())},
-                    {"decodeSecondsPerFrame", rep.decode}, {"generateSeconds", s.generateSeconds}};
+                    {"decodeSecondsPerFrame", rep.decode.decode}, {"readWorkingSecondsPerFrame", rep.decode.working}, {"generateSeconds", s.generateSeconds}};
         const MotionStats ms = motionStats(s.truth);
         rep.json["motion"] = {{"meanStep", ms.meanStep}, {"p95Step", ms.p95Step}, {"maxStep", ms.maxStep}};
         Json mj = Json::array();
@@ -909,9 +939,17 @@ int main(int argc, char** argv) {
                 for (const auto& st : m.stages)
                     speedRuns["960x540"].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
                                                     {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
-                                                    {"decode", rep.decode}, {"error", st.error}});
+                                                    {"decode", rep.decode.decode}, {"working", rep.decode.working},
+                                                    {"error", st.error}});
         reports.push_back(rep);
-        progress("  done, " + fmt(secondsSince(tStart), 0) + " s so far");
+        progress("  done, " + num(secondsSince(tStart), 0) + " s so far");
+    }
+
+    // Kernels first: cheap, and they should not be the part a tight budget drops.
+    Json kernels;
+    if (g.runKernels && !overBudget("kernels")) {
+        progress("kernels");
+        kernels = runKernels(g.work);
     }
 
     // ---- speed at 1920x1080 and 3840x2160 -------------------------------------------------------
@@ -924,28 +962,29 @@ int main(int argc, char** argv) {
             s.width = 1920;
             s.height = 1080;
             big.push_back(s);
+            if (s.name == "easy" && !g.quick) {  // 2160p right after, so a tight budget drops 1080p first
+                s.width = 3840;
+                s.height = 2160;
+                s.frames = 6;
+                big.push_back(s);
+            }
         }
         if (g.quick && big.size() > 1) big.resize(1);
-        if (!g.quick && !shots.empty()) {
-            ShotSpec u = shots.front();
-            u.width = 3840;
-            u.height = 2160;
-            u.frames = 6;
-            big.push_back(u);
-        }
         for (const ShotSpec& spec : big) {
             const std::string res = std::to_string(spec.width) + "x" + std::to_string(spec.height);
+            if (overBudget("speed " + spec.name + " at " + res)) continue;
             progress("speed " + spec.name + " at " + res);
             try {
                 ShotFiles s = generate(spec, (fs::path(g.work) / std::to_string(spec.height) / spec.name).string());
                 const int reps = 1;
-                const double decode = decodeFloor(s, 3);
+                const DecodeTimes decode = decodeFloor(s, 3);
                 PipelineOut po;
                 MethodResult m = runCcap("ccap", s, reps, po);
                 for (const auto& st : m.stages)
                     speedRuns[res].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
                                               {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
-                                              {"decode", decode}, {"error", st.error}});
+                                              {"decode", decode.decode}, {"working", decode.working},
+                                              {"error", st.error}});
                 if (m.ok) {
                     speedRuns[res].back()["pointsMean"] = m.points.mean;
                 }
@@ -953,7 +992,7 @@ int main(int argc, char** argv) {
                 progress(std::string("speed run failed: ") + e.what());
                 g_failed = true;
             }
-            progress("  " + fmt(secondsSince(tStart), 0) + " s so far");
+            progress("  " + num(secondsSince(tStart), 0) + " s so far");
         }
     }
 
@@ -964,22 +1003,19 @@ int main(int argc, char** argv) {
         const std::vector<int> lengths = g.quick ? std::vector<int>{16, 32} : std::vector<int>{16, 50, 200};
         const int maxIt = 20;
         for (int c : copies) {
+            if (overBudget("scaling " + std::to_string(c) + "x points")) continue;
             progress("scaling: " + std::to_string(c) + "x points");
             scale.push_back(scaleRun("points", 16, c, (fs::path(g.work) / "scale" / ("p" + std::to_string(c))).string(),
                                      480, 270, maxIt));
         }
         for (int n : lengths) {
+            if (overBudget("scaling " + std::to_string(n) + " frames")) continue;
             progress("scaling: " + std::to_string(n) + " frames");
             scale.push_back(scaleRun("frames", n, 1, (fs::path(g.work) / "scale" / ("f" + std::to_string(n))).string(),
                                      480, 270, maxIt));
         }
     }
 
-    Json kernels;
-    if (g.runKernels) {
-        progress("kernels");
-        kernels = runKernels(g.work);
-    }
 
     // ---- tables -----------------------------------------------------------------------------------
     std::ostringstream md;
@@ -988,8 +1024,8 @@ int main(int argc, char** argv) {
        << "Generated by `bench/run" << (g.quick ? " --quick" : "") << "` (ccap-bench); do not edit by hand. "
        << "Commit `" << results["commit"].get<std::string>() << "`, " << results["date"].get<std::string>() << ", "
        << results["machine"]["cpu"].get<std::string>() << " (" << std::thread::hardware_concurrency() << " cores, "
-       << results["machine"]["memory"].get<std::string>() << "), load average " << fmt(loadStart, 1) << " at start, "
-       << fmt(loadEnd, 1) << " at end; stages run with `-j " << g.threads << "`, " << g.repeats
+       << results["machine"]["memory"].get<std::string>() << "), load average " << num(loadStart, 1) << " at start, "
+       << num(loadEnd, 1) << " at end; stages run with `-j " << g.threads << "`, " << g.repeats
        << " run(s) per timed stage (median). Raw numbers: `bench/results/latest.json`. "
        << "How each number is measured: [below](#what-is-measured).\n\n";
 
@@ -1014,14 +1050,14 @@ int main(int argc, char** argv) {
                 md << statusCell(m) << " | | | | | | | |\n";
                 continue;
             }
-            md << fmt(m.points.mean) << " | " << fmt(m.points.p95) << " | " << fmt(m.points.max) << " | ";
+            md << num(m.points.mean) << " | " << num(m.points.p95) << " | " << num(m.points.max) << " | ";
             if (m.snapped.empty())
                 md << statusCell(m) << " | | ";
             else
-                md << fmt(m.contour.mean) << " | " << fmt(100 * m.contour.within, 1) << " % | ";
-            md << fmt(m.chord.mean) << " | ";
+                md << num(m.contour.mean) << " | " << num(100 * m.contour.within, 1) << " % | ";
+            md << num(m.chord.mean) << " | ";
             if (!m.user.is_null() && m.user.contains("ratio"))
-                md << fmt(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
+                md << num(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
                    << " | " << m.user["resolves"].get<int>() << " |\n";
             else
                 md << " | |\n";
@@ -1040,9 +1076,9 @@ int main(int argc, char** argv) {
     for (const auto& name : methodOrder) {
         const ErrorStats st = errorStats(pooledPts[name]);
         const auto& pc = pooledContour[name];
-        md << "| **all** | " << st.count << " | **" << name << "** | " << fmt(st.mean) << " | " << fmt(st.p95) << " | "
-           << fmt(st.max) << " | " << (pc[2] > 0 ? fmt(pc[0] / pc[2]) : "-") << " | "
-           << (pc[2] > 0 ? fmt(100 * pc[1] / pc[2], 1) + " %" : "-") << " | | | |\n";
+        md << "| **all** | " << st.count << " | **" << name << "** | " << num(st.mean) << " | " << num(st.p95) << " | "
+           << num(st.max) << " | " << (pc[2] > 0 ? num(pc[0] / pc[2]) : "-") << " | "
+           << (pc[2] > 0 ? num(100 * pc[1] / pc[2], 1) + " %" : "-") << " | | | |\n";
         summary.push_back({{"method", name}, {"points", {{"count", st.count}, {"mean", st.mean}, {"p95", st.p95}, {"max", st.max}}},
                            {"contourMean", pc[2] > 0 ? pc[0] / pc[2] : -1.0},
                            {"contourWithin1px", pc[2] > 0 ? pc[1] / pc[2] : -1.0}});
@@ -1051,9 +1087,9 @@ int main(int argc, char** argv) {
 
     // User effort.
     md << "\n## User effort (paper Table 1 measure)\n\n"
-       << "Simulated user, tau = " << fmt(g.tau, 1) << " px and r = " << fmt(g.radius, 1)
-       << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << fmt(100 * g.userBudget, 0)
-       << " % of the intermediate points and " << (g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 5))
+       << "Simulated user, tau = " << num(g.tau, 1) << " px and r = " << num(g.radius, 1)
+       << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << num(100 * g.userBudget, 0)
+       << " % of the intermediate points and " << (g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4))
        << " rounds. The paper reports 3.6 %, 5.8 % and 9.3 % on sequences of 560, 754 and 798 points.\n\n"
        << "| shot | start | total points | centres adjusted | points adjusted | ratio | re-solves | pt mean before -> after | pt max before -> after | points > tau left | ratio when max <= 2 tau |\n"
        << "|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -1070,11 +1106,11 @@ int main(int argc, char** argv) {
                 continue;
             }
             md << m.user["centresAdjusted"].get<int>() << " | " << m.user["pointsAdjusted"].get<int>() << " | "
-               << fmt(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
-               << " | " << m.user["resolves"].get<int>() << " | " << (before ? fmt(before->points.mean) : "-") << " -> "
-               << fmt(m.points.mean) << " | " << (before ? fmt(before->points.max) : "-") << " -> " << fmt(m.points.max)
+               << num(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
+               << " | " << m.user["resolves"].get<int>() << " | " << (before ? num(before->points.mean) : "-") << " -> "
+               << num(m.points.mean) << " | " << (before ? num(before->points.max) : "-") << " -> " << num(m.points.max)
                << " | " << m.user["pointsAboveTau"].get<int>() << " | "
-               << (m.user["ratioMaxWithin2Tau"].get<double>() >= 0 ? fmt(100 * m.user["ratioMaxWithin2Tau"].get<double>(), 1) + " %"
+               << (m.user["ratioMaxWithin2Tau"].get<double>() >= 0 ? num(100 * m.user["ratioMaxWithin2Tau"].get<double>(), 1) + " %"
                                                                     : "not reached")
                << " |\n";
         }
@@ -1084,19 +1120,28 @@ int main(int argc, char** argv) {
     md << "\n## Speed and memory of the stages\n\n"
        << "Wall time per frame of each whole tool process (`-j " << g.threads
        << "`), median over every shot and repeat at that size; in brackets the ratio to decoding the plates "
-          "(OpenImageIO to 8-bit BGR, in-process, the floor) measured in the same run; peak resident memory of the "
-          "process (largest over the runs).\n\n"
-       << "| size | shots | decode s/frame | label | pretrack | solve | snap | peak MiB label / pretrack / solve / snap |\n"
-       << "|---|---|---|---|---|---|---|---|\n";
-    for (const auto& [res, runs] : speedRuns) {
+          "(OpenImageIO `read_image` to 8 bits, in-process, the floor) measured in the same run; `readWorking` is "
+          "ccap's own plate read (PlateSequence::readWorking: float read, colour handling, 8-bit BGR) that every "
+          "stage calls; peak resident memory of each process (`/usr/bin/time`, largest over the runs).\n\n"
+       << "| size | shots | decode s/frame | readWorking | label | pretrack | solve | snap | peak MiB label / pretrack / solve / snap |\n"
+       << "|---|---|---|---|---|---|---|---|---|\n";
+    std::vector<std::string> sizes;
+    for (const auto& kv : speedRuns) sizes.push_back(kv.first);
+    std::sort(sizes.begin(), sizes.end(), [](const std::string& a, const std::string& b) {
+        return std::stoi(a) < std::stoi(b);  // by width
+    });
+    auto ratio = [](double v) { return v < 10 ? num(v, 1) : num(v, 0); };
+    for (const std::string& res : sizes) {
+        const auto& runs = speedRuns.at(res);
         std::set<std::string> shotNames;
-        std::vector<double> decodes;
+        std::vector<double> decodes, workings;
         std::map<std::string, std::vector<double>> spf;
         std::map<std::string, double> peak;
         std::map<std::string, std::string> broken;
         for (const auto& r : runs) {
             shotNames.insert(r["shot"].get<std::string>());
             decodes.push_back(r["decode"].get<double>());
+            workings.push_back(r["working"].get<double>());
             const std::string st = r["stage"].get<std::string>();
             if (!r["ok"].get<bool>()) {
                 broken[st] = r["error"].get<std::string>();
@@ -1105,20 +1150,22 @@ int main(int argc, char** argv) {
             spf[st].push_back(r["spf"].get<double>());
             peak[st] = std::max(peak[st], r["peakMiB"].get<double>());
         }
-        const double dec = median(decodes);
-        md << "| " << res << " | " << shotNames.size() << " | " << fmt(dec, 4) << " | ";
-        Json sj{{"decodeSecondsPerFrame", dec}, {"shots", std::vector<std::string>(shotNames.begin(), shotNames.end())}};
+        const double dec = median(decodes), work = median(workings);
+        md << "| " << res << " | " << shotNames.size() << " | " << num(dec, 4) << " | " << num(work, 4) << " ("
+           << ratio(work / dec) << "x) | ";
+        Json sj{{"decodeSecondsPerFrame", dec}, {"readWorkingSecondsPerFrame", work},
+                {"shots", std::vector<std::string>(shotNames.begin(), shotNames.end())}};
         for (const auto& st : kStages) {
             if (spf[st].empty()) {
                 md << (broken.count(st) ? "**broken**" : "-") << " | ";
                 continue;
             }
             const double v = median(spf[st]);
-            md << fmt(v, 3) << " (" << fmt(v / dec, 0) << "x) | ";
+            md << num(v, 3) << " (" << ratio(v / dec) << "x) | ";
             sj[st] = {{"secondsPerFrame", v}, {"ratioToDecode", v / dec}, {"peakMiB", peak[st]}};
         }
         for (size_t i = 0; i < kStages.size(); ++i)
-            md << (i ? " / " : "") << (peak.count(kStages[i]) ? fmt(peak[kStages[i]], 0) : "-");
+            md << (i ? " / " : "") << (peak.count(kStages[i]) ? num(peak[kStages[i]], 0) : "-");
         md << " |\n";
         sj["runs"] = runs;
         speedJson[res] = sj;
@@ -1131,7 +1178,7 @@ int main(int argc, char** argv) {
                 if (m.seconds > 0) b[m.method].push_back(m.seconds / r.files.frames);
         if (!b.empty()) {
             md << "\nBaselines in-process at 960x540 (s/frame, median over shots, plates already decoded):";
-            for (const auto& [k, v] : b) md << " " << k << " " << fmt(median(v), 4) << ";";
+            for (const auto& [k, v] : b) md << " " << k << " " << num(median(v), 4) << ";";
             md << "\n";
         }
     }
@@ -1159,8 +1206,8 @@ int main(int argc, char** argv) {
                 continue;
             }
             const double perIt = sp.iterations > 0 ? sp.seconds / sp.iterations : 0;
-            md << sp.points << " | " << sp.unknowns << " | " << fmt(sp.seconds, 2) << " | " << sp.iterations << " | "
-               << fmt(1000 * perIt, 1) << " |\n";
+            md << sp.points << " | " << sp.unknowns << " | " << num(sp.seconds, 2) << " | " << sp.iterations << " | "
+               << num(1000 * perIt, 1) << " |\n";
             const double size = sp.axis == "points" ? sp.points : sp.frames;
             fit[sp.axis][0].push_back(size);
             fit[sp.axis][1].push_back(sp.seconds);
@@ -1173,7 +1220,7 @@ int main(int argc, char** argv) {
         md << "\n";
         for (const auto& [axis, v] : fit) {
             const double bt = fitPowerExponent(v[0], v[1]), bi = fitPowerExponent(v[0], v[2]);
-            md << "Exponent over " << axis << ": total time b = " << fmt(bt, 2) << ", time per iteration b = " << fmt(bi, 2)
+            md << "Exponent over " << axis << ": total time b = " << num(bt, 2) << ", time per iteration b = " << num(bi, 2)
                << ".  ";
             ex[axis] = {{"total", bt}, {"perIteration", bi}};
         }
@@ -1189,8 +1236,8 @@ int main(int argc, char** argv) {
         } else {
             md << "| kernel | real time | CPU time | iterations |\n|---|---|---|---|\n";
             for (const auto& b : kernels["benchmarks"])
-                md << "| `" << b["name"].get<std::string>() << "` | " << fmt(b["realTime"].get<double>(), 3) << " "
-                   << b["unit"].get<std::string>() << " | " << fmt(b["cpuTime"].get<double>(), 3) << " "
+                md << "| `" << b["name"].get<std::string>() << "` | " << num(b["realTime"].get<double>(), 3) << " "
+                   << b["unit"].get<std::string>() << " | " << num(b["cpuTime"].get<double>(), 3) << " "
                    << b["unit"].get<std::string>() << " | " << b["iterations"].get<long long>() << " |\n";
         }
         results["kernels"] = kernels;
@@ -1210,8 +1257,15 @@ int main(int argc, char** argv) {
         ss << in.rdbuf();
         notes = ss.str();
     }
-    md << "\nWhole run: " << fmt(secondsSince(tStart), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
-       << ".\n\n" << notes;
+    md << "\nWhole run: " << num(secondsSince(tStart), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
+       << ".";
+    if (!skipped.empty()) {
+        md << " Skipped after the " << num(g.budgetMinutes, 0) << "-minute budget (`--budget`):";
+        for (size_t i = 0; i < skipped.size(); ++i) md << (i ? "; " : " ") << skipped[i];
+        md << ".";
+    }
+    results["skipped"] = skipped;
+    md << "\n\n" << notes;
 
     std::cout << md.str();
     try {
@@ -1229,6 +1283,6 @@ int main(int argc, char** argv) {
         std::cerr << "ccap-bench: cannot write results: " << e.what() << "\n";
         return 1;
     }
-    progress(std::string("wrote ") + g.markdown + " in " + fmt(secondsSince(tStart), 0) + " s");
+    progress(std::string("wrote ") + g.markdown + " in " + num(secondsSince(tStart), 0) + " s");
     return g_failed ? 1 : 0;
 }

@@ -6,7 +6,10 @@
 #include <fstream>
 #include <stdexcept>
 
+#include <cstdio>
+
 #include <fcntl.h>
+#include <unistd.h>
 #include <spawn.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -23,8 +26,14 @@ RunResult runProcess(const std::vector<std::string>& argv, const std::string& lo
         std::ofstream log(logFile, std::ios::app);
         log << "$ " << r.command << "\n";
     }
+    // Peak memory through /usr/bin/time: a child spawned from this (large) process inherits its
+    // high-water mark at exec, so wait4's ru_maxrss would report ccap-bench's own size for small tools.
+    const std::string timeFile = logFile + ".time";
+    std::vector<std::string> full = argv;
+    const bool useTime = access("/usr/bin/time", X_OK) == 0;
+    if (useTime) full.insert(full.begin(), {"/usr/bin/time", "-o", timeFile, "-f", "ccap-bench-maxrss %M"});
     std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    for (const auto& a : full) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
 
     posix_spawn_file_actions_t actions;
@@ -55,6 +64,21 @@ RunResult runProcess(const std::vector<std::string>& argv, const std::string& lo
     } else if (WIFSIGNALED(status)) {
         r.signalled = true;
         r.exitCode = 128 + WTERMSIG(status);
+    }
+    if (useTime) {
+        // GNU time exits with the command's status; a signal shows as "Command terminated by signal N".
+        std::ifstream in(timeFile);
+        std::string line;
+        while (std::getline(in, line)) {
+            const std::string tag = "ccap-bench-maxrss ", sig = "Command terminated by signal ";
+            if (line.rfind(tag, 0) == 0) r.peakMiB = std::stod(line.substr(tag.size())) / 1024.0;
+            if (line.rfind(sig, 0) == 0) {
+                r.signalled = true;
+                r.exitCode = 128 + std::stoi(line.substr(sig.size()));
+            }
+            if (line.rfind("time: cannot run", 0) == 0) r.exitCode = 127;
+        }
+        std::remove(timeFile.c_str());
     }
     return r;
 }
