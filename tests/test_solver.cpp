@@ -308,6 +308,7 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
     w.weights.edge = envOr("CCAP_WE", 4);
     w.weights.region = envOr("CCAP_WR", 32);
     if (!std::getenv("CCAP_PAPER")) {
+        w.improvedRegionWeight = envOr("CCAP_IWR", w.improvedRegionWeight);
         w.edgeLossScale = envOr("CCAP_EL", w.edgeLossScale);
         w.regionLossScale = envOr("CCAP_RL", w.regionLossScale);
         w.centreStart = envOr("CCAP_CS", w.centreStart) > 0;

@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
     app.add_option("--interpolation", interpolation, "Distance field between pixels: paper (Eq. 12, default), "
                                                      "bilinear, bicubic")
         ->check(CLI::IsMember({"paper", "bilinear", "bicubic"}));
-    app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: the mode's, paper 8,9,3,4,4,32)");
+    app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: paper 8,9,3,4,4,32; improved 8,9,3,1,4,64)");
     app.add_option("--max-iterations", maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
         ->check(CLI::PositiveNumber);
     app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
@@ -123,6 +123,8 @@ int main(int argc, char** argv) {
         if (!weights.empty()) {
             const std::vector<double> w = parseWeights(weights);
             opt.weights = {w[0], w[1], w[2], w[3], w[4], w[5]};
+            opt.improvedVelocityWeight = w[3];  // explicit weights hold in both modes
+            opt.improvedRegionWeight = w[5];
         }
 
         // Every input is read and checked before anything is written.

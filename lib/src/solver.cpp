@@ -55,6 +55,7 @@ Json SolveOptions::toJson() const {
         j["confidenceWeights"] = confidenceWeights;
         j["localCurvature"] = localCurvature;
         j["velocityWeight"] = improvedVelocityWeight;
+        j["regionWeight"] = improvedRegionWeight;
         j["sequentialStart"] = sequentialStart;
         j["sequentialSigmas"] = sequentialSigmas;
         j["appearanceWeight"] = appearanceWeight;
@@ -414,6 +415,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         base.confidence = o.confidenceWeights;
         base.localCurvature = o.localCurvature;
         base.weights.velocity = o.improvedVelocityWeight;
+        base.weights.region = o.improvedRegionWeight;
 
         // Appearance samples of every part on both keys (colours re-read per blur level).
         std::vector<AppearanceSamples> keySamples[2];

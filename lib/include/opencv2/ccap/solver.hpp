@@ -93,10 +93,11 @@ struct SolveOptions {
     bool centreStart = true;         //!< stage 0: temporal + region terms only, to follow the centres
     std::vector<double> blurSigmas = {4.0, 2.0};  //!< space-time stages, coarse to fine (0: the field itself)
     double edgeLossScale = 4.0;      //!< Huber scale on each edge sample (px); 0: no robust loss
-    double regionLossScale = 4.0;    //!< Cauchy scale on the centre offset (px); 0: none
+    double regionLossScale = 8.0;    //!< Cauchy scale on the centre offset (px); 0: none
     bool confidenceWeights = true;   //!< multiply the region weight by each centre's confidence (edited: 1)
     bool localCurvature = true;      //!< rotation-invariant curvature term instead of Eq. 3's screen-space one
     double improvedVelocityWeight = 1.0;  //!< wV in improved mode (true limb swings accelerate)
+    double improvedRegionWeight = 64.0;   //!< wR in improved mode, before the confidence factor
     bool sequentialStart = true;     //!< track frame by frame from both keys before the space-time solve
     std::vector<double> sequentialSigmas = {8.0, 4.0, 2.0};  //!< blur levels of each sequential step
     double appearanceWeight = 1000.0;  //!< appearance term (key-frame colours warped by each part's affine map); 0: off
