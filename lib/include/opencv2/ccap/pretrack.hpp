@@ -133,7 +133,7 @@ struct PretrackParams {
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
-    double flagBelow = 0.6;         //!< centres with confidence below this are flagged
+    double flagBelow = 0.7;         //!< centres with confidence below this are flagged
 
     //! Window side in pixels for plates of this size.
     int windowFor(cv::Size imageSize) const;
