@@ -870,6 +870,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
     }
     std::vector<Reconciled> out(static_cast<size_t>(n));
     const double tol = std::max(1.5, params.agreeTolerance * H);
+    // CCAP_PRETRACK_DEBUG=1 prints every frame's candidates and choice (for tuning).
     static const bool debug = std::getenv("CCAP_PRETRACK_DEBUG") != nullptr;
     // The part's typical colour cost on this subsequence: costs are judged against it, since a
     // textured or half-hidden part never matches as well as a flat one.
@@ -902,9 +903,6 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const double colour = std::exp(-std::max(0.0, nd.unary / typical - 1.5));
         r.confidence = agreement * (1.0 - 0.5 * ambiguity) * colour;
         out[size_t(fi)] = r;
-        if (std::getenv("CCAP_PRETRACK_CONF"))
-            std::fprintf(stderr, "CONF %d %d %d %d %.4f %.4f %.3f\n", d.sub.firstKey + fi, j, int(fwAgrees), int(bwAgrees),
-                         nd.unary, ambiguity, r.confidence);
         if (debug) {
             std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f %.0f) bw (%.1f,%.1f %.0f) pick (%.1f,%.1f %.0f) u%.3f conf %.2f:", j,
                          d.sub.firstKey + fi, fw.steps[size_t(fi)].pick.c.x, fw.steps[size_t(fi)].pick.c.y,
