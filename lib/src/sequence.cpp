@@ -216,6 +216,8 @@ void writeImageAtomic(const std::string& path, const cv::Mat& image, const Image
         for (int c = 0; c < image.channels(); ++c)
             if (channelNames[c] == "A") spec.alpha_channel = c;
     }
+    // OpenImageIO stamps files with the current time unless DateTime is set; re-runs must be byte-identical.
+    spec.attribute("DateTime", "");
     for (const auto& kv : metadata) spec.attribute(kv.first, kv.second);
 
     const fs::path target(path);
