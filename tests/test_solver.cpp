@@ -309,6 +309,7 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
     w.weights.region = envOr("CCAP_WR", 32);
     if (!std::getenv("CCAP_PAPER")) {
         w.improvedRegionWeight = envOr("CCAP_IWR", w.improvedRegionWeight);
+        w.sequentialMaxIterations = static_cast<int>(envOr("CCAP_SMI", w.sequentialMaxIterations));
         w.edgeLossScale = envOr("CCAP_EL", w.edgeLossScale);
         w.regionLossScale = envOr("CCAP_RL", w.regionLossScale);
         w.centreStart = envOr("CCAP_CS", w.centreStart) > 0;
@@ -318,7 +319,7 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
         w.appearanceRobust = envOr("CCAP_AR", w.appearanceRobust);
         w.appearanceSamples = static_cast<int>(envOr("CCAP_AS", w.appearanceSamples));
         w.improvedVelocityWeight = envOr("CCAP_IWV", w.improvedVelocityWeight);
-        w.confidenceWeights = envOr("CCAP_CONF", 0) > 0;
+        w.confidenceWeights = envOr("CCAP_CONF", w.confidenceWeights) > 0;
     }
     auto parseList = [](const char* sg, std::vector<double>& out) {
         out.clear();

@@ -58,6 +58,7 @@ Json SolveOptions::toJson() const {
         j["regionWeight"] = improvedRegionWeight;
         j["sequentialStart"] = sequentialStart;
         j["sequentialSigmas"] = sequentialSigmas;
+        j["sequentialMaxIterations"] = sequentialMaxIterations;
         j["appearanceWeight"] = appearanceWeight;
         j["appearanceRobust"] = appearanceRobust;
         j["appearanceSamples"] = appearanceSamples;
@@ -477,7 +478,9 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
                         cfg.appearance = refsFor(sigma * scale, dir == 0, dir == 1);
                         if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
                         BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg, Window{lo, hi, f, f});
-                        iterations += runStage(bp, o, "").iterations;
+                        SolveOptions so = o;
+                        so.maxIterations = std::min(o.maxIterations, o.sequentialMaxIterations);
+                        iterations += runStage(bp, so, "").iterations;
                     }
                 }
             }

@@ -100,6 +100,7 @@ struct SolveOptions {
     double improvedRegionWeight = 64.0;   //!< wR in improved mode, before the confidence factor
     bool sequentialStart = true;     //!< track frame by frame from both keys before the space-time solve
     std::vector<double> sequentialSigmas = {8.0, 4.0, 2.0};  //!< blur levels of each sequential step
+    int sequentialMaxIterations = 25;  //!< LM iterations per frame and blur level in the sequential start
     double appearanceWeight = 1000.0;  //!< appearance term (key-frame colours warped by each part's affine map); 0: off
     double appearanceRobust = 0.15;  //!< a of a*tanh(r/a) per colour channel (0..1 units)
     int appearanceSamples = 60;      //!< pixels per part and key
