@@ -627,6 +627,7 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
                 results[static_cast<size_t>(i)] = solveSubsequence(in, subs[static_cast<size_t>(i)], options);
             } catch (...) {
                 errors[static_cast<size_t>(i)] = std::current_exception();
+                continue;  // a failed solve reports nothing: the error is the one line on stderr
             }
             const int d = ++done;
             if (progress) progress(d, total, "subsequence " + std::to_string(subs[static_cast<size_t>(i)].index));
