@@ -190,7 +190,7 @@ cv::Mat PlateSequence::readWorking(int frame) const {
 
 void writeImageAtomic(const std::string& path, const cv::Mat& image, const ImageMetadata& metadata,
                       const std::vector<std::string>& channelNames) {
-    CV_Assert(!image.empty() && image.isContinuous() && image.channels() <= 16);
+    CV_Assert(!image.empty() && image.isContinuous());
     OIIO::TypeDesc type;
     switch (image.depth()) {
         case CV_8U: type = OIIO::TypeDesc::UINT8; break;
