@@ -12,6 +12,10 @@ target_compile_definitions(ccap_test_support PUBLIC
 
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 list(SORT test_sources)
+if(NOT CCAP_BUILD_BENCH)
+  # test_bench checks the benchmark's metrics and links bench/'s code.
+  list(FILTER test_sources EXCLUDE REGEX "/test_bench\\.cpp$")
+endif()
 foreach(src ${test_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
