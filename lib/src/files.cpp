@@ -272,14 +272,26 @@ int frameKey(const std::string& key, const std::string& file, const std::string&
 
 }  // namespace
 
-RigLabels readRigHeader(const std::string& path) {
-    const Json doc = readJsonFile(path, "rig", 1);
+namespace {
+// The fields RIG.json and SHOT.json share; rig and positions only when @p withLabels.
+RigLabels labelsFromJson(const Json& doc, const std::string& path, bool withLabels) {
     RigLabels labels;
-    labels.path = fs::absolute(path).lexically_normal().string();
+    labels.path = path;
     labels.plates = doc.at("plates").get<std::string>();
     labels.firstFrame = doc.at("frames").at(0).get<int>();
     labels.lastFrame = doc.at("frames").at(1).get<int>();
     labels.keys = doc.at("keys").get<std::vector<int>>();
+    if (!withLabels) return labels;
+    labels.rig = rigFromJson(doc, path);
+    for (const auto& kv : doc.at("positions").items())
+        labels.positions[frameKey(kv.key(), path, "/positions")] = positionsFromJson(kv.value());
+    return labels;
+}
+}  // namespace
+
+RigLabels readRigHeader(const std::string& path) {
+    RigLabels labels = labelsFromJson(readJsonFile(path, "rig", 1), path, false);
+    labels.path = fs::absolute(path).lexically_normal().string();
     return labels;
 }
 
@@ -287,15 +299,8 @@ RigLabels readRigFile(const std::string& path) {
     const Json doc = readJsonFile(path, "rig", 1);
     for (const char* field : {"points", "parts", "positions"})
         require(doc.contains(field), path, std::string("/") + field, "missing");
-    RigLabels labels;
+    RigLabels labels = labelsFromJson(doc, path, true);
     labels.path = fs::absolute(path).lexically_normal().string();
-    labels.rig = rigFromJson(doc, path);
-    labels.plates = doc.at("plates").get<std::string>();
-    labels.firstFrame = doc.at("frames").at(0).get<int>();
-    labels.lastFrame = doc.at("frames").at(1).get<int>();
-    labels.keys = doc.at("keys").get<std::vector<int>>();
-    for (const auto& kv : doc.at("positions").items())
-        labels.positions[frameKey(kv.key(), path, "/positions")] = positionsFromJson(kv.value());
     return labels;
 }
 
@@ -338,15 +343,7 @@ void writeShotFile(const std::string& path, const Shot& shot) { writeJsonAtomic(
 
 Shot readShotFile(const std::string& path) {
     const Json doc = readJsonFile(path, "shot", kShotVersion);
-    RigLabels labels;
-    labels.path = path;
-    labels.rig = rigFromJson(doc, path);
-    labels.plates = doc.at("plates").get<std::string>();
-    labels.firstFrame = doc.at("frames").at(0).get<int>();
-    labels.lastFrame = doc.at("frames").at(1).get<int>();
-    labels.keys = doc.at("keys").get<std::vector<int>>();
-    for (const auto& kv : doc.at("positions").items())
-        labels.positions[frameKey(kv.key(), path, "/positions")] = positionsFromJson(kv.value());
+    const RigLabels labels = labelsFromJson(doc, path, true);
     for (int k : labels.keys)
         require(labels.positions.count(k) == 1, path, "/positions/" + std::to_string(k),
                 "missing: a SHOT.json holds positions for every key frame");
