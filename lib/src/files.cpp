@@ -72,6 +72,18 @@ std::atomic<unsigned> g_tempCounter{0};
 
 }  // namespace
 
+int parseFrameKey(const std::string& key, const std::string& file, const std::string& where) {
+    size_t used = 0;
+    int frame = 0;
+    try {
+        frame = std::stoi(key, &used);
+    } catch (const std::logic_error&) {
+        used = 0;
+    }
+    require(used == key.size() && !key.empty(), file, where, "frame key '" + key + "' is not an integer");
+    return frame;
+}
+
 const char* schemaText(const std::string& kind) { return detail::embeddedSchemas().at(kind); }
 
 std::vector<std::string> schemaKinds() {
@@ -258,18 +270,6 @@ void rigToJson(const Rig& rig, Json& doc) {
     doc["parts"] = parts;
 }
 
-int frameKey(const std::string& key, const std::string& file, const std::string& where) {
-    size_t used = 0;
-    int frame = 0;
-    try {
-        frame = std::stoi(key, &used);
-    } catch (const std::exception&) {
-        used = 0;
-    }
-    require(used == key.size() && !key.empty(), file, where + "/" + key, "is not a frame number");
-    return frame;
-}
-
 }  // namespace
 
 namespace {
@@ -284,7 +284,7 @@ RigLabels labelsFromJson(const Json& doc, const std::string& path, bool withLabe
     if (!withLabels) return labels;
     labels.rig = rigFromJson(doc, path);
     for (const auto& kv : doc.at("positions").items())
-        labels.positions[frameKey(kv.key(), path, "/positions")] = positionsFromJson(kv.value());
+        labels.positions[parseFrameKey(kv.key(), path, "/positions/" + kv.key())] = positionsFromJson(kv.value());
     return labels;
 }
 }  // namespace

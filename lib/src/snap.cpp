@@ -890,14 +890,7 @@ Snapped readSnappedFile(const std::string& path) {
     for (const auto& sg : j.at("segments")) s.segments.push_back({sg.at(0).get<int>(), sg.at(1).get<int>()});
     for (const auto& [key, fj] : j.at("frames").items()) {
         const std::string where = "/frames/" + key;
-        int frame = 0;
-        try {
-            size_t used = 0;
-            frame = std::stoi(key, &used);
-            require(used == key.size(), path, where, "frame key is not an integer");
-        } catch (const std::logic_error&) {
-            throw InputError(path, where, "frame key is not an integer");
-        }
+        const int frame = parseFrameKey(key, path, where);
         SnappedFrame f;
         require(fj.at("segments").size() == s.segments.size(), path, where + "/segments",
                 "has " + std::to_string(fj.at("segments").size()) + " segments; the file lists " +

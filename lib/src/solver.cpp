@@ -745,14 +745,7 @@ Solved readSolvedFile(const std::string& path) {
     }
     for (const auto& [key, fr] : j.at("frames").items()) {
         const std::string where = "/frames/" + key;
-        int frame = 0;
-        try {
-            size_t used = 0;
-            frame = std::stoi(key, &used);
-            require(used == key.size(), path, where, "frame key is not an integer");
-        } catch (const std::logic_error&) {
-            throw InputError(path, where, "frame key is not an integer");
-        }
+        const int frame = parseFrameKey(key, path, where);
         SolvedFrame sf;
         sf.xy = positionsFromJson(fr.at("xy"));
         for (const Json& st : fr.at("state")) sf.state.push_back(parseState(st.get<std::string>(), path, where + "/state"));

@@ -41,6 +41,9 @@ std::string resolveRelativeTo(const std::string& jsonFile, const std::string& p)
 //! @p target written relative to the folder of @p jsonFile (for paths stored inside JSON).
 std::string relativeTo(const std::string& jsonFile, const std::string& target);
 
+//! A frame number used as a JSON object key ("1004"); InputError(file, where) if it is not an integer.
+int parseFrameKey(const std::string& key, const std::string& file, const std::string& where);
+
 //! Point arrays as JSON: [[x, y], ...].
 Json positionsToJson(const Positions& xy);
 Positions positionsFromJson(const Json& j);
