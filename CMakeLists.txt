@@ -32,6 +32,10 @@ target_compile_options(ccap_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
 if(CCAP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen switches to its hand-made aligned malloc under ASan, so matrices that the
+  # (uninstrumented) Ceres library allocates would be freed with the wrong function.
+  # glibc's and ASan's malloc both align to 16 bytes, which is all Eigen needs here.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 include(GNUInstallDirs)

@@ -20,6 +20,11 @@ add_custom_command(
 
 add_library(ccap SHARED ${sources} ${schema_cpp})
 add_library(ccap::ccap ALIAS ccap)
+# GCC 12 reports false -Wmaybe-uninitialized inside libstdc++'s <regex> (used by valijson) when
+# instrumented with ASan; silence it for that one file rather than for the whole tree.
+if(CCAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(src/files.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+endif()
 target_include_directories(ccap PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
