@@ -77,6 +77,36 @@ TEST(Sequence, ReadsEveryFormatAndChannelLayout) {
     EXPECT_EQ(PlateSequence(dir / "grey.####.png", 1, 1).readWorking(1).at<cv::Vec3b>(3, 3), cv::Vec3b(77, 77, 77));
 }
 
+// The 8-bit fast path of readWorking must give exactly what the general float path gives.
+TEST(Sequence, EightBitFastPathMatchesTheFloatPath) {
+    ScratchDir dir("seq_fast");
+    cv::Mat noise(37, 53, CV_8UC4);
+    cv::randu(noise, 0, 256);
+    cv::Mat bgr, grey;
+    cv::cvtColor(noise, bgr, cv::COLOR_BGRA2BGR);
+    cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+    writeImageAtomic(dir / "rgba.0001.png", noise);
+    writeImageAtomic(dir / "rgb.0001.tif", bgr);
+    writeImageAtomic(dir / "grey.0001.png", grey);
+    for (const char* name : {"rgba.####.png", "rgb.####.tif", "grey.####.png"}) {
+        PlateSequence seq(dir / name, 1, 1);
+        const cv::Mat fast = seq.readWorking(1);
+        const cv::Mat plate = seq.readFloat(1);
+        std::vector<cv::Mat> ch;
+        cv::split(plate, ch);
+        cv::Mat rgb, expected;
+        if (ch.size() >= 3)
+            cv::merge(std::vector<cv::Mat>{ch[2], ch[1], ch[0]}, rgb);
+        else
+            cv::merge(std::vector<cv::Mat>{ch[0], ch[0], ch[0]}, rgb);
+        rgb.convertTo(expected, CV_8UC3, 255.0);
+        ASSERT_EQ(fast.type(), CV_8UC3) << name;
+        EXPECT_EQ(cv::norm(fast, expected, cv::NORM_INF), 0.0) << name;
+    }
+    // RGB input comes back unchanged (RGBA is premultiplied on read, so it differs from bgr).
+    EXPECT_EQ(cv::norm(PlateSequence(dir / "rgb.####.tif", 1, 1).readWorking(1), bgr, cv::NORM_INF), 0.0);
+}
+
 TEST(Sequence, ExrDisplayWindowAndLinearToSrgb) {
     ScratchDir dir("seq_exr");
     // 0.18 scene-linear is about 118/255 in sRGB.

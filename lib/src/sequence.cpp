@@ -88,6 +88,35 @@ OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who
     return out;
 }
 
+// The common case (8-bit sRGB PNG/JPEG/TIFF whose data window is the display window) read
+// straight into 8 bits: the float path costs ~10x the decode at 1080p, and for 8-bit input it
+// gives exactly these values (v / 255 * 255 rounds back to v). Empty when the file needs the
+// general path.
+cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const std::string& pattern, cv::Size expected,
+                        int firstFrame) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path, where, "missing (plate of pattern " + pattern + ")");
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) return {};  // the general path reports the error
+    const OIIO::ImageSpec& spec = in->spec();
+    const bool dataIsDisplay = spec.x == spec.full_x && spec.y == spec.full_y && spec.width == spec.full_width &&
+                               spec.height == spec.full_height && spec.depth <= 1;
+    if (spec.format != OIIO::TypeDesc::UINT8 || !dataIsDisplay || spec.nchannels < 1) return {};
+    require(spec.width == expected.width && spec.height == expected.height, path, where,
+            "is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + "; frame " + std::to_string(firstFrame) +
+                " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+    const int used = spec.nchannels >= 3 ? 3 : 1;
+    cv::Mat pixels(spec.height, spec.width, CV_8UC(used));
+    if (!in->read_image(0, 0, 0, used, OIIO::TypeDesc::UINT8, pixels.data)) {
+        std::string err = in->geterror();
+        std::replace(err.begin(), err.end(), '\n', ' ');
+        throw InputError(path, where, "unreadable: " + err);
+    }
+    cv::Mat bgr8;
+    cv::cvtColor(pixels, bgr8, used == 3 ? cv::COLOR_RGB2BGR : cv::COLOR_GRAY2BGR);
+    return bgr8;
+}
+
 std::atomic<unsigned> g_imageTempCounter{0};
 
 }  // namespace
@@ -158,6 +187,12 @@ cv::Mat PlateSequence::readFloat(int frame) const {
 
 cv::Mat PlateSequence::readWorking(int frame) const {
     const std::string path = framePath(frame);
+    const std::string space = resolveColorSpace(colorSpace_, path);
+    if (space == "sRGB" || space == "srgb") {
+        require(frame >= first_ && frame <= last_, path, displayLabel(frame), "is outside the plate range");
+        cv::Mat fast = readWorking8Bit(path, displayLabel(frame), pattern_, size(), first_);
+        if (!fast.empty()) return fast;
+    }
     cv::Mat plate = readFloat(frame);
     const int n = plate.channels();
     // Grey (1-2 channels) is replicated; alpha and any extra channels are dropped (premultiplied: over black).
@@ -171,7 +206,6 @@ cv::Mat PlateSequence::readWorking(int frame) const {
         cv::extractChannel(plate, grey, 0);
         cv::merge(std::vector<cv::Mat>{grey, grey, grey}, rgb);
     }
-    const std::string space = resolveColorSpace(colorSpace_, path);
     if (space != "sRGB" && space != "srgb") {
         OIIO::ImageSpec spec(rgb.cols, rgb.rows, 3, OIIO::TypeDesc::FLOAT);
         OIIO::ImageBuf src(spec, rgb.data);
