@@ -45,6 +45,15 @@ void writeFile(const std::string& path, const std::string& text) {
 
 bool fileExists(const std::string& path) { return fs::exists(path); }
 
+std::string inputErrorOf(const std::function<void()>& fn) {
+    try {
+        fn();
+    } catch (const cv::ccap::InputError& e) {
+        return e.what();
+    }
+    return "";
+}
+
 std::vector<std::string> listDir(const std::string& dir) {
     std::vector<std::string> names;
     if (!fs::exists(dir)) return names;

@@ -2,6 +2,7 @@
 #ifndef CCAP_TESTS_SUPPORT_HPP
 #define CCAP_TESTS_SUPPORT_HPP
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,8 @@ void writeFile(const std::string& path, const std::string& text);
 bool fileExists(const std::string& path);
 //! Files in a folder (names only, sorted).
 std::vector<std::string> listDir(const std::string& dir);
+//! The message of the cv::ccap::InputError that fn throws; empty when it throws none.
+std::string inputErrorOf(const std::function<void()>& fn);
 
 //! Result of running a tool from the build tree.
 struct ToolRun {

@@ -6,16 +6,9 @@
 
 using namespace cv::ccap;
 using ccap_test::ScratchDir;
+using ccap_test::inputErrorOf;
 
 namespace {
-std::string errorOf(const std::function<void()>& fn) {
-    try {
-        fn();
-    } catch (const InputError& e) {
-        return e.what();
-    }
-    return "";
-}
 
 Shot tinyShot(const ScratchDir& dir) {
     const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 5, {1, 3, 5});
@@ -78,24 +71,24 @@ TEST(Files, RefusesWrongKindNewerVersionAndSchemaViolations) {
     Json newer = doc;
     newer["version"] = 2;
     ccap_test::writeFile(dir / "newer.json", newer.dump());
-    EXPECT_NE(errorOf([&] { readShotFile(dir / "newer.json"); }).find("/version: is 2; this ccap reads shot files up to version 1"),
+    EXPECT_NE(inputErrorOf([&] { readShotFile(dir / "newer.json"); }).find("/version: is 2; this ccap reads shot files up to version 1"),
               std::string::npos);
 
-    EXPECT_NE(errorOf([&] { readRigFile(dir / "shot.json"); }).find("expected a rig file"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { readRigFile(dir / "shot.json"); }).find("expected a rig file"), std::string::npos);
 
     Json badType = doc;
     badType["parts"][1]["points"][0] = "one";
     ccap_test::writeFile(dir / "badtype.json", badType.dump());
-    EXPECT_NE(errorOf([&] { readShotFile(dir / "badtype.json"); }).find("/parts/1/points/0"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { readShotFile(dir / "badtype.json"); }).find("/parts/1/points/0"), std::string::npos);
 
     Json edited = doc;
     edited["segments"][0] = {0, 2};
     ccap_test::writeFile(dir / "edited.json", edited.dump());
-    EXPECT_NE(errorOf([&] { readShotFile(dir / "edited.json"); }).find("/segments"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { readShotFile(dir / "edited.json"); }).find("/segments"), std::string::npos);
 
     ccap_test::writeFile(dir / "broken.json", "{\"ccap\": \"shot\", ");
-    EXPECT_NE(errorOf([&] { readShotFile(dir / "broken.json"); }).find("not valid JSON"), std::string::npos);
-    EXPECT_NE(errorOf([&] { readShotFile(dir / "missing.json"); }).find("no such file"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { readShotFile(dir / "broken.json"); }).find("not valid JSON"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { readShotFile(dir / "missing.json"); }).find("no such file"), std::string::npos);
 }
 
 TEST(Files, PinsRoundTripAndValidation) {
@@ -109,13 +102,13 @@ TEST(Files, PinsRoundTripAndValidation) {
 
     auto bad = [&](int frame, int point) {
         writePinsFile(dir / "bad.json", {{frame, point, {1, 1}}});
-        return errorOf([&] { readPinsFile(dir / "bad.json", shot); });
+        return inputErrorOf([&] { readPinsFile(dir / "bad.json", shot); });
     };
     EXPECT_NE(bad(3, 0).find("is a key frame"), std::string::npos);
     EXPECT_NE(bad(9, 0).find("outside the shot"), std::string::npos);
     EXPECT_NE(bad(2, 5).find("/pins/0/point"), std::string::npos);
     writePinsFile(dir / "twice.json", {{2, 1, {1, 1}}, {2, 1, {2, 2}}});
-    EXPECT_NE(errorOf([&] { readPinsFile(dir / "twice.json", shot); }).find("twice"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { readPinsFile(dir / "twice.json", shot); }).find("twice"), std::string::npos);
 }
 
 TEST(Files, AtomicWriteLeavesNoTemporaryAndReplacesWhole) {

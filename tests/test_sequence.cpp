@@ -8,17 +8,10 @@
 
 using namespace cv::ccap;
 using ccap_test::ScratchDir;
+using ccap_test::inputErrorOf;
 namespace OIIO = OIIO_NAMESPACE;
 
 namespace {
-std::string errorOf(const std::function<void()>& fn) {
-    try {
-        fn();
-    } catch (const InputError& e) {
-        return e.what();
-    }
-    return "";
-}
 
 // Writes a float RGB EXR whose data window is a sub-rectangle of a larger display window.
 void writeWindowedExr(const std::string& path, cv::Size display, cv::Rect data, float value, OIIO::TypeDesc type,
@@ -133,11 +126,11 @@ TEST(Sequence, MissingAndMismatchedFramesAreNamed) {
     writeImageAtomic(dir / "s.0002.png", cv::Mat(20, 31, CV_8UC3, cv::Scalar::all(9)));
     ccap_test::writeFile(dir / "s.0004.png", "not a png");
     PlateSequence seq(dir / "s.####.png", 1, 4);
-    const std::string size = errorOf([&] { seq.checkAll(); });
+    const std::string size = inputErrorOf([&] { seq.checkAll(); });
     EXPECT_NE(size.find("s.0002.png: frame 2: is 31x20; frame 1 is 30x20"), std::string::npos) << size;
-    EXPECT_NE(errorOf([&] { seq.readWorking(3); }).find("s.0003.png: frame 3: missing"), std::string::npos);
-    EXPECT_NE(errorOf([&] { seq.readWorking(4); }).find("frame 4: unreadable"), std::string::npos);
-    EXPECT_NE(errorOf([&] { seq.readWorking(2); }).find("frame 2"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { seq.readWorking(3); }).find("s.0003.png: frame 3: missing"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { seq.readWorking(4); }).find("frame 4: unreadable"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { seq.readWorking(2); }).find("frame 2"), std::string::npos);
 }
 
 TEST(Sequence, WriteImageRoundTripWithChannelNamesAndMetadata) {
