@@ -209,15 +209,17 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
             if (it != centers->frames.end())
                 for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
                     const PartCenter& c = it->second[static_cast<size_t>(j)];
-                    // A centre a person edited is trusted fully.
-                    const double trust = cfg.confidence && !isEdited(c) ? std::clamp(c.confidence, 0.0, 1.0) : 1.0;
+                    // A centre a person edited is trusted fully: full weight and no robust loss (it is
+                    // the person's answer, not an outlier to discount however far the part must move).
+                    const bool edited = isEdited(c);
+                    const double trust = cfg.confidence && !edited ? std::clamp(c.confidence, 0.0, 1.0) : 1.0;
                     const double weight = w.region * trust;
                     if (weight <= 0) continue;
                     const Part& part = rig.parts()[static_cast<size_t>(j)];
                     std::vector<double*> v;
                     for (int p : part.points) v.push_back(blocks.at(f, p));
                     ceres::LossFunction* loss =
-                        cfg.regionLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.regionLoss) : nullptr;
+                        cfg.regionLoss > 0 && !edited ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.regionLoss) : nullptr;
                     bp.ids[kRegion].push_back(pr.AddResidualBlock(
                         createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
                 }
