@@ -101,6 +101,39 @@ TEST(SolverPins, PinnedPointsSitExactlyAndMoveTheirNeighbours) {
     EXPECT_EQ(pinned.frames.at(1012).xy, free.frames.at(1012).xy);
 }
 
+// The default region term discounts a centre far from where the rest of the energy puts the part
+// (Cauchy loss); a centre a person edited pulls with its full weight however far it is. Here the
+// body's centre on one frame is moved 24 px (6x the Cauchy scale at 270 lines) away from where the
+// edges and colours put it: as a pretracked centre it is ignored, as an edit it moves the body.
+TEST(SolverCentres, AnEditedCentreIsFollowedBeyondTheRobustScale) {
+    const FixtureShot s = makeFixtureShot(smallShot());
+    const int frame = 1004, part = 0;
+    const cv::Point2d shift(24, 0);
+    auto partCentre = [&](const Solved& r) {
+        cv::Point2d m;
+        const auto& pts = s.shot.rig.parts()[part].points;
+        for (int p : pts) m += r.frames.at(frame).xy[static_cast<size_t>(p)];
+        return m / static_cast<double>(pts.size());
+    };
+    Centers moved = s.centers, edited = s.centers;
+    PartCenter& m = moved.frames.at(frame)[part];
+    const cv::Point2d truth = m.xy;
+    m.xy += shift;
+    m.pretracked = m.xy;  // what ccap-pretrack found: not an edit
+    edited.frames.at(frame)[part].xy += shift;  // xy != pretracked: a person's edit
+    ASSERT_FALSE(isEdited(m));
+    ASSERT_TRUE(isEdited(edited.frames.at(frame)[part]));
+    SolveInputs in = synthInputs(s);
+    const double free = (partCentre(solveShot(in, SolveOptions())) - truth).x;
+    in.centers = &moved;
+    const double unedited = (partCentre(solveShot(in, SolveOptions())) - truth).x - free;
+    in.centers = &edited;
+    const double followed = (partCentre(solveShot(in, SolveOptions())) - truth).x - free;
+    EXPECT_LT(std::abs(unedited), 0.5);
+    EXPECT_GT(followed, 1.5);
+    EXPECT_GT(followed, 4 * std::abs(unedited));
+}
+
 TEST(SolverPins, PaperModePinsAreHardToo) {
     const FixtureShot s = makeFixtureShot(smallShot());
     SolveInputs in = synthInputs(s);
