@@ -352,6 +352,7 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
         w.appearanceRobust = envOr("CCAP_AR", w.appearanceRobust);
         w.appearanceSamples = static_cast<int>(envOr("CCAP_AS", w.appearanceSamples));
         w.improvedVelocityWeight = envOr("CCAP_IWV", w.improvedVelocityWeight);
+        w.velocityLossScale = envOr("CCAP_VL", w.velocityLossScale);
         w.confidenceWeights = envOr("CCAP_CONF", w.confidenceWeights) > 0;
     }
     auto parseList = [](const char* sg, std::vector<double>& out) {

@@ -52,6 +52,7 @@ Json SolveOptions::toJson() const {
         j["blurSigmas"] = blurSigmas;
         j["edgeLossScale"] = edgeLossScale;
         j["regionLossScale"] = regionLossScale;
+        j["velocityLossScale"] = velocityLossScale;
         j["confidenceWeights"] = confidenceWeights;
         j["localCurvature"] = localCurvature;
         j["velocityWeight"] = improvedVelocityWeight;
@@ -75,6 +76,7 @@ SolveOptions paperOptions() {
     o.blurSigmas = {0.0};
     o.edgeLossScale = 0;
     o.regionLossScale = 0;
+    o.velocityLossScale = 0;
     o.confidenceWeights = false;
     o.localCurvature = false;
     o.sequentialStart = false;
@@ -134,7 +136,7 @@ struct TermConfig {
     int samples = 5;
     EdgeResidualKind edgeKind = EdgeResidualKind::SegmentSum;
     const std::map<int, DistanceSampler>* fields = nullptr;  // intermediate frame -> field
-    double edgeLoss = 0, regionLoss = 0;                      // robust scales in residual units (px), 0: none
+    double edgeLoss = 0, regionLoss = 0, velocityLoss = 0;    // robust scales in residual units (px), 0: none
     bool confidence = false;
     bool localCurvature = false;
     AppearanceRefs appearance;
@@ -184,10 +186,15 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                         pr.AddResidualBlock(createAreaCost(static_cast<int>(part.points.size()), w.area), nullptr, v));
                 }
         }
+        // Cartoon motion has impacts (a landing stops a fall within a frame): a robust loss lets a
+        // point accelerate hard where the images say so instead of smoothing the impact away.
+        auto velocityLoss = [&]() -> ceres::LossFunction* {
+            return cfg.velocityLoss > 0 ? new ceres::HuberLoss(std::sqrt(w.velocity) * cfg.velocityLoss) : nullptr;
+        };
         if (w.velocity > 0)
             for (int f = win.lo; f + 2 <= win.hi; ++f)
                 for (int p = 0; p < rig.numPoints(); ++p)
-                    bp.ids[kVelocity].push_back(pr.AddResidualBlock(createVelocityCost(w.velocity), nullptr,
+                    bp.ids[kVelocity].push_back(pr.AddResidualBlock(createVelocityCost(w.velocity), velocityLoss(),
                                                                     blocks.at(f, p), blocks.at(f + 1, p),
                                                                     blocks.at(f + 2, p)));
     }
@@ -415,6 +422,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         base.edgeKind = EdgeResidualKind::PerSample;
         base.edgeLoss = o.edgeLossScale * scale;
         base.regionLoss = o.regionLossScale * scale;
+        base.velocityLoss = o.velocityLossScale * scale;
         base.confidence = o.confidenceWeights;
         base.localCurvature = o.localCurvature;
         base.weights.velocity = o.improvedVelocityWeight;

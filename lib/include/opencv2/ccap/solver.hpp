@@ -97,6 +97,7 @@ struct SolveOptions {
     bool confidenceWeights = true;   //!< multiply the region weight by each centre's confidence (edited: 1)
     bool localCurvature = true;      //!< rotation-invariant curvature term instead of Eq. 3's screen-space one
     double improvedVelocityWeight = 1.0;  //!< wV in improved mode (true limb swings accelerate)
+    double velocityLossScale = 6.0;  //!< Huber scale on each point's acceleration (px/frame^2); 0: none
     double improvedRegionWeight = 64.0;   //!< wR in improved mode, before the confidence factor
     bool sequentialStart = true;     //!< track frame by frame from both keys before the space-time solve
     std::vector<double> sequentialSigmas = {8.0, 4.0, 2.0};  //!< blur levels of each sequential step
