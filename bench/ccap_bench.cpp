@@ -1121,7 +1121,7 @@ int main(int argc, char** argv) {
        << "Wall time per frame of each whole tool process (`-j " << g.threads
        << "`), median over every shot and repeat at that size; in brackets the ratio to decoding the plates "
           "(OpenImageIO `read_image` to 8 bits, in-process, the floor) measured in the same run; `readWorking` is "
-          "ccap's own plate read (PlateSequence::readWorking: float read, colour handling, 8-bit BGR) that every "
+          "ccap's own plate read (PlateSequence::readWorking: 8-bit BGR, straight from 8-bit sRGB files, through float and colour conversion otherwise) that every "
           "stage calls; peak resident memory of each process (`/usr/bin/time`, largest over the runs).\n\n"
        << "| size | shots | decode s/frame | readWorking | label | pretrack | solve | snap | peak MiB label / pretrack / solve / snap |\n"
        << "|---|---|---|---|---|---|---|---|---|\n";
