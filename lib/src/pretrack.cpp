@@ -421,6 +421,10 @@ Json PretrackParams::toJson() const {
         j["root_angle_range"] = rootAngleRange;
         j["angle_sigma"] = angleSigma;
         j["angle_weight"] = angleWeight;
+        j["squash_range"] = squashRange;
+        j["squash_step"] = squashStep;
+        j["squash_sigma"] = squashSigma;
+        j["squash_weight"] = squashWeight;
         j["joint_slack"] = jointSlack;
         j["acceleration_sigma"] = accelerationSigma;
         j["acceleration_weight"] = accelerationWeight;
@@ -516,17 +520,29 @@ struct SubseqData {
 struct Pose {
     cv::Point2d c;
     double theta = 0;
+    // The character's squash and stretch: scale squash along the direction axis, 1 / squash across it.
+    double squash = 1;
+    double axis = CV_PI / 2;
 };
 
-Polygon posed(const Polygon& P, double theta, cv::Point2d c) {
-    const cv::Point2d m = vertexMean(P);
+//! @p v turned by theta, then scaled by squash along axis and by 1 / squash across it (area kept).
+cv::Point2d turnSquash(cv::Point2d v, double theta, double squash, double axis) {
     const double cs = std::cos(theta), sn = std::sin(theta);
+    const cv::Point2d w(cs * v.x - sn * v.y, sn * v.x + cs * v.y);
+    if (squash == 1.0) return w;
+    const cv::Point2d a(std::cos(axis), std::sin(axis)), b(-a.y, a.x);
+    return a * (w.dot(a) * squash) + b * (w.dot(b) / squash);
+}
+
+Polygon posed(const Polygon& P, double theta, cv::Point2d c, double squash = 1.0, double axis = CV_PI / 2) {
+    const cv::Point2d m = vertexMean(P);
     Polygon out(P.size());
-    for (size_t i = 0; i < P.size(); ++i) {
-        const cv::Point2d q = P[i] - m;
-        out[i] = c + cv::Point2d(cs * q.x - sn * q.y, sn * q.x + cs * q.y);
-    }
+    for (size_t i = 0; i < P.size(); ++i) out[i] = c + turnSquash(P[i] - m, theta, squash, axis);
     return out;
+}
+
+bool sameSquash(const Pose& a, const Pose& b) {
+    return std::abs(std::log(a.squash / b.squash)) < 0.02 && (a.squash == 1.0 || std::abs(a.axis - b.axis) < 0.02);
 }
 
 struct Candidate {
@@ -640,6 +656,11 @@ double anglePenalty(double theta, double predicted, const PretrackParams& p) {
     return p.angleWeight * (1.0 - std::exp(-d * d / (2 * s * s)));
 }
 
+double squashPenalty(double squash, const PretrackParams& p) {
+    const double l = std::log(squash), s = std::max(1e-6, p.squashSigma);
+    return p.squashWeight * (1.0 - std::exp(-l * l / (2 * s * s)));
+}
+
 /** One direction of the robust search: frame by frame away from a key, parts in rig order. Each part
 is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
@@ -684,20 +705,34 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             std::vector<cv::Point2d> hyps{last.c + vel, last.c, interpC};
             const int pj = rig.parent[size_t(j)];
             cv::Point2d joint, jointRel;
+            // A limb takes its parent's squash (squash and stretch deforms the whole character); a root tries a fan.
+            std::vector<std::pair<double, double>> squashes{{1.0, CV_PI / 2}};
             if (pj >= 0) {
                 // The parent as reconciled from both keys when it is settled, else as this track found it.
                 const auto& pp = settled[size_t(pj)].empty() ? pose[size_t(pj)] : settled[size_t(pj)];
                 const cv::Point2d pm = pp[size_t(fi)].c - pp[size_t(prev)].c;
                 hyps.push_back(last.c + pm);
-                const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c);
+                const Polygon parentNow =
+                    posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c, pp[size_t(fi)].squash, pp[size_t(fi)].axis);
                 joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
                 jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
+                squashes[0] = {pp[size_t(fi)].squash, pp[size_t(fi)].axis};
+            } else if (params.squashRange > 0 && params.squashStep > 0) {
+                // Squash and stretch against the ground (vertical), stretch along the motion.
+                const int S = int(std::lround(params.squashRange / params.squashStep));
+                for (int k = 1; k <= S; ++k) {
+                    squashes.push_back({std::exp(k * params.squashStep), CV_PI / 2});
+                    squashes.push_back({std::exp(-k * params.squashStep), CV_PI / 2});
+                }
+                const double speed = std::hypot(vel.x, vel.y);
+                const double motionAxis = std::atan2(vel.y, vel.x);
+                if (speed > 0.01 * H && std::abs(std::sin(motionAxis)) < 0.97)
+                    for (int k = 1; k <= S; ++k) squashes.push_back({std::exp(k * params.squashStep), motionAxis});
             }
-            auto hungAt = [&](double theta) {
-                const double cs = std::cos(theta), sn = std::sin(theta);
-                return joint - cv::Point2d(cs * jointRel.x - sn * jointRel.y, sn * jointRel.x + cs * jointRel.y);
+            auto hungAt = [&](double theta, const std::pair<double, double>& sq) {
+                return joint - turnSquash(jointRel, theta, sq.first, sq.second);
             };
-            if (pj >= 0) hyps.push_back(hungAt(thetaPred));
+            if (pj >= 0) hyps.push_back(hungAt(thetaPred, squashes[0]));
             double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
             for (const auto& h : hyps) x0 = std::min(x0, h.x), y0 = std::min(y0, h.y), x1 = std::max(x1, h.x), y1 = std::max(y1, h.y);
             const cv::Point2d mid((x0 + x1) / 2, (y0 + y1) / 2);
@@ -714,10 +749,11 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             };
             std::vector<Coarse> coarse;
             const Polygon keyL = polyToLevel(keyPoly[size_t(j)], level);
+            for (const auto& sq : squashes)
             for (int k = -K; k <= K; ++k) {
                 const double a = thetaPred + k * step;
                 const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
-                                                       polyToLevel(posed(target, a, interpC), level),
+                                                       polyToLevel(posed(target, a, interpC, sq.first, sq.second), level),
                                                        ringAt(level), params.edgeWeight);
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
@@ -729,7 +765,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         cv::sort(sorted, sorted, cv::SORT_ASCENDING);
                         tr.costScale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
                     }
-                    const double ap = anglePenalty(a, thetaPred, params);
+                    const double ap = anglePenalty(a, thetaPred, params) + squashPenalty(sq.first, params);
                     cv::Mat total(cost.size(), CV_32F);
                     for (int y = 0; y < cost.rows; ++y)
                         for (int x = 0; x < cost.cols; ++x) {
@@ -739,12 +775,12 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         }
                     const int sep = std::max(2, std::min(T.image.cols, T.image.rows) / 3);
                     for (const cv::Point& m : localMinima(total, keep, sep))
-                        coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a}});
+                        coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a, sq.first, sq.second}});
                 };
                 // Free search around the position predictions: every angle for a root, the predicted one for a limb.
                 if (pj < 0 || k == 0 || params.limbFreeSearch) scan(mid, radiusFull, k == 0 ? std::max(1, params.candidates) : 1);
                 // A limb hangs from its parent's joint, give or take a little.
-                if (pj >= 0) scan(hungAt(a), params.jointSlack * H, 1);
+                if (pj >= 0) scan(hungAt(a, sq), params.jointSlack * H, 1);
             }
             std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& x, const Coarse& y) { return x.total < y.total; });
             // Refine the best distinct ones at full resolution, angle included.
@@ -755,20 +791,23 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 if (int(st.candidates.size()) >= std::max(1, params.candidates)) break;
                 bool dup = false;
                 for (const auto& o : st.candidates)
-                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step) dup = true;
+                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step &&
+                        sameSquash(o.pose, cc.pose))
+                        dup = true;
                 if (dup) continue;
                 Candidate best;
                 best.cost = std::numeric_limits<double>::infinity();
                 for (double da : {-step / 3, 0.0, step / 3}) {
                     const double a = cc.pose.theta + da;
                     const ColouredPolygon T =
-                        affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC), ringAt(0), params.edgeWeight);
+                        affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0),
+                                     params.edgeWeight);
                     const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
-                    if (r.cost < best.cost) best = {{r.centre, a}, r.cost};
+                    if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
                 st.candidates.push_back(best);
                 const double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
-                                 anglePenalty(best.pose.theta, thetaPred, params);
+                                 anglePenalty(best.pose.theta, thetaPred, params) + squashPenalty(best.pose.squash, params);
                 if (t < bestTotal) {
                     bestTotal = t;
                     st.pick = best.pose;
@@ -783,6 +822,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
 struct Reconciled {
     cv::Point2d centre;
     double theta = 0;
+    double squash = 1, axis = CV_PI / 2;
     double cost = 0;
     int fromKey = 0;
     double confidence = 0;
@@ -810,7 +850,9 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         std::vector<Pose> cs;
         auto add = [&](const Pose& p) {
             for (const auto& o : cs)
-                if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02) return;
+                if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02 &&
+                    sameSquash(o, p))
+                    return;
             cs.push_back(p);
         };
         add(fw.steps[size_t(fi)].pick);
@@ -821,7 +863,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (const auto& p : cs) {
             Node nd;
             nd.p = p;
-            const Polygon q = posed(target, p.theta, vertexMean(target));
+            const Polygon q = posed(target, p.theta, vertexMean(target), p.squash, p.axis);
             const int ring = std::max(0, int(std::lround(params.ring * H)));
             nd.costA = matchCost(d.frames[size_t(fi)], affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight), p.c);
             nd.costB = matchCost(d.frames[size_t(fi)],
@@ -834,7 +876,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const cv::Point2d q = a.c - 2 * b.c + c.c;
         const double t = a.theta - 2 * b.theta + c.theta;
         // Cauchy, not quadratic: cartoon motion has impacts (a landing, a snap), which must stay affordable.
-        return params.accelerationWeight * (std::log1p(q.dot(q) / (sa * sa)) + std::log1p(t * t / (sth * sth)));
+        return params.accelerationWeight *
+               (std::log1p(q.dot(q) / (sa * sa)) + std::log1p(t * t / (sth * sth)));
     };
     // cost[fi][k][m]: best path ending with node k at fi-1 and node m at fi.
     std::vector<std::vector<std::vector<double>>> cost(static_cast<size_t>(n));
@@ -884,6 +927,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         Reconciled r;
         r.centre = nd.p.c;
         r.theta = nd.p.theta;
+        r.squash = nd.p.squash;
+        r.axis = nd.p.axis;
         r.cost = std::min(nd.costA, nd.costB);
         r.fromKey = nd.costA <= nd.costB ? d.sub.firstKey : d.sub.lastKey;
         // Confidence: both directions found the same place (the strongest sign, measured), no other
@@ -909,7 +954,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
                          fw.steps[size_t(fi)].pick.theta * 180 / CV_PI, bw.steps[size_t(fi)].pick.c.x,
                          bw.steps[size_t(fi)].pick.c.y, bw.steps[size_t(fi)].pick.theta * 180 / CV_PI, nd.p.c.x, nd.p.c.y,
                          nd.p.theta * 180 / CV_PI, nd.unary, r.confidence);
-            for (const Node& o : nodes[size_t(fi)]) std::fprintf(stderr, " (%.0f,%.0f %.0f u%.2f)", o.p.c.x, o.p.c.y, o.p.theta * 180 / CV_PI, o.unary);
+            for (const Node& o : nodes[size_t(fi)])
+                std::fprintf(stderr, " (%.0f,%.0f %.0f s%.2f u%.2f)", o.p.c.x, o.p.c.y, o.p.theta * 180 / CV_PI, o.p.squash, o.unary);
             std::fprintf(stderr, "\n");
         }
     }
@@ -1031,7 +1077,10 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 sp.resize(size_t(n));
                 sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};
                 sp[size_t(n - 1)] = {vertexMean(d.keyPolyB[size_t(j)]), 0.0};
-                for (int i = 1; i < n - 1; ++i) sp[size_t(i)] = {perPart[size_t(j)][size_t(i)].centre, perPart[size_t(j)][size_t(i)].theta};
+                for (int i = 1; i < n - 1; ++i) {
+                    const Reconciled& rc = perPart[size_t(j)][size_t(i)];
+                    sp[size_t(i)] = {rc.centre, rc.theta, rc.squash, rc.axis};
+                }
             }
             for (int i = 1; i < n - 1; ++i)
                 for (int j = 0; j < np; ++j) result[size_t(i)][size_t(j)] = perPart[size_t(j)][size_t(i)];

@@ -126,6 +126,10 @@ struct PretrackParams {
     double rootAngleRange = 30.0;   //!< the same for parts without a parent (the torso)
     double angleSigma = 20.0;       //!< degrees: spread of the turn prior and scale of the turn acceleration
     double angleWeight = 0.15;      //!< weight of the turn prior
+    double squashRange = 0.2;       //!< a root is tried squashed by up to exp(+-this) along the vertical (area kept); 0: off
+    double squashStep = 0.1;        //!< log-squash step of that fan
+    double squashSigma = 0.1;       //!< log-squash spread of the squash prior and scale of its acceleration
+    double squashWeight = 0.03;     //!< weight of the squash prior
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill

@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+"""Accuracy of ccap-pretrack's part centres on the synthetic benchmark kinds (docs/pretrack.md).
+
+For every kind and seed: ccap-synth (960x540, 12 frames, keys first and last), ccap-label, ccap-pretrack
+(--prefilter none: the fields do not change the centres), then each intermediate centre against the
+truth (groundtruth.json "centres", the vertex mean of the true polygon). Prints one markdown row per
+kind: within 5 px, within 2 px, flagged share, misses (> 5 px) flagged.
+
+  python3 bench/pretrack_accuracy.py [--tools build/tools] [--work /tmp/ccap-pretrack-acc]
+                                     [--mode robust|paper] [--kinds easy,fast] [--seeds 1,2] [-j 2]
+                                     [--details] [--flag-below 0.7]
+
+Shots are generated once into --work and reused; the centres are recomputed on every run.
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+KINDS = ["easy", "fast", "occlusion", "clutter", "noisy", "nonhuman", "large"]
+
+
+def run(cmd):
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        sys.exit("failed: " + " ".join(cmd) + "\n" + r.stderr)
+    return r
+
+
+def shot_dir(args, kind, seed):
+    d = os.path.join(args.work, "%s_s%d_%dx%d_f%d" % (kind, seed, args.width, args.height, args.frames))
+    shot = os.path.join(d, "shot.json")
+    if not os.path.exists(shot):
+        run([os.path.join(args.tools, "ccap-synth"), "-q", "-o", d, "--preset", kind, "--width", str(args.width),
+             "--height", str(args.height), "--frames", str(args.frames), "--seed", str(seed)])
+        run([os.path.join(args.tools, "ccap-label"), "-q", os.path.join(d, "rig.json"), "-o", shot])
+    return d
+
+
+def measure(args, kind, seed):
+    d = shot_dir(args, kind, seed)
+    out = os.path.join(d, "centers.%s.json" % args.tag)
+    cmd = [os.path.join(args.tools, "ccap-pretrack"), "-q", "-j", str(args.jobs), os.path.join(d, "shot.json"), "-o", out,
+           "--fields", os.path.join(d, "fields"), "--prefilter", "none", "--overwrite-edits", "--mode", args.mode]
+    if args.overlay:
+        cmd += ["--overlay", os.path.join(d, "overlay." + args.tag)]
+    t0 = time.time()
+    run(cmd)
+    seconds = time.time() - t0
+    with open(os.path.join(d, "groundtruth.json")) as f:
+        gt = json.load(f)
+    with open(out) as f:
+        c = json.load(f)
+    truth = {t["frame"]: t["centres"] for t in gt["truth"]}
+    rows = []
+    for key, entries in c["frames"].items():
+        frame = int(key)
+        for j, e in enumerate(entries):
+            tx, ty = truth[frame][j]
+            err = math.hypot(e["pretracked"][0] - tx, e["pretracked"][1] - ty)
+            rows.append({"kind": kind, "seed": seed, "frame": frame, "part": e["part"], "err": err,
+                         "conf": e["confidence"], "key": e["from_key"]})
+    return rows, seconds
+
+
+def summary(rows, flag_below):
+    n = len(rows)
+    miss = [r for r in rows if r["err"] > 5]
+    flagged = [r for r in rows if r["conf"] < flag_below]
+    return {
+        "n": n,
+        "w5": 100.0 * sum(r["err"] <= 5 for r in rows) / n,
+        "w2": 100.0 * sum(r["err"] <= 2 for r in rows) / n,
+        "flagged": 100.0 * len(flagged) / n,
+        "miss": len(miss),
+        "missFlagged": sum(r["conf"] < flag_below for r in miss),
+    }
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--tools", default=os.path.join(here, "..", "build", "tools"))
+    ap.add_argument("--work", default="/tmp/ccap-pretrack-acc")
+    ap.add_argument("--mode", default="robust")
+    ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--seeds", default="1,2")
+    ap.add_argument("--width", type=int, default=960)
+    ap.add_argument("--height", type=int, default=540)
+    ap.add_argument("--frames", type=int, default=12)
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--tag", default=None, help="name of the CENTERS.json written per shot (default: the mode)")
+    ap.add_argument("--flag-below", default="0.7", help="confidence threshold(s) for the flag columns, comma separated")
+    ap.add_argument("--overlay", action="store_true", help="also write ccap-pretrack overlays (DIR/overlay.TAG)")
+    ap.add_argument("--details", action="store_true", help="list every miss (kind, seed, frame, part, error, confidence)")
+    ap.add_argument("--json", help="write all per-centre rows here")
+    args = ap.parse_args()
+    args.tag = args.tag or args.mode
+    os.makedirs(args.work, exist_ok=True)
+    thresholds = [float(t) for t in args.flag_below.split(",")]
+
+    allRows = []
+    print("| kind | within 5 px | within 2 px | " + " | ".join("flagged (< %g) | misses flagged" % t for t in thresholds) +
+          " | seconds |")
+    print("|---" * (4 + 2 * len(thresholds)) + "|")
+    for kind in args.kinds.split(","):
+        rows, secs = [], 0.0
+        for seed in [int(s) for s in args.seeds.split(",")]:
+            r, s = measure(args, kind, seed)
+            rows += r
+            secs += s
+        allRows += rows
+        cols = []
+        for t in thresholds:
+            s = summary(rows, t)
+            cols += ["%.0f %%" % s["flagged"], "%d / %d" % (s["missFlagged"], s["miss"])]
+        s = summary(rows, thresholds[0])
+        print("| %s | %.1f %% | %.1f %% | %s | %.0f |" % (kind, s["w5"], s["w2"], " | ".join(cols), secs), flush=True)
+    tot = summary(allRows, thresholds[0])
+    print("| all | %.1f %% | %.1f %% | %.0f %% | %d / %d | |" % (tot["w5"], tot["w2"], tot["flagged"], tot["missFlagged"], tot["miss"]))
+    if args.details:
+        for r in sorted(allRows, key=lambda r: (r["kind"], r["seed"], r["part"], r["frame"])):
+            if r["err"] > 5:
+                print("miss %-9s s%d %d %-12s err %6.1f conf %.2f key %d" % (r["kind"], r["seed"], r["frame"], r["part"],
+                                                                           r["err"], r["conf"], r["key"]))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(allRows, f)
+
+
+if __name__ == "__main__":
+    main()
