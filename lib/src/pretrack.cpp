@@ -426,6 +426,8 @@ Json PretrackParams::toJson() const {
         j["squash_sigma"] = squashSigma;
         j["squash_weight"] = squashWeight;
         j["joint_slack"] = jointSlack;
+        j["joint_sigma"] = jointSigma;
+        j["joint_weight"] = jointWeight;
         j["acceleration_sigma"] = accelerationSigma;
         j["acceleration_weight"] = accelerationWeight;
         j["agree_tolerance"] = agreeTolerance;
@@ -661,6 +663,26 @@ double squashPenalty(double squash, const PretrackParams& p) {
     return p.squashWeight * (1.0 - std::exp(-l * l / (2 * s * s)));
 }
 
+//! Penalty on a limb's centre @p c lying @p gap pixels from where its parent's joint puts it (Cauchy: limbs stay attached).
+double gapPenalty(double gap, double H, const PretrackParams& p) {
+    const double s = std::max(1e-6, p.jointSigma * H);
+    return p.jointWeight * std::log1p(gap * gap / (s * s));
+}
+
+/** Where the parent's settled pose on frame @p fi puts the centre of limb @p j at @p child's turn and squash
+(the shared points of the two polygons coincide). False for a root or an unsettled parent. */
+bool hangCentre(const SubseqData& d, const RigInfo& rig, const std::vector<std::vector<Pose>>& settled, int j, int fi,
+                const Pose& child, cv::Point2d& out) {
+    const int pj = rig.parent[size_t(j)];
+    if (pj < 0 || settled[size_t(pj)].empty() || rig.jointChild[size_t(j)].empty()) return false;
+    const Pose& pp = settled[size_t(pj)][size_t(fi)];
+    const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pp.theta, pp.c, pp.squash, pp.axis);
+    const Polygon& target = d.interp[size_t(fi)][size_t(j)];
+    const cv::Point2d jointRel = meanOf(target, rig.jointChild[size_t(j)]) - vertexMean(target);
+    out = meanOf(parentNow, rig.jointParent[size_t(j)]) - turnSquash(jointRel, child.theta, child.squash, child.axis);
+    return true;
+}
+
 /** One direction of the robust search: frame by frame away from a key, parts in rig order. Each part
 is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
@@ -716,7 +738,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                     posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c, pp[size_t(fi)].squash, pp[size_t(fi)].axis);
                 joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
                 jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
-                squashes[0] = {pp[size_t(fi)].squash, pp[size_t(fi)].axis};
+                // ... or none (a limb is not always squashed with the body).
+                if (pp[size_t(fi)].squash != 1.0) squashes.insert(squashes.begin(), {pp[size_t(fi)].squash, pp[size_t(fi)].axis});
             } else if (params.squashRange > 0 && params.squashStep > 0) {
                 // Squash and stretch against the ground (vertical), stretch along the motion.
                 const int S = int(std::lround(params.squashRange / params.squashStep));
@@ -755,6 +778,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
                                                        polyToLevel(posed(target, a, interpC, sq.first, sq.second), level),
                                                        ringAt(level), params.edgeWeight);
+                const cv::Point2d hung = pj >= 0 ? hungAt(a, sq) : cv::Point2d();
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
                     const cv::Point s0 = shiftFor(T, toLevel(aroundFull, level));
@@ -771,7 +795,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         for (int x = 0; x < cost.cols; ++x) {
                             const cv::Point2d pf = fromLevel(first + cv::Point2d(x, y), level);
                             total.at<float>(y, x) = float(cost.at<float>(y, x) / tr.costScale +
-                                                          priorPenalty(pf, hyps, sigma, params.priorWeight) + ap);
+                                                          priorPenalty(pf, hyps, sigma, params.priorWeight) + ap +
+                                                          (pj >= 0 ? gapPenalty(cv::norm(pf - hung), H, params) : 0.0));
                         }
                     const int sep = std::max(2, std::min(T.image.cols, T.image.rows) / 3);
                     for (const cv::Point& m : localMinima(total, keep, sep))
@@ -806,8 +831,11 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                     if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
                 st.candidates.push_back(best);
-                const double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
-                                 anglePenalty(best.pose.theta, thetaPred, params) + squashPenalty(best.pose.squash, params);
+                double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
+                           anglePenalty(best.pose.theta, thetaPred, params) + squashPenalty(best.pose.squash, params);
+                if (pj >= 0)
+                    t += gapPenalty(cv::norm(best.pose.c - (joint - turnSquash(jointRel, best.pose.theta, best.pose.squash,
+                                                                                 best.pose.axis))), H, params);
                 if (t < bestTotal) {
                     bestTotal = t;
                     st.pick = best.pose;
@@ -833,7 +861,8 @@ colourings at that pose) plus penalties on the acceleration of the centre and of
 path from the first key's centre to the last key's, solved exactly by dynamic programming over
 pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
-                                  const PretrackParams& params) {
+                                  const PretrackParams& params, const RigInfo& rig,
+                                  const std::vector<std::vector<Pose>>& settled) {
     const int n = d.sub.numFrames();
     const double H = d.frames[0].rows;
     const double scale = std::max(25.0, 0.5 * (fw.costScale + bw.costScale));
@@ -869,6 +898,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             nd.costB = matchCost(d.frames[size_t(fi)],
                                  affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight), p.c);
             nd.unary = std::min(nd.costA, nd.costB) / scale;
+            cv::Point2d hc;
+            if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
             nodes[size_t(fi)].push_back(nd);
         }
     }
@@ -1072,7 +1103,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     for (int k = r.start; k < r.end; ++k)
                         trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, j, settled, tracks[size_t(k)]);
                 });
-                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params);
+                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, settled);
                 auto& sp = settled[size_t(j)];
                 sp.resize(size_t(n));
                 sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};
