@@ -131,7 +131,7 @@ struct PretrackParams {
     double squashSigma = 0.1;       //!< log-squash spread of the squash prior and scale of its acceleration
     double squashWeight = 0.03;     //!< weight of the squash prior
     double jointSigma = 0.03;       //!< scale (fraction of plate height) of the Cauchy penalty on a limb's gap from its parent's joint
-    double jointWeight = 0.1;       //!< weight of that penalty (limbs stay attached)
+    double jointWeight = 0.2;       //!< weight of that penalty (limbs stay attached)
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill
