@@ -421,6 +421,7 @@ Json PretrackParams::toJson() const {
         j["root_angle_range"] = rootAngleRange;
         j["angle_sigma"] = angleSigma;
         j["angle_weight"] = angleWeight;
+        j["rigid_interpolation"] = rigidInterpolation;
         j["squash_range"] = squashRange;
         j["squash_step"] = squashStep;
         j["squash_sigma"] = squashSigma;
@@ -504,6 +505,31 @@ Polygon polyToLevel(const Polygon& poly, int level) {
 Polygon lerpPolygon(const Polygon& a, const Polygon& b, double t) {
     Polygon out(a.size());
     for (size_t i = 0; i < a.size(); ++i) out[i] = a[i] * (1 - t) + b[i] * t;
+    return out;
+}
+
+/** Shape-keeping interpolation (robust mode): the key polygons' shapes are blended after turning the last
+onto the first, and the blend is turned by the fraction t of the turn between the keys, about the
+linearly interpolated vertex mean. A limb that swings between the keys keeps its length; linear
+vertex interpolation shrinks it by cos(turn / 2) at mid-way. */
+Polygon rigidLerpPolygon(const Polygon& a, const Polygon& b, double t) {
+    const cv::Point2d ma = vertexMean(a), mb = vertexMean(b);
+    double dot = 0, cross = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        const cv::Point2d p = a[i] - ma, q = b[i] - mb;
+        dot += p.dot(q);
+        cross += p.x * q.y - p.y * q.x;
+    }
+    const double phi = (dot == 0 && cross == 0) ? 0.0 : std::atan2(cross, dot);
+    const double cb = std::cos(-phi), sb = std::sin(-phi), ct = std::cos(t * phi), st = std::sin(t * phi);
+    const cv::Point2d m = ma * (1 - t) + mb * t;
+    Polygon out(a.size());
+    for (size_t i = 0; i < a.size(); ++i) {
+        const cv::Point2d q = b[i] - mb;
+        const cv::Point2d qa(cb * q.x - sb * q.y, sb * q.x + cb * q.y);  // b's shape turned onto a's
+        const cv::Point2d v = (a[i] - ma) * (1 - t) + qa * t;
+        out[i] = m + cv::Point2d(ct * v.x - st * v.y, st * v.x + ct * v.y);
+    }
     return out;
 }
 
@@ -1060,7 +1086,11 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 d.interp[size_t(i)].resize(size_t(np));
                 d.templ[size_t(i)].resize(size_t(np));
                 for (int j = 0; j < np; ++j) {
-                    d.interp[size_t(i)][size_t(j)] = lerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t);
+                    // Measured: shape-keeping interpolation helps the end parts, hurts the parts limbs hang from.
+                    const bool leaf = std::find(rig.parent.begin(), rig.parent.end(), j) == rig.parent.end();
+                    d.interp[size_t(i)][size_t(j)] = params.mode == SearchMode::Robust && params.rigidInterpolation && leaf
+                                                         ? rigidLerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t)
+                                                         : lerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t);
                     d.templ[size_t(i)][size_t(j)][0] = affineColour(d.frames[0], d.keyPolyA[size_t(j)], d.interp[size_t(i)][size_t(j)]);
                     d.templ[size_t(i)][size_t(j)][1] = affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], d.interp[size_t(i)][size_t(j)]);
                 }

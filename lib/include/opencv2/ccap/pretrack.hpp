@@ -126,6 +126,7 @@ struct PretrackParams {
     double rootAngleRange = 30.0;   //!< the same for parts without a parent (the torso)
     double angleSigma = 20.0;       //!< degrees: spread of the turn prior and scale of the turn acceleration
     double angleWeight = 0.15;      //!< weight of the turn prior
+    bool rigidInterpolation = true; //!< end parts (no limb hangs from them) start from shape-keeping, not linear, interpolation
     double squashRange = 0.2;       //!< a root is tried squashed by up to exp(+-this) along the vertical (area kept); 0: off
     double squashStep = 0.1;        //!< log-squash step of that fan
     double squashSigma = 0.1;       //!< log-squash spread of the squash prior and scale of its acceleration
