@@ -401,6 +401,11 @@ SearchMode parseSearchMode(const std::string& name) {
     throw InputError("--mode", "", "unknown mode '" + name + "' (paper, robust)");
 }
 
+double PretrackParams::flagThreshold() const {
+    if (flagBelow >= 0) return flagBelow;
+    return mode == SearchMode::Paper ? 0.7 : 0.5;
+}
+
 int PretrackParams::windowFor(cv::Size imageSize) const {
     if (window > 0) return window;
     return std::max(8, int(std::lround(100.0 * imageSize.height / 480.0)));
@@ -432,8 +437,9 @@ Json PretrackParams::toJson() const {
         j["acceleration_sigma"] = accelerationSigma;
         j["acceleration_weight"] = accelerationWeight;
         j["agree_tolerance"] = agreeTolerance;
+        j["parent_doubt"] = parentDoubt;
     }
-    j["flag_below"] = flagBelow;
+    j["flag_below"] = flagThreshold();
     return j;
 }
 
@@ -888,7 +894,8 @@ path from the first key's centre to the last key's, solved exactly by dynamic pr
 pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
                                   const PretrackParams& params, const RigInfo& rig,
-                                  const std::vector<std::vector<Pose>>& settled) {
+                                  const std::vector<std::vector<Pose>>& settled,
+                                  const std::vector<std::vector<Reconciled>>& done) {
     const int n = d.sub.numFrames();
     const double H = d.frames[0].rows;
     const double scale = std::max(25.0, 0.5 * (fw.costScale + bw.costScale));
@@ -1004,7 +1011,22 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const double agreement = (fwAgrees && bwAgrees) ? 1.0 : (fwAgrees || bwAgrees) ? 0.6 : 0.3;
         const double colour = std::exp(-std::max(0.0, nd.unary / typical - 1.5));
         r.confidence = agreement * (1.0 - 0.5 * ambiguity) * colour;
+        // A limb away from its parent's joint, or hanging from a doubtful parent, is doubtful too (measured).
+        cv::Point2d hc;
+        const double gap = hangCentre(d, rig, settled, j, fi, nd.p, hc) ? cv::norm(nd.p.c - hc) : -1.0;
+        if (gap >= 0) {
+            const double g = gap / std::max(1e-6, params.jointSigma * H);
+            r.confidence *= 1.0 / (1.0 + g * g);
+        }
+        const int pj = rig.parent[size_t(j)];
+        if (pj >= 0) r.confidence *= 1.0 - params.parentDoubt * (1.0 - done[size_t(pj)][size_t(fi)].confidence);
         out[size_t(fi)] = r;
+        static const bool features = std::getenv("CCAP_PRETRACK_FEATURES") != nullptr;
+        if (features) {
+            std::fprintf(stderr, "F %d %d fw %d bw %d amb %.3f u %.4f typ %.4f cA %.1f cB %.1f gap %.2f dfw %.2f dbw %.2f pconf %.3f\n", j,
+                         d.sub.firstKey + fi, int(fwAgrees), int(bwAgrees), ambiguity, nd.unary, typical, nd.costA, nd.costB, gap,
+                         cv::norm(df), cv::norm(db), pj >= 0 ? done[size_t(pj)][size_t(fi)].confidence : -1.0);
+        }
         if (debug) {
             std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f %.0f) bw (%.1f,%.1f %.0f) pick (%.1f,%.1f %.0f) u%.3f conf %.2f:", j,
                          d.sub.firstKey + fi, fw.steps[size_t(fi)].pick.c.x, fw.steps[size_t(fi)].pick.c.y,
@@ -1133,7 +1155,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     for (int k = r.start; k < r.end; ++k)
                         trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, j, settled, tracks[size_t(k)]);
                 });
-                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, settled);
+                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, settled, perPart);
                 auto& sp = settled[size_t(j)];
                 sp.resize(size_t(n));
                 sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};
@@ -1156,7 +1178,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 pc.colorDifference = std::sqrt(std::max(0.0, r.cost));
                 pc.fromKey = r.fromKey;
                 pc.confidence = std::min(1.0, std::max(0.0, r.confidence));
-                pc.flagged = pc.confidence < params.flagBelow;
+                pc.flagged = pc.confidence < params.flagThreshold();
             }
             out.frames[sub.firstKey + i] = std::move(pcs);
         }

@@ -140,7 +140,11 @@ struct PretrackParams {
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
-    double flagBelow = 0.7;         //!< centres with confidence below this are flagged
+    double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
+    double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in robust
+
+    //! flagBelow, or the mode's default when it is negative.
+    double flagThreshold() const;
 
     //! Window side in pixels for plates of this size.
     int windowFor(cv::Size imageSize) const;
