@@ -224,7 +224,8 @@ cv::Mat regionReplicated(const cv::Mat& img, cv::Rect r) {
 }  // namespace
 
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
-                             const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight) {
+                             const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight,
+                             const cv::Mat& sourceDoubt, double doubtWeight) {
     CV_Assert(source.type() == CV_8UC3 && sourcePolygon.size() == targetPolygon.size() && sourcePolygon.size() >= 3);
     CV_Assert(ring >= 0);
     ColouredPolygon out;
@@ -320,6 +321,14 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
         cv::split(out.image, ch);
         const cv::Mat dark = cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
         out.weight.setTo(cv::Scalar(0), (inner == 0) & (dark == 0));
+    }
+    if (!sourceDoubt.empty() && doubtWeight != 1.0) {
+        // Pixels whose source colour may belong to another part (covered by it on the source frame) count less.
+        CV_Assert(sourceDoubt.type() == CV_8U && sourceDoubt.size() == source.size());
+        cv::Mat doubt;
+        cv::remap(sourceDoubt, doubt, mapx, mapy, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+        const cv::Mat less = out.weight * doubtWeight;
+        less.copyTo(out.weight, doubt);
     }
     out.weightSum = cv::sum(out.weight.mul(out.weight))[0];
     return out;
@@ -438,6 +447,7 @@ Json PretrackParams::toJson() const {
         j["acceleration_weight"] = accelerationWeight;
         j["agree_tolerance"] = agreeTolerance;
         j["parent_doubt"] = parentDoubt;
+        j["doubt_weight"] = doubtWeight;
     }
     j["flag_below"] = flagThreshold();
     return j;
@@ -548,6 +558,8 @@ struct SubseqData {
     std::vector<std::vector<Polygon>> interp;    // [frame][part]
     // Full-resolution templates coloured from each key: [frame][part][0 first key / 1 last key].
     std::vector<std::vector<std::array<ColouredPolygon, 2>>> templ;
+    // Robust mode: where other parts cover each part on each key, [0 first / 1 last key][part][level].
+    std::array<std::vector<std::vector<cv::Mat>>, 2> doubt;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
@@ -797,6 +809,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             const double range = (pj >= 0 ? params.angleRange : params.rootAngleRange) * CV_PI / 180.0;
             const int K = int(std::lround(range / step));
             PartTrack& tr = tracks[size_t(j)];
+            const std::vector<cv::Mat>& keyDoubt = d.doubt[dir > 0 ? 0 : 1][size_t(j)];
 
             struct Coarse {
                 double total;
@@ -809,7 +822,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 const double a = thetaPred + k * step;
                 const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
                                                        polyToLevel(posed(target, a, interpC, sq.first, sq.second), level),
-                                                       ringAt(level), params.edgeWeight);
+                                                       ringAt(level), params.edgeWeight, keyDoubt[size_t(level)],
+                                                       params.doubtWeight);
                 const cv::Point2d hung = pj >= 0 ? hungAt(a, sq) : cv::Point2d();
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
@@ -858,7 +872,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                     const double a = cc.pose.theta + da;
                     const ColouredPolygon T =
                         affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0),
-                                     params.edgeWeight);
+                                     params.edgeWeight, keyDoubt[0], params.doubtWeight);
                     const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
                     if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
@@ -927,9 +941,14 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             nd.p = p;
             const Polygon q = posed(target, p.theta, vertexMean(target), p.squash, p.axis);
             const int ring = std::max(0, int(std::lround(params.ring * H)));
-            nd.costA = matchCost(d.frames[size_t(fi)], affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight), p.c);
+            nd.costA = matchCost(d.frames[size_t(fi)],
+                                 affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight, d.doubt[0][size_t(j)][0],
+                                              params.doubtWeight),
+                                 p.c);
             nd.costB = matchCost(d.frames[size_t(fi)],
-                                 affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight), p.c);
+                                 affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight,
+                                              d.doubt[1][size_t(j)][0], params.doubtWeight),
+                                 p.c);
             nd.unary = std::min(nd.costA, nd.costB) / scale;
             cv::Point2d hc;
             if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
@@ -1119,6 +1138,27 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             }
         });
 
+        if (params.mode == SearchMode::Robust) {
+            for (int k = 0; k < 2; ++k) {
+                const auto& polys = k == 0 ? d.keyPolyA : d.keyPolyB;
+                const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
+                auto& dk = d.doubt[size_t(k)];
+                dk.assign(size_t(np), std::vector<cv::Mat>(pyr.size()));
+                for (size_t l = 0; l < pyr.size(); ++l) {
+                    std::vector<cv::Mat> own(static_cast<size_t>(np));
+                    for (int j = 0; j < np; ++j) {
+                        own[size_t(j)] = cv::Mat::zeros(pyr[l].size(), CV_8U);
+                        fillPolygon(own[size_t(j)], polyToLevel(polys[size_t(j)], int(l)), cv::Point(0, 0));
+                    }
+                    for (int j = 0; j < np; ++j) {
+                        cv::Mat m = cv::Mat::zeros(pyr[l].size(), CV_8U);
+                        for (int o = 0; o < np; ++o)
+                            if (o != j) m |= own[size_t(o)];
+                        dk[size_t(j)][l] = m;
+                    }
+                }
+            }
+        }
         std::vector<std::vector<Reconciled>> result(static_cast<size_t>(n), std::vector<Reconciled>(size_t(np)));
         auto report = [&](int frames_, const std::string& what) {
             if (!progress) return;

@@ -76,9 +76,12 @@ count.
 
 Beyond the paper (robust mode): @p ring > 0 grows both polygons by that many pixels, so the template
 holds the whole ink outline, and pixels within @p ring of the outline get weight @p edgeWeight in
-the search instead of 1. ring = 0 is Algorithm 1 exactly. */
+the search instead of 1. Where @p sourceDoubt (CV_8U, the size of @p source) is non-zero at T p, the weight
+is multiplied by @p doubtWeight (robust mode: pixels covered by other parts on the key). ring = 0 and
+no doubt is Algorithm 1 exactly. */
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
-                             const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0);
+                             const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0,
+                             const cv::Mat& sourceDoubt = cv::Mat(), double doubtWeight = 1.0);
 
 //! One position tried by the search.
 struct Match {
@@ -131,7 +134,7 @@ struct PretrackParams {
     double squashStep = 0.1;        //!< log-squash step of that fan
     double squashSigma = 0.1;       //!< log-squash spread of the squash prior and scale of its acceleration
     double squashWeight = 0.03;     //!< weight of the squash prior
-    double jointSigma = 0.03;       //!< scale (fraction of plate height) of the Cauchy penalty on a limb's gap from its parent's joint
+    double jointSigma = 0.02;       //!< scale (fraction of plate height) of the Cauchy penalty on a limb's gap from its parent's joint
     double jointWeight = 0.2;       //!< weight of that penalty (limbs stay attached)
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
@@ -140,6 +143,7 @@ struct PretrackParams {
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
+    double doubtWeight = 1.0;       //!< template weight of pixels another part covers on the key (their colour may be that part's)
     double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
     double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in robust
 
