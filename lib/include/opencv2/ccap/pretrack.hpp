@@ -141,7 +141,7 @@ struct PretrackParams {
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill
     bool limbFreeSearch = false;    //!< also search limbs freely (not hung from the parent) at every turn: ~2x slower
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
-    double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
+    double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double doubtWeight = 1.0;       //!< template weight of pixels another part covers on the key (their colour may be that part's)
     double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
