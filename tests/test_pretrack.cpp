@@ -298,3 +298,63 @@ TEST(Pretrack, CentersFileRefusesBadInput) {
     noXy["frames"]["3"][0].erase("xy");
     refuses(noXy, "xy");
 }
+
+namespace {
+
+// The toy squashed (area kept, vertical axis) about its feet in the middle frames, as in a crouch.
+struct SquashShot {
+    cv::Size size{320, 240};
+    int first = 1, last = 8;
+    Positions positions(int f) const {
+        const double t = double(f - first) / double(last - first);
+        const Positions p = toyPositions(cv::Point2d(90 + 80 * t, 80), 0);
+        const double s = 1.0 - 0.2 * std::sin(CV_PI * t);  // 0.8 at mid-way
+        const cv::Point2d feet(130 + 80 * t - 40, 150);
+        Positions out = p;
+        for (auto& q : out) q = feet + cv::Point2d((q.x - feet.x) / s, (q.y - feet.y) * s);
+        return out;
+    }
+    Shot shot() const { return ccap_test::toyShot(size, first, last, positions(first), positions(last)); }
+    cv::Mat frame(int f) const { return drawToy(size, toyRig(), positions(f)); }
+};
+
+}  // namespace
+
+TEST(Pretrack, RobustFollowsSquashAndStretch) {
+    const SquashShot sq;
+    const Shot shot = sq.shot();
+    const auto loader = [&](int f) { return sq.frame(f); };
+    auto worstError = [&](const PretrackParams& pp) {
+        const Centers c = pretrackShot(shot, loader, pp);
+        double worst = 0;
+        for (const auto& [f, centres] : c.frames) {
+            const Positions truth = sq.positions(f);
+            for (int j = 0; j < shot.rig.numParts(); ++j)
+                worst = std::max(worst, dist(centres[size_t(j)].xy, vertexMean(partPolygon(shot.rig.parts()[size_t(j)], truth))));
+        }
+        return worst;
+    };
+    EXPECT_LT(worstError(PretrackParams{}), 2.0);
+    PretrackParams rigid;
+    rigid.squashRange = 0;  // no squash fan: the squashed body is placed off
+    EXPECT_GT(worstError(rigid), 4.0);
+}
+
+TEST(Pretrack, AffineColouringDoubtScalesWeights) {
+    const cv::Mat src = textureImage({120, 100});
+    const std::vector<cv::Point2d> poly{{20, 20}, {80, 25}, {70, 80}, {25, 70}};
+    cv::Mat doubt = cv::Mat::zeros(src.size(), CV_8U);
+    cv::rectangle(doubt, cv::Rect(0, 0, 50, 100), cv::Scalar(255), cv::FILLED);  // the left part is covered on the source
+    const ColouredPolygon plain = affineColour(src, poly, poly);
+    const ColouredPolygon doubted = affineColour(src, poly, poly, 0, 1.0, doubt, 0.25);
+    int checked = 0;
+    for (int y = 0; y < plain.mask.rows; ++y)
+        for (int x = 0; x < plain.mask.cols; ++x) {
+            if (!plain.mask.at<uchar>(y, x)) continue;
+            const bool covered = x + plain.origin.x < 50;
+            EXPECT_FLOAT_EQ(doubted.weight.at<float>(y, x), covered ? 0.25f : 1.0f);
+            ++checked;
+        }
+    EXPECT_GT(checked, 1000);
+    EXPECT_LT(doubted.weightSum, plain.weightSum);
+}
