@@ -399,6 +399,27 @@ double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d
     return double(costMapAtShift(frame, templ, shiftFor(templ, centre), 0).at<float>(0, 0));
 }
 
+namespace {
+
+//! matchCost with each pixel's squared difference capped at @p cap (another part in front costs no more than that).
+double truncatedCost(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, double cap) {
+    const cv::Point s0 = shiftFor(t, centre);
+    const cv::Mat region = regionReplicated(frame, cv::Rect(t.origin + s0, t.image.size()));
+    double sum = 0;
+    for (int y = 0; y < t.image.rows; ++y)
+        for (int x = 0; x < t.image.cols; ++x) {
+            const float w = t.weight.at<float>(y, x);
+            if (w == 0) continue;
+            const cv::Vec3b a = t.image.at<cv::Vec3b>(y, x), b = region.at<cv::Vec3b>(y, x);
+            double d2 = 0;
+            for (int c = 0; c < 3; ++c) d2 += (double(a[c]) - double(b[c])) * (double(a[c]) - double(b[c]));
+            sum += double(w) * double(w) * std::min(d2, cap);
+        }
+    return sum / std::max(1.0, t.weightSum);
+}
+
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------
 // Modes and parameters
 
@@ -448,6 +469,7 @@ Json PretrackParams::toJson() const {
         j["agree_tolerance"] = agreeTolerance;
         j["parent_doubt"] = parentDoubt;
         j["doubt_weight"] = doubtWeight;
+        j["truncate"] = truncate;
     }
     j["flag_below"] = flagThreshold();
     return j;
@@ -941,14 +963,18 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             nd.p = p;
             const Polygon q = posed(target, p.theta, vertexMean(target), p.squash, p.axis);
             const int ring = std::max(0, int(std::lround(params.ring * H)));
-            nd.costA = matchCost(d.frames[size_t(fi)],
-                                 affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight, d.doubt[0][size_t(j)][0],
-                                              params.doubtWeight),
-                                 p.c);
-            nd.costB = matchCost(d.frames[size_t(fi)],
-                                 affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight,
-                                              d.doubt[1][size_t(j)][0], params.doubtWeight),
-                                 p.c);
+            const ColouredPolygon tA = affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight,
+                                                    d.doubt[0][size_t(j)][0], params.doubtWeight);
+            const ColouredPolygon tB = affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight,
+                                                    d.doubt[1][size_t(j)][0], params.doubtWeight);
+            if (params.truncate > 0) {
+                const double cap = 3.0 * params.truncate * params.truncate;
+                nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap);
+                nd.costB = truncatedCost(d.frames[size_t(fi)], tB, p.c, cap);
+            } else {
+                nd.costA = matchCost(d.frames[size_t(fi)], tA, p.c);
+                nd.costB = matchCost(d.frames[size_t(fi)], tB, p.c);
+            }
             nd.unary = std::min(nd.costA, nd.costB) / scale;
             cv::Point2d hc;
             if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
