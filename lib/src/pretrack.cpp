@@ -224,7 +224,8 @@ cv::Mat regionReplicated(const cv::Mat& img, cv::Rect r) {
 }  // namespace
 
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
-                             const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight) {
+                             const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight,
+                             const cv::Mat& sourceDoubt, double doubtWeight) {
     CV_Assert(source.type() == CV_8UC3 && sourcePolygon.size() == targetPolygon.size() && sourcePolygon.size() >= 3);
     CV_Assert(ring >= 0);
     ColouredPolygon out;
@@ -321,6 +322,14 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
         const cv::Mat dark = cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
         out.weight.setTo(cv::Scalar(0), (inner == 0) & (dark == 0));
     }
+    if (!sourceDoubt.empty() && doubtWeight != 1.0) {
+        // Pixels whose source colour may belong to another part (covered by it on the source frame) count less.
+        CV_Assert(sourceDoubt.type() == CV_8U && sourceDoubt.size() == source.size());
+        cv::Mat doubt;
+        cv::remap(sourceDoubt, doubt, mapx, mapy, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+        const cv::Mat less = out.weight * doubtWeight;
+        less.copyTo(out.weight, doubt);
+    }
     out.weightSum = cv::sum(out.weight.mul(out.weight))[0];
     return out;
 }
@@ -390,6 +399,27 @@ double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d
     return double(costMapAtShift(frame, templ, shiftFor(templ, centre), 0).at<float>(0, 0));
 }
 
+namespace {
+
+//! matchCost with each pixel's squared difference capped at @p cap (another part in front costs no more than that).
+double truncatedCost(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, double cap) {
+    const cv::Point s0 = shiftFor(t, centre);
+    const cv::Mat region = regionReplicated(frame, cv::Rect(t.origin + s0, t.image.size()));
+    double sum = 0;
+    for (int y = 0; y < t.image.rows; ++y)
+        for (int x = 0; x < t.image.cols; ++x) {
+            const float w = t.weight.at<float>(y, x);
+            if (w == 0) continue;
+            const cv::Vec3b a = t.image.at<cv::Vec3b>(y, x), b = region.at<cv::Vec3b>(y, x);
+            double d2 = 0;
+            for (int c = 0; c < 3; ++c) d2 += (double(a[c]) - double(b[c])) * (double(a[c]) - double(b[c]));
+            sum += double(w) * double(w) * std::min(d2, cap);
+        }
+    return sum / std::max(1.0, t.weightSum);
+}
+
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------
 // Modes and parameters
 
@@ -399,6 +429,11 @@ SearchMode parseSearchMode(const std::string& name) {
     if (name == "paper") return SearchMode::Paper;
     if (name == "robust") return SearchMode::Robust;
     throw InputError("--mode", "", "unknown mode '" + name + "' (paper, robust)");
+}
+
+double PretrackParams::flagThreshold() const {
+    if (flagBelow >= 0) return flagBelow;
+    return mode == SearchMode::Paper ? 0.7 : 0.5;
 }
 
 int PretrackParams::windowFor(cv::Size imageSize) const {
@@ -421,12 +456,22 @@ Json PretrackParams::toJson() const {
         j["root_angle_range"] = rootAngleRange;
         j["angle_sigma"] = angleSigma;
         j["angle_weight"] = angleWeight;
+        j["rigid_interpolation"] = rigidInterpolation;
+        j["squash_range"] = squashRange;
+        j["squash_step"] = squashStep;
+        j["squash_sigma"] = squashSigma;
+        j["squash_weight"] = squashWeight;
         j["joint_slack"] = jointSlack;
+        j["joint_sigma"] = jointSigma;
+        j["joint_weight"] = jointWeight;
         j["acceleration_sigma"] = accelerationSigma;
         j["acceleration_weight"] = accelerationWeight;
         j["agree_tolerance"] = agreeTolerance;
+        j["parent_doubt"] = parentDoubt;
+        j["doubt_weight"] = doubtWeight;
+        j["truncate"] = truncate;
     }
-    j["flag_below"] = flagBelow;
+    j["flag_below"] = flagThreshold();
     return j;
 }
 
@@ -501,6 +546,31 @@ Polygon lerpPolygon(const Polygon& a, const Polygon& b, double t) {
     return out;
 }
 
+/** Shape-keeping interpolation (robust mode): the key polygons' shapes are blended after turning the last
+onto the first, and the blend is turned by the fraction t of the turn between the keys, about the
+linearly interpolated vertex mean. A limb that swings between the keys keeps its length; linear
+vertex interpolation shrinks it by cos(turn / 2) at mid-way. */
+Polygon rigidLerpPolygon(const Polygon& a, const Polygon& b, double t) {
+    const cv::Point2d ma = vertexMean(a), mb = vertexMean(b);
+    double dot = 0, cross = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        const cv::Point2d p = a[i] - ma, q = b[i] - mb;
+        dot += p.dot(q);
+        cross += p.x * q.y - p.y * q.x;
+    }
+    const double phi = (dot == 0 && cross == 0) ? 0.0 : std::atan2(cross, dot);
+    const double cb = std::cos(-phi), sb = std::sin(-phi), ct = std::cos(t * phi), st = std::sin(t * phi);
+    const cv::Point2d m = ma * (1 - t) + mb * t;
+    Polygon out(a.size());
+    for (size_t i = 0; i < a.size(); ++i) {
+        const cv::Point2d q = b[i] - mb;
+        const cv::Point2d qa(cb * q.x - sb * q.y, sb * q.x + cb * q.y);  // b's shape turned onto a's
+        const cv::Point2d v = (a[i] - ma) * (1 - t) + qa * t;
+        out[i] = m + cv::Point2d(ct * v.x - st * v.y, st * v.x + ct * v.y);
+    }
+    return out;
+}
+
 //! Everything known about one subsequence while it is being tracked.
 struct SubseqData {
     Subsequence sub;
@@ -510,23 +580,37 @@ struct SubseqData {
     std::vector<std::vector<Polygon>> interp;    // [frame][part]
     // Full-resolution templates coloured from each key: [frame][part][0 first key / 1 last key].
     std::vector<std::vector<std::array<ColouredPolygon, 2>>> templ;
+    // Robust mode: where other parts cover each part on each key, [0 first / 1 last key][part][level].
+    std::array<std::vector<std::vector<cv::Mat>>, 2> doubt;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
 struct Pose {
     cv::Point2d c;
     double theta = 0;
+    // The character's squash and stretch: scale squash along the direction axis, 1 / squash across it.
+    double squash = 1;
+    double axis = CV_PI / 2;
 };
 
-Polygon posed(const Polygon& P, double theta, cv::Point2d c) {
-    const cv::Point2d m = vertexMean(P);
+//! @p v turned by theta, then scaled by squash along axis and by 1 / squash across it (area kept).
+cv::Point2d turnSquash(cv::Point2d v, double theta, double squash, double axis) {
     const double cs = std::cos(theta), sn = std::sin(theta);
+    const cv::Point2d w(cs * v.x - sn * v.y, sn * v.x + cs * v.y);
+    if (squash == 1.0) return w;
+    const cv::Point2d a(std::cos(axis), std::sin(axis)), b(-a.y, a.x);
+    return a * (w.dot(a) * squash) + b * (w.dot(b) / squash);
+}
+
+Polygon posed(const Polygon& P, double theta, cv::Point2d c, double squash = 1.0, double axis = CV_PI / 2) {
+    const cv::Point2d m = vertexMean(P);
     Polygon out(P.size());
-    for (size_t i = 0; i < P.size(); ++i) {
-        const cv::Point2d q = P[i] - m;
-        out[i] = c + cv::Point2d(cs * q.x - sn * q.y, sn * q.x + cs * q.y);
-    }
+    for (size_t i = 0; i < P.size(); ++i) out[i] = c + turnSquash(P[i] - m, theta, squash, axis);
     return out;
+}
+
+bool sameSquash(const Pose& a, const Pose& b) {
+    return std::abs(std::log(a.squash / b.squash)) < 0.02 && (a.squash == 1.0 || std::abs(a.axis - b.axis) < 0.02);
 }
 
 struct Candidate {
@@ -640,6 +724,31 @@ double anglePenalty(double theta, double predicted, const PretrackParams& p) {
     return p.angleWeight * (1.0 - std::exp(-d * d / (2 * s * s)));
 }
 
+double squashPenalty(double squash, const PretrackParams& p) {
+    const double l = std::log(squash), s = std::max(1e-6, p.squashSigma);
+    return p.squashWeight * (1.0 - std::exp(-l * l / (2 * s * s)));
+}
+
+//! Penalty on a limb's centre @p c lying @p gap pixels from where its parent's joint puts it (Cauchy: limbs stay attached).
+double gapPenalty(double gap, double H, const PretrackParams& p) {
+    const double s = std::max(1e-6, p.jointSigma * H);
+    return p.jointWeight * std::log1p(gap * gap / (s * s));
+}
+
+/** Where the parent's settled pose on frame @p fi puts the centre of limb @p j at @p child's turn and squash
+(the shared points of the two polygons coincide). False for a root or an unsettled parent. */
+bool hangCentre(const SubseqData& d, const RigInfo& rig, const std::vector<std::vector<Pose>>& settled, int j, int fi,
+                const Pose& child, cv::Point2d& out) {
+    const int pj = rig.parent[size_t(j)];
+    if (pj < 0 || settled[size_t(pj)].empty() || rig.jointChild[size_t(j)].empty()) return false;
+    const Pose& pp = settled[size_t(pj)][size_t(fi)];
+    const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pp.theta, pp.c, pp.squash, pp.axis);
+    const Polygon& target = d.interp[size_t(fi)][size_t(j)];
+    const cv::Point2d jointRel = meanOf(target, rig.jointChild[size_t(j)]) - vertexMean(target);
+    out = meanOf(parentNow, rig.jointParent[size_t(j)]) - turnSquash(jointRel, child.theta, child.squash, child.axis);
+    return true;
+}
+
 /** One direction of the robust search: frame by frame away from a key, parts in rig order. Each part
 is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
@@ -684,20 +793,35 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             std::vector<cv::Point2d> hyps{last.c + vel, last.c, interpC};
             const int pj = rig.parent[size_t(j)];
             cv::Point2d joint, jointRel;
+            // A limb takes its parent's squash (squash and stretch deforms the whole character); a root tries a fan.
+            std::vector<std::pair<double, double>> squashes{{1.0, CV_PI / 2}};
             if (pj >= 0) {
                 // The parent as reconciled from both keys when it is settled, else as this track found it.
                 const auto& pp = settled[size_t(pj)].empty() ? pose[size_t(pj)] : settled[size_t(pj)];
                 const cv::Point2d pm = pp[size_t(fi)].c - pp[size_t(prev)].c;
                 hyps.push_back(last.c + pm);
-                const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c);
+                const Polygon parentNow =
+                    posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c, pp[size_t(fi)].squash, pp[size_t(fi)].axis);
                 joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
                 jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
+                // ... or none (a limb is not always squashed with the body).
+                if (pp[size_t(fi)].squash != 1.0) squashes.insert(squashes.begin(), {pp[size_t(fi)].squash, pp[size_t(fi)].axis});
+            } else if (params.squashRange > 0 && params.squashStep > 0) {
+                // Squash and stretch against the ground (vertical), stretch along the motion.
+                const int S = int(std::lround(params.squashRange / params.squashStep));
+                for (int k = 1; k <= S; ++k) {
+                    squashes.push_back({std::exp(k * params.squashStep), CV_PI / 2});
+                    squashes.push_back({std::exp(-k * params.squashStep), CV_PI / 2});
+                }
+                const double speed = std::hypot(vel.x, vel.y);
+                const double motionAxis = std::atan2(vel.y, vel.x);
+                if (speed > 0.01 * H && std::abs(std::sin(motionAxis)) < 0.97)
+                    for (int k = 1; k <= S; ++k) squashes.push_back({std::exp(k * params.squashStep), motionAxis});
             }
-            auto hungAt = [&](double theta) {
-                const double cs = std::cos(theta), sn = std::sin(theta);
-                return joint - cv::Point2d(cs * jointRel.x - sn * jointRel.y, sn * jointRel.x + cs * jointRel.y);
+            auto hungAt = [&](double theta, const std::pair<double, double>& sq) {
+                return joint - turnSquash(jointRel, theta, sq.first, sq.second);
             };
-            if (pj >= 0) hyps.push_back(hungAt(thetaPred));
+            if (pj >= 0) hyps.push_back(hungAt(thetaPred, squashes[0]));
             double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
             for (const auto& h : hyps) x0 = std::min(x0, h.x), y0 = std::min(y0, h.y), x1 = std::max(x1, h.x), y1 = std::max(y1, h.y);
             const cv::Point2d mid((x0 + x1) / 2, (y0 + y1) / 2);
@@ -707,6 +831,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             const double range = (pj >= 0 ? params.angleRange : params.rootAngleRange) * CV_PI / 180.0;
             const int K = int(std::lround(range / step));
             PartTrack& tr = tracks[size_t(j)];
+            const std::vector<cv::Mat>& keyDoubt = d.doubt[dir > 0 ? 0 : 1][size_t(j)];
 
             struct Coarse {
                 double total;
@@ -714,11 +839,14 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             };
             std::vector<Coarse> coarse;
             const Polygon keyL = polyToLevel(keyPoly[size_t(j)], level);
+            for (const auto& sq : squashes)
             for (int k = -K; k <= K; ++k) {
                 const double a = thetaPred + k * step;
                 const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
-                                                       polyToLevel(posed(target, a, interpC), level),
-                                                       ringAt(level), params.edgeWeight);
+                                                       polyToLevel(posed(target, a, interpC, sq.first, sq.second), level),
+                                                       ringAt(level), params.edgeWeight, keyDoubt[size_t(level)],
+                                                       params.doubtWeight);
+                const cv::Point2d hung = pj >= 0 ? hungAt(a, sq) : cv::Point2d();
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
                     const cv::Point s0 = shiftFor(T, toLevel(aroundFull, level));
@@ -729,22 +857,23 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         cv::sort(sorted, sorted, cv::SORT_ASCENDING);
                         tr.costScale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
                     }
-                    const double ap = anglePenalty(a, thetaPred, params);
+                    const double ap = anglePenalty(a, thetaPred, params) + squashPenalty(sq.first, params);
                     cv::Mat total(cost.size(), CV_32F);
                     for (int y = 0; y < cost.rows; ++y)
                         for (int x = 0; x < cost.cols; ++x) {
                             const cv::Point2d pf = fromLevel(first + cv::Point2d(x, y), level);
                             total.at<float>(y, x) = float(cost.at<float>(y, x) / tr.costScale +
-                                                          priorPenalty(pf, hyps, sigma, params.priorWeight) + ap);
+                                                          priorPenalty(pf, hyps, sigma, params.priorWeight) + ap +
+                                                          (pj >= 0 ? gapPenalty(cv::norm(pf - hung), H, params) : 0.0));
                         }
                     const int sep = std::max(2, std::min(T.image.cols, T.image.rows) / 3);
                     for (const cv::Point& m : localMinima(total, keep, sep))
-                        coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a}});
+                        coarse.push_back({double(total.at<float>(m.y, m.x)), {fromLevel(first + cv::Point2d(m), level), a, sq.first, sq.second}});
                 };
                 // Free search around the position predictions: every angle for a root, the predicted one for a limb.
                 if (pj < 0 || k == 0 || params.limbFreeSearch) scan(mid, radiusFull, k == 0 ? std::max(1, params.candidates) : 1);
                 // A limb hangs from its parent's joint, give or take a little.
-                if (pj >= 0) scan(hungAt(a), params.jointSlack * H, 1);
+                if (pj >= 0) scan(hungAt(a, sq), params.jointSlack * H, 1);
             }
             std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& x, const Coarse& y) { return x.total < y.total; });
             // Refine the best distinct ones at full resolution, angle included.
@@ -755,20 +884,26 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 if (int(st.candidates.size()) >= std::max(1, params.candidates)) break;
                 bool dup = false;
                 for (const auto& o : st.candidates)
-                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step) dup = true;
+                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step &&
+                        sameSquash(o.pose, cc.pose))
+                        dup = true;
                 if (dup) continue;
                 Candidate best;
                 best.cost = std::numeric_limits<double>::infinity();
                 for (double da : {-step / 3, 0.0, step / 3}) {
                     const double a = cc.pose.theta + da;
                     const ColouredPolygon T =
-                        affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC), ringAt(0), params.edgeWeight);
+                        affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0),
+                                     params.edgeWeight, keyDoubt[0], params.doubtWeight);
                     const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
-                    if (r.cost < best.cost) best = {{r.centre, a}, r.cost};
+                    if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
                 st.candidates.push_back(best);
-                const double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
-                                 anglePenalty(best.pose.theta, thetaPred, params);
+                double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
+                           anglePenalty(best.pose.theta, thetaPred, params) + squashPenalty(best.pose.squash, params);
+                if (pj >= 0)
+                    t += gapPenalty(cv::norm(best.pose.c - (joint - turnSquash(jointRel, best.pose.theta, best.pose.squash,
+                                                                                 best.pose.axis))), H, params);
                 if (t < bestTotal) {
                     bestTotal = t;
                     st.pick = best.pose;
@@ -783,6 +918,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
 struct Reconciled {
     cv::Point2d centre;
     double theta = 0;
+    double squash = 1, axis = CV_PI / 2;
     double cost = 0;
     int fromKey = 0;
     double confidence = 0;
@@ -793,7 +929,9 @@ colourings at that pose) plus penalties on the acceleration of the centre and of
 path from the first key's centre to the last key's, solved exactly by dynamic programming over
 pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
-                                  const PretrackParams& params) {
+                                  const PretrackParams& params, const RigInfo& rig,
+                                  const std::vector<std::vector<Pose>>& settled,
+                                  const std::vector<std::vector<Reconciled>>& done) {
     const int n = d.sub.numFrames();
     const double H = d.frames[0].rows;
     const double scale = std::max(25.0, 0.5 * (fw.costScale + bw.costScale));
@@ -810,7 +948,9 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         std::vector<Pose> cs;
         auto add = [&](const Pose& p) {
             for (const auto& o : cs)
-                if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02) return;
+                if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02 &&
+                    sameSquash(o, p))
+                    return;
             cs.push_back(p);
         };
         add(fw.steps[size_t(fi)].pick);
@@ -821,12 +961,23 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (const auto& p : cs) {
             Node nd;
             nd.p = p;
-            const Polygon q = posed(target, p.theta, vertexMean(target));
+            const Polygon q = posed(target, p.theta, vertexMean(target), p.squash, p.axis);
             const int ring = std::max(0, int(std::lround(params.ring * H)));
-            nd.costA = matchCost(d.frames[size_t(fi)], affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight), p.c);
-            nd.costB = matchCost(d.frames[size_t(fi)],
-                                 affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight), p.c);
+            const ColouredPolygon tA = affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight,
+                                                    d.doubt[0][size_t(j)][0], params.doubtWeight);
+            const ColouredPolygon tB = affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight,
+                                                    d.doubt[1][size_t(j)][0], params.doubtWeight);
+            if (params.truncate > 0) {
+                const double cap = 3.0 * params.truncate * params.truncate;
+                nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap);
+                nd.costB = truncatedCost(d.frames[size_t(fi)], tB, p.c, cap);
+            } else {
+                nd.costA = matchCost(d.frames[size_t(fi)], tA, p.c);
+                nd.costB = matchCost(d.frames[size_t(fi)], tB, p.c);
+            }
             nd.unary = std::min(nd.costA, nd.costB) / scale;
+            cv::Point2d hc;
+            if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
             nodes[size_t(fi)].push_back(nd);
         }
     }
@@ -834,7 +985,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const cv::Point2d q = a.c - 2 * b.c + c.c;
         const double t = a.theta - 2 * b.theta + c.theta;
         // Cauchy, not quadratic: cartoon motion has impacts (a landing, a snap), which must stay affordable.
-        return params.accelerationWeight * (std::log1p(q.dot(q) / (sa * sa)) + std::log1p(t * t / (sth * sth)));
+        return params.accelerationWeight *
+               (std::log1p(q.dot(q) / (sa * sa)) + std::log1p(t * t / (sth * sth)));
     };
     // cost[fi][k][m]: best path ending with node k at fi-1 and node m at fi.
     std::vector<std::vector<std::vector<double>>> cost(static_cast<size_t>(n));
@@ -884,6 +1036,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         Reconciled r;
         r.centre = nd.p.c;
         r.theta = nd.p.theta;
+        r.squash = nd.p.squash;
+        r.axis = nd.p.axis;
         r.cost = std::min(nd.costA, nd.costB);
         r.fromKey = nd.costA <= nd.costB ? d.sub.firstKey : d.sub.lastKey;
         // Confidence: both directions found the same place (the strongest sign, measured), no other
@@ -902,14 +1056,30 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         const double agreement = (fwAgrees && bwAgrees) ? 1.0 : (fwAgrees || bwAgrees) ? 0.6 : 0.3;
         const double colour = std::exp(-std::max(0.0, nd.unary / typical - 1.5));
         r.confidence = agreement * (1.0 - 0.5 * ambiguity) * colour;
+        // A limb away from its parent's joint, or hanging from a doubtful parent, is doubtful too (measured).
+        cv::Point2d hc;
+        const double gap = hangCentre(d, rig, settled, j, fi, nd.p, hc) ? cv::norm(nd.p.c - hc) : -1.0;
+        if (gap >= 0) {
+            const double g = gap / std::max(1e-6, params.jointSigma * H);
+            r.confidence *= 1.0 / (1.0 + g * g);
+        }
+        const int pj = rig.parent[size_t(j)];
+        if (pj >= 0) r.confidence *= 1.0 - params.parentDoubt * (1.0 - done[size_t(pj)][size_t(fi)].confidence);
         out[size_t(fi)] = r;
+        static const bool features = std::getenv("CCAP_PRETRACK_FEATURES") != nullptr;
+        if (features) {
+            std::fprintf(stderr, "F %d %d fw %d bw %d amb %.3f u %.4f typ %.4f cA %.1f cB %.1f gap %.2f dfw %.2f dbw %.2f pconf %.3f\n", j,
+                         d.sub.firstKey + fi, int(fwAgrees), int(bwAgrees), ambiguity, nd.unary, typical, nd.costA, nd.costB, gap,
+                         cv::norm(df), cv::norm(db), pj >= 0 ? done[size_t(pj)][size_t(fi)].confidence : -1.0);
+        }
         if (debug) {
             std::fprintf(stderr, "part %d frame %d fw (%.1f,%.1f %.0f) bw (%.1f,%.1f %.0f) pick (%.1f,%.1f %.0f) u%.3f conf %.2f:", j,
                          d.sub.firstKey + fi, fw.steps[size_t(fi)].pick.c.x, fw.steps[size_t(fi)].pick.c.y,
                          fw.steps[size_t(fi)].pick.theta * 180 / CV_PI, bw.steps[size_t(fi)].pick.c.x,
                          bw.steps[size_t(fi)].pick.c.y, bw.steps[size_t(fi)].pick.theta * 180 / CV_PI, nd.p.c.x, nd.p.c.y,
                          nd.p.theta * 180 / CV_PI, nd.unary, r.confidence);
-            for (const Node& o : nodes[size_t(fi)]) std::fprintf(stderr, " (%.0f,%.0f %.0f u%.2f)", o.p.c.x, o.p.c.y, o.p.theta * 180 / CV_PI, o.unary);
+            for (const Node& o : nodes[size_t(fi)])
+                std::fprintf(stderr, " (%.0f,%.0f %.0f s%.2f u%.2f)", o.p.c.x, o.p.c.y, o.p.theta * 180 / CV_PI, o.p.squash, o.unary);
             std::fprintf(stderr, "\n");
         }
     }
@@ -983,13 +1153,38 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 d.interp[size_t(i)].resize(size_t(np));
                 d.templ[size_t(i)].resize(size_t(np));
                 for (int j = 0; j < np; ++j) {
-                    d.interp[size_t(i)][size_t(j)] = lerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t);
+                    // Measured: shape-keeping interpolation helps the end parts, hurts the parts limbs hang from.
+                    const bool leaf = std::find(rig.parent.begin(), rig.parent.end(), j) == rig.parent.end();
+                    d.interp[size_t(i)][size_t(j)] = params.mode == SearchMode::Robust && params.rigidInterpolation && leaf
+                                                         ? rigidLerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t)
+                                                         : lerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t);
                     d.templ[size_t(i)][size_t(j)][0] = affineColour(d.frames[0], d.keyPolyA[size_t(j)], d.interp[size_t(i)][size_t(j)]);
                     d.templ[size_t(i)][size_t(j)][1] = affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], d.interp[size_t(i)][size_t(j)]);
                 }
             }
         });
 
+        if (params.mode == SearchMode::Robust) {
+            for (int k = 0; k < 2; ++k) {
+                const auto& polys = k == 0 ? d.keyPolyA : d.keyPolyB;
+                const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
+                auto& dk = d.doubt[size_t(k)];
+                dk.assign(size_t(np), std::vector<cv::Mat>(pyr.size()));
+                for (size_t l = 0; l < pyr.size(); ++l) {
+                    std::vector<cv::Mat> own(static_cast<size_t>(np));
+                    for (int j = 0; j < np; ++j) {
+                        own[size_t(j)] = cv::Mat::zeros(pyr[l].size(), CV_8U);
+                        fillPolygon(own[size_t(j)], polyToLevel(polys[size_t(j)], int(l)), cv::Point(0, 0));
+                    }
+                    for (int j = 0; j < np; ++j) {
+                        cv::Mat m = cv::Mat::zeros(pyr[l].size(), CV_8U);
+                        for (int o = 0; o < np; ++o)
+                            if (o != j) m |= own[size_t(o)];
+                        dk[size_t(j)][l] = m;
+                    }
+                }
+            }
+        }
         std::vector<std::vector<Reconciled>> result(static_cast<size_t>(n), std::vector<Reconciled>(size_t(np)));
         auto report = [&](int frames_, const std::string& what) {
             if (!progress) return;
@@ -1026,12 +1221,15 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     for (int k = r.start; k < r.end; ++k)
                         trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, j, settled, tracks[size_t(k)]);
                 });
-                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params);
+                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, settled, perPart);
                 auto& sp = settled[size_t(j)];
                 sp.resize(size_t(n));
                 sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};
                 sp[size_t(n - 1)] = {vertexMean(d.keyPolyB[size_t(j)]), 0.0};
-                for (int i = 1; i < n - 1; ++i) sp[size_t(i)] = {perPart[size_t(j)][size_t(i)].centre, perPart[size_t(j)][size_t(i)].theta};
+                for (int i = 1; i < n - 1; ++i) {
+                    const Reconciled& rc = perPart[size_t(j)][size_t(i)];
+                    sp[size_t(i)] = {rc.centre, rc.theta, rc.squash, rc.axis};
+                }
             }
             for (int i = 1; i < n - 1; ++i)
                 for (int j = 0; j < np; ++j) result[size_t(i)][size_t(j)] = perPart[size_t(j)][size_t(i)];
@@ -1046,7 +1244,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 pc.colorDifference = std::sqrt(std::max(0.0, r.cost));
                 pc.fromKey = r.fromKey;
                 pc.confidence = std::min(1.0, std::max(0.0, r.confidence));
-                pc.flagged = pc.confidence < params.flagBelow;
+                pc.flagged = pc.confidence < params.flagThreshold();
             }
             out.frames[sub.firstKey + i] = std::move(pcs);
         }

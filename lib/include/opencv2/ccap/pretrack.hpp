@@ -76,9 +76,12 @@ count.
 
 Beyond the paper (robust mode): @p ring > 0 grows both polygons by that many pixels, so the template
 holds the whole ink outline, and pixels within @p ring of the outline get weight @p edgeWeight in
-the search instead of 1. ring = 0 is Algorithm 1 exactly. */
+the search instead of 1. Where @p sourceDoubt (CV_8U, the size of @p source) is non-zero at T p, the weight
+is multiplied by @p doubtWeight (robust mode: pixels covered by other parts on the key). ring = 0 and
+no doubt is Algorithm 1 exactly. */
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
-                             const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0);
+                             const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0,
+                             const cv::Mat& sourceDoubt = cv::Mat(), double doubtWeight = 1.0);
 
 //! One position tried by the search.
 struct Match {
@@ -126,14 +129,27 @@ struct PretrackParams {
     double rootAngleRange = 30.0;   //!< the same for parts without a parent (the torso)
     double angleSigma = 20.0;       //!< degrees: spread of the turn prior and scale of the turn acceleration
     double angleWeight = 0.15;      //!< weight of the turn prior
+    bool rigidInterpolation = true; //!< end parts (no limb hangs from them) start from shape-keeping, not linear, interpolation
+    double squashRange = 0.2;       //!< a root is tried squashed by up to exp(+-this) along the vertical (area kept); 0: off
+    double squashStep = 0.1;        //!< log-squash step of that fan
+    double squashSigma = 0.1;       //!< log-squash spread of the squash prior and scale of its acceleration
+    double squashWeight = 0.03;     //!< weight of the squash prior
+    double jointSigma = 0.02;       //!< scale (fraction of plate height) of the Cauchy penalty on a limb's gap from its parent's joint
+    double jointWeight = 0.2;       //!< weight of that penalty (limbs stay attached)
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill
     bool limbFreeSearch = false;    //!< also search limbs freely (not hung from the parent) at every turn: ~2x slower
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
-    double accelerationWeight = 0.05;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
+    double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
-    double flagBelow = 0.7;         //!< centres with confidence below this are flagged
+    double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
+    double doubtWeight = 1.0;       //!< template weight of pixels another part covers on the key (their colour may be that part's)
+    double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
+    double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in robust
+
+    //! flagBelow, or the mode's default when it is negative.
+    double flagThreshold() const;
 
     //! Window side in pixels for plates of this size.
     int windowFor(cv::Size imageSize) const;
