@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
             if (!mattesDir.empty()) {
                 writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), renderMattes(f, rig, size, supersample, CV_16F),
-                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}, {"DateTime", ""}},
+                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}},
                                  channels);
             }
             if (!svgDir.empty()) {
@@ -123,8 +123,7 @@ int main(int argc, char** argv) {
             }
             if (!overlayDir.empty())
                 writeImageAtomic(framePngPath(overlayDir, "snap", frame),
-                                 snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)),
-                                 {{"DateTime", ""}});
+                                 snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)));
         };
         ccap_tool::Progress progress(common, "snap");
         Snapped out;

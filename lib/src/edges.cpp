@@ -113,10 +113,7 @@ std::string edgeMapPath(const std::string& dir, int frame) { return padded(dir, 
 
 void writeDistanceField(const std::string& path, const cv::Mat& field, const ImageMetadata& metadata) {
     CV_Assert(field.type() == CV_32FC1);
-    // OpenImageIO stamps EXRs with the current time unless DateTime is given: keep re-runs byte-identical.
-    ImageMetadata m = metadata;
-    if (!m.count("DateTime")) m["DateTime"] = "";
-    writeImageAtomic(path, field, m, {"D"});
+    writeImageAtomic(path, field, metadata, {"D"});  // stamps no DateTime: re-runs stay byte-identical
 }
 
 cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize) {

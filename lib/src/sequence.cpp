@@ -62,6 +62,13 @@ bool isSceneLinearFormat(const std::string& path) {
     return ext == ".exr" || ext == ".hdr" || ext == ".sxr" || ext == ".mxr";
 }
 
+// A plate must have the first frame's display window size.
+void requireSize(cv::Size got, cv::Size expected, int firstFrame, const std::string& path, const std::string& where) {
+    require(got == expected, path, where,
+            "is " + std::to_string(got.width) + "x" + std::to_string(got.height) + "; frame " + std::to_string(firstFrame) +
+                " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+}
+
 // Reads a file into a float buffer covering exactly its display window (outside the data window: 0).
 // ImageInput, not ImageBuf(filename): the latter goes through OpenImageIO's shared ImageCache, which
 // would hand back stale pixels for a file rewritten under the same name (every re-run does that).
@@ -102,9 +109,7 @@ cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const
     const bool dataIsDisplay = spec.x == spec.full_x && spec.y == spec.full_y && spec.width == spec.full_width &&
                                spec.height == spec.full_height && spec.depth <= 1;
     if (spec.format != OIIO::TypeDesc::UINT8 || !dataIsDisplay || spec.nchannels < 1) return {};
-    require(spec.width == expected.width && spec.height == expected.height, path, where,
-            "is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + "; frame " + std::to_string(firstFrame) +
-                " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+    requireSize({spec.width, spec.height}, expected, firstFrame, path, where);
     const int used = spec.nchannels >= 3 ? 3 : 1;
     cv::Mat pixels(spec.height, spec.width, CV_8UC(used));
     if (!in->read_image(0, 0, 0, used, OIIO::TypeDesc::UINT8, pixels.data)) {
@@ -165,9 +170,7 @@ void PlateSequence::checkAll() const {
         auto in = OIIO::ImageInput::open(path);
         if (!in) throw InputError(path, displayLabel(f), "unreadable plate");
         const OIIO::ImageSpec& spec = in->spec();
-        require(spec.full_width == expected.width && spec.full_height == expected.height, path, displayLabel(f),
-                "is " + std::to_string(spec.full_width) + "x" + std::to_string(spec.full_height) + "; frame " +
-                    std::to_string(first_) + " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+        requireSize({spec.full_width, spec.full_height}, expected, first_, path, displayLabel(f));
     }
 }
 
@@ -177,9 +180,7 @@ cv::Mat PlateSequence::readFloat(int frame) const {
     OIIO::ImageBuf buf = readDisplayWindow(path, "plate of pattern " + pattern_, displayLabel(frame));
     const OIIO::ImageSpec& spec = buf.spec();
     const cv::Size expected = size();
-    require(spec.width == expected.width && spec.height == expected.height, path, displayLabel(frame),
-            "is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + "; frame " + std::to_string(first_) +
-                " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
+    requireSize({spec.width, spec.height}, expected, first_, path, displayLabel(frame));
     cv::Mat out(spec.height, spec.width, CV_32FC(spec.nchannels));
     buf.get_pixels(buf.roi(), OIIO::TypeDesc::FLOAT, out.data);
     return out;
@@ -188,7 +189,8 @@ cv::Mat PlateSequence::readFloat(int frame) const {
 cv::Mat PlateSequence::readWorking(int frame) const {
     const std::string path = framePath(frame);
     const std::string space = resolveColorSpace(colorSpace_, path);
-    if (space == "sRGB" || space == "srgb") {
+    const bool isSrgb = space == "sRGB" || space == "srgb";
+    if (isSrgb) {
         require(frame >= first_ && frame <= last_, path, displayLabel(frame), "is outside the plate range");
         cv::Mat fast = readWorking8Bit(path, displayLabel(frame), pattern_, size(), first_);
         if (!fast.empty()) return fast;
@@ -206,7 +208,7 @@ cv::Mat PlateSequence::readWorking(int frame) const {
         cv::extractChannel(plate, grey, 0);
         cv::merge(std::vector<cv::Mat>{grey, grey, grey}, rgb);
     }
-    if (space != "sRGB" && space != "srgb") {
+    if (!isSrgb) {
         OIIO::ImageSpec spec(rgb.cols, rgb.rows, 3, OIIO::TypeDesc::FLOAT);
         OIIO::ImageBuf src(spec, rgb.data);
         OIIO::ImageBuf dst;
