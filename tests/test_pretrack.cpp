@@ -4,6 +4,7 @@
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/ccap/synth.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -357,4 +358,32 @@ TEST(Pretrack, AffineColouringDoubtScalesWeights) {
         }
     EXPECT_GT(checked, 1000);
     EXPECT_LT(doubted.weightSum, plain.weightSum);
+}
+
+TEST(Pretrack, ChildrenPlaceALimbWhoseKeyColouringIsTheTorsos) {
+    // The jump of ccap-synth's "fast" preset, seed 1: the right arm swings up ~90 degrees and back, and on
+    // both keys its sleeve overlaps the torso, so the upper arm's key colouring is torso colour and no
+    // pose of it matches out in the air. Its forearm (a mitten of skin colour) does: hung from the right
+    // upper-arm pose, it places the upper arm.
+    cv::ccap::SynthParams sp = cv::ccap::synthPreset("fast");
+    sp.seed = 1;
+    const cv::ccap::SynthShot synth = cv::ccap::generateShot(sp);
+    const Shot shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
+    const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
+    int arm = -1;
+    for (int j = 0; j < shot.rig.numParts(); ++j)
+        if (shot.rig.parts()[size_t(j)].name == "r_upper_arm") arm = j;
+    ASSERT_GE(arm, 0);
+    auto within5 = [&](const PretrackParams& pp) {
+        const Centers c = pretrackShot(shot, loader, pp);
+        int good = 0;
+        for (const auto& [f, centres] : c.frames) {
+            good += dist(centres[size_t(arm)].xy, synth.truth.frames[size_t(f - synth.firstFrame())].centres[size_t(arm)]) < 5.0;
+        }
+        return good;
+    };
+    PretrackParams noChildren;
+    noChildren.childWeight = 0;
+    EXPECT_LE(within5(noChildren), 4);    // lost while the arm is up (frames 1004-1010)
+    EXPECT_GE(within5(PretrackParams{}), 9);  // of 10
 }

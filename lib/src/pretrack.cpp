@@ -470,6 +470,9 @@ Json PretrackParams::toJson() const {
         j["parent_doubt"] = parentDoubt;
         j["doubt_weight"] = doubtWeight;
         j["truncate"] = truncate;
+        j["child_weight"] = childWeight;
+        j["child_turn_range"] = childTurnRange;
+        j["child_turn_step"] = childTurnStep;
     }
     j["flag_below"] = flagThreshold();
     return j;
@@ -749,6 +752,125 @@ bool hangCentre(const SubseqData& d, const RigInfo& rig, const std::vector<std::
     return true;
 }
 
+int ringPx(const PretrackParams& p, double H, int level) {
+    return p.ring > 0 ? std::max(1, int(std::lround(p.ring * H / double(1 << level)))) : 0;
+}
+
+/** Least cost of @p t with its centre within @p r pixels (each axis) of @p centre, or @p cap if none is
+lower. Direct sums with early exit: the templates here are a few dozen pixels and the window a few
+pixels across, where matchTemplate's set-up costs more than the arithmetic, and most offsets are
+abandoned after a few pixels once one good offset is known. */
+double leastCostNear(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, int r, double cap) {
+    const cv::Point s0 = shiftFor(t, centre);
+    const cv::Mat region = regionReplicated(
+        frame, cv::Rect(t.origin.x + s0.x - r, t.origin.y + s0.y - r, t.image.cols + 2 * r, t.image.rows + 2 * r));
+    struct Px {
+        size_t at;
+        float w2;
+        int blue, green, red;
+    };
+    std::vector<Px> px;
+    px.reserve(size_t(t.image.total()));
+    for (int y = 0; y < t.image.rows; ++y) {
+        const float* w = t.weight.ptr<float>(y);
+        const cv::Vec3b* a = t.image.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < t.image.cols; ++x)
+            if (w[x] != 0) px.push_back({size_t(y) * region.step + size_t(x) * 3, w[x] * w[x], a[x][0], a[x][1], a[x][2]});
+    }
+    const double norm = std::max(1.0, t.weightSum);
+    double best = cap * norm;
+    for (int oy = 0; oy <= 2 * r; ++oy)
+        for (int ox = 0; ox <= 2 * r; ++ox) {
+            const uchar* base = region.data + size_t(oy) * region.step + size_t(ox) * 3;
+            double sum = 0;
+            for (size_t i = 0; i < px.size(); ++i) {
+                const uchar* q = base + px[i].at;
+                const int db = q[0] - px[i].blue, dg = q[1] - px[i].green, dr = q[2] - px[i].red;
+                sum += double(px[i].w2) * double(db * db + dg * dg + dr * dr);
+                if ((i & 15) == 15 && sum >= best) break;
+            }
+            best = std::min(best, sum);
+        }
+    return best / norm;
+}
+
+// Coarse candidates of a root scored by its children: a root has hundreds (turns x squashes x minima)
+// and five children; its best 32 hold the ones that matter, at ~1.5x the pretrack time of no children.
+constexpr int kRootChildJudged = 32;
+
+//! One child of a part, coloured from one key at a fan of turns, ready to be hung from the part's candidate poses.
+struct ChildProbe {
+    int level = 0;
+    int radius = 1;                // search slack at the probe's level
+    std::vector<int> jointParent;  // the parent's polygon vertices at the joint
+    cv::Point2d jointRel;          // the child's joint minus its vertex mean (interpolated polygon)
+    std::vector<double> turns;
+    std::vector<ColouredPolygon> templ;
+    double scale = 25;             // typical mismatch of the child on this frame
+};
+
+//! Probes for the children of part @p j on frame @p fi, coloured from key @p side (0 first, 1 last), turns around @p aroundTurn.
+std::vector<ChildProbe> childProbes(const SubseqData& d, const RigInfo& rig, const PretrackParams& params, int levels,
+                                    int j, int fi, int side, double aroundTurn, double extraRange = 0) {
+    std::vector<ChildProbe> out;
+    if (params.childWeight <= 0 || params.childTurnStep <= 0) return out;
+    const int n = d.sub.numFrames();
+    const double H = d.frames[0].rows;
+    const int keyIdx = side == 0 ? 0 : n - 1;
+    const std::vector<Polygon>& keyPoly = side == 0 ? d.keyPolyA : d.keyPolyB;
+    for (size_t c = 0; c < rig.parent.size(); ++c) {
+        if (rig.parent[c] != j || rig.jointChild[c].empty()) continue;
+        ChildProbe p;
+        const Polygon& target = d.interp[size_t(fi)][c];
+        const cv::Rect box = polygonBox(target);
+        p.level = partLevel(levels, std::min(box.width, box.height));
+        p.radius = std::max(1, int(std::ceil(params.jointSlack * H / double(1 << p.level))));
+        p.jointParent = rig.jointParent[c];
+        p.jointRel = meanOf(target, rig.jointChild[c]) - vertexMean(target);
+        const Polygon keyL = polyToLevel(keyPoly[c], p.level);
+        const int K = int(std::lround((params.childTurnRange + extraRange) / params.childTurnStep));
+        for (int k = -K; k <= K; ++k) {
+            const double b = aroundTurn + k * params.childTurnStep * CV_PI / 180.0;
+            p.turns.push_back(b);
+            p.templ.push_back(affineColour(d.pyramids[size_t(keyIdx)][size_t(p.level)], keyL,
+                                           polyToLevel(posed(target, b, vertexMean(target)), p.level),
+                                           ringPx(params, H, p.level), params.edgeWeight,
+                                           d.doubt[size_t(side)][c][size_t(p.level)], params.doubtWeight));
+        }
+        // The scale the child's costs are judged on: its median mismatch over a wide window, as for the parts themselves.
+        const ColouredPolygon& mid = p.templ[size_t(K)];
+        const int rW = std::max(2, int(std::lround(params.coarseRadius * H / double(1 << p.level))));
+        const cv::Mat cost = costMapAtShift(d.pyramids[size_t(fi)][size_t(p.level)], mid,
+                                            shiftFor(mid, toLevel(vertexMean(target), p.level)), rW);
+        cv::Mat sorted = cost.reshape(1, 1).clone();
+        cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+        p.scale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
+        out.push_back(std::move(p));
+    }
+    return out;
+}
+
+/** The children's evidence for part @p j at pose @p pose on frame @p fi: each child hung from the
+pose's joint at the best of its turns, its normalised cost capped at 1 (a hidden child says nothing),
+averaged over the children and weighted. */
+double childEvidence(const SubseqData& d, const std::vector<ChildProbe>& probes, int j, int fi, const Pose& pose,
+                     const PretrackParams& params) {
+    if (probes.empty()) return 0.0;
+    const Polygon parentNow = posed(d.interp[size_t(fi)][size_t(j)], pose.theta, pose.c, pose.squash, pose.axis);
+    double sum = 0;
+    for (const ChildProbe& p : probes) {
+        const cv::Point2d joint = meanOf(parentNow, p.jointParent);
+        double best = p.scale;  // costs above the scale count as the scale
+        for (size_t i = 0; i < p.turns.size(); ++i) {
+            const cv::Point2d hung = joint - turnSquash(p.jointRel, p.turns[i], 1.0, CV_PI / 2);
+            best = std::min(best, leastCostNear(d.pyramids[size_t(fi)][size_t(p.level)], p.templ[i], toLevel(hung, p.level),
+                                                p.radius, std::min(best, p.scale)));
+        }
+        sum += std::min(1.0, best / p.scale);
+    }
+    return params.childWeight * sum / double(probes.size());
+}
+
 /** One direction of the robust search: frame by frame away from a key, parts in rig order. Each part
 is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
@@ -759,13 +881,10 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
     const int np = int(rig.order.size());
     const int keyIdx = dir > 0 ? 0 : n - 1;
     const std::vector<Polygon>& keyPoly = dir > 0 ? d.keyPolyA : d.keyPolyB;
-    const cv::Mat& keyFull = d.frames[size_t(keyIdx)];
     const double H = d.frames[0].rows;
     const double sigma = params.priorSigma * H;
     const double step = params.angleStep * CV_PI / 180.0;
-    auto ringAt = [&](int level) {
-        return params.ring > 0 ? std::max(1, int(std::lround(params.ring * H / double(1 << level)))) : 0;
-    };
+    auto ringAt = [&](int level) { return ringPx(params, H, level); };
     tracks.assign(size_t(np), PartTrack{});
     std::vector<std::vector<Pose>> pose(static_cast<size_t>(np), std::vector<Pose>(static_cast<size_t>(n)));
     for (int j = 0; j < np; ++j) {
@@ -831,20 +950,22 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             const double range = (pj >= 0 ? params.angleRange : params.rootAngleRange) * CV_PI / 180.0;
             const int K = int(std::lround(range / step));
             PartTrack& tr = tracks[size_t(j)];
-            const std::vector<cv::Mat>& keyDoubt = d.doubt[dir > 0 ? 0 : 1][size_t(j)];
+            // Templates from the track's own key. (Also trying the other key's, for parts hidden on one key, was
+            // measured: fast unchanged, occlusion 87.0 -> 83.5 %, 1.5x slower.)
+            const int side = dir > 0 ? 0 : 1;
 
             struct Coarse {
                 double total;
                 Pose pose;
             };
             std::vector<Coarse> coarse;
-            const Polygon keyL = polyToLevel(keyPoly[size_t(j)], level);
             for (const auto& sq : squashes)
             for (int k = -K; k <= K; ++k) {
                 const double a = thetaPred + k * step;
-                const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)], keyL,
+                const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)],
+                                                       polyToLevel(keyPoly[size_t(j)], level),
                                                        polyToLevel(posed(target, a, interpC, sq.first, sq.second), level),
-                                                       ringAt(level), params.edgeWeight, keyDoubt[size_t(level)],
+                                                       ringAt(level), params.edgeWeight, d.doubt[size_t(side)][size_t(j)][size_t(level)],
                                                        params.doubtWeight);
                 const cv::Point2d hung = pj >= 0 ? hungAt(a, sq) : cv::Point2d();
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
@@ -876,6 +997,15 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 if (pj >= 0) scan(hungAt(a, sq), params.jointSlack * H, 1);
             }
             std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& x, const Coarse& y) { return x.total < y.total; });
+            // A part with limbs of its own is also judged by them: every coarse candidate of a limb (one per turn),
+            // the best few of a root (its fan of squashes gives hundreds); the rest count as if no child fitted.
+            const std::vector<ChildProbe> probes = childProbes(d, rig, params, levels, j, fi, dir > 0 ? 0 : 1, thetaPred);
+            if (!probes.empty()) {
+                const size_t judged = pj >= 0 ? coarse.size() : std::min(coarse.size(), size_t(kRootChildJudged));
+                for (size_t i = 0; i < coarse.size(); ++i)
+                    coarse[i].total += i < judged ? childEvidence(d, probes, j, fi, coarse[i].pose, params) : params.childWeight;
+                std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& x, const Coarse& y) { return x.total < y.total; });
+            }
             // Refine the best distinct ones at full resolution, angle included.
             TrackStep& st = tr.steps[size_t(fi)];
             double bestTotal = std::numeric_limits<double>::infinity();
@@ -893,8 +1023,9 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 for (double da : {-step / 3, 0.0, step / 3}) {
                     const double a = cc.pose.theta + da;
                     const ColouredPolygon T =
-                        affineColour(keyFull, keyPoly[size_t(j)], posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0),
-                                     params.edgeWeight, keyDoubt[0], params.doubtWeight);
+                        affineColour(d.frames[size_t(keyIdx)], keyPoly[size_t(j)],
+                                     posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0), params.edgeWeight,
+                                     d.doubt[size_t(side)][size_t(j)][0], params.doubtWeight);
                     const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
                     if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
@@ -904,6 +1035,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 if (pj >= 0)
                     t += gapPenalty(cv::norm(best.pose.c - (joint - turnSquash(jointRel, best.pose.theta, best.pose.squash,
                                                                                  best.pose.axis))), H, params);
+                t += childEvidence(d, probes, j, fi, best.pose, params);
                 if (t < bestTotal) {
                     bestTotal = t;
                     st.pick = best.pose;
@@ -929,7 +1061,7 @@ colourings at that pose) plus penalties on the acceleration of the centre and of
 path from the first key's centre to the last key's, solved exactly by dynamic programming over
 pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
-                                  const PretrackParams& params, const RigInfo& rig,
+                                  const PretrackParams& params, const RigInfo& rig, int levels,
                                   const std::vector<std::vector<Pose>>& settled,
                                   const std::vector<std::vector<Reconciled>>& done) {
     const int n = d.sub.numFrames();
@@ -958,6 +1090,13 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
         for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
         const Polygon& target = d.interp[size_t(fi)][size_t(j)];
+        std::array<std::vector<ChildProbe>, 2> probes;
+        {
+            const double around = 0.5 * (fw.steps[size_t(fi)].pick.theta + bw.steps[size_t(fi)].pick.theta);
+            const double spread = std::abs(fw.steps[size_t(fi)].pick.theta - bw.steps[size_t(fi)].pick.theta) * 90.0 / CV_PI;
+            for (int side = 0; side < 2; ++side)
+                probes[size_t(side)] = childProbes(d, rig, params, levels, j, fi, side, around, spread);
+        }
         for (const auto& p : cs) {
             Node nd;
             nd.p = p;
@@ -976,6 +1115,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
                 nd.costB = matchCost(d.frames[size_t(fi)], tB, p.c);
             }
             nd.unary = std::min(nd.costA, nd.costB) / scale;
+            if (!probes[0].empty())
+                nd.unary += std::min(childEvidence(d, probes[0], j, fi, p, params), childEvidence(d, probes[1], j, fi, p, params));
             cv::Point2d hc;
             if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
             nodes[size_t(fi)].push_back(nd);
@@ -1221,7 +1362,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     for (int k = r.start; k < r.end; ++k)
                         trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, j, settled, tracks[size_t(k)]);
                 });
-                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, settled, perPart);
+                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, levels, settled, perPart);
                 auto& sp = settled[size_t(j)];
                 sp.resize(size_t(n));
                 sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};

@@ -146,6 +146,12 @@ struct PretrackParams {
     double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
     double doubtWeight = 1.0;       //!< template weight of pixels another part covers on the key (their colour may be that part's)
     double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
+    /** Weight of the children's evidence: a part with limbs hanging from it is scored also by how well
+    its best-matching child fits when hung from its joint (a sleeve that looks like the torso has a
+    hand that does not). 0: off. */
+    double childWeight = 0.25;
+    double childTurnRange = 96.0;   //!< degrees: a child is tried this far either side of its parent's turn
+    double childTurnStep = 12.0;    //!< degrees between those turns
     double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in robust
 
     //! flagBelow, or the mode's default when it is negative.
