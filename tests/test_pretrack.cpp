@@ -387,3 +387,27 @@ TEST(Pretrack, ChildrenPlaceALimbWhoseKeyColouringIsTheTorsos) {
     EXPECT_LE(within5(noChildren), 4);    // lost while the arm is up (frames 1004-1010)
     EXPECT_GE(within5(PretrackParams{}), 9);  // of 10
 }
+
+TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {
+    // Paper background, a green torso drawn over a red arm where they overlap, ink outlines, and a
+    // blue hand entirely behind the torso (no pixel of its own colour on the key).
+    cv::Mat key(120, 160, CV_8UC3, cv::Scalar(230, 240, 245));
+    const std::vector<cv::Point2d> arm{{10, 40}, {90, 40}, {90, 60}, {10, 60}};
+    const std::vector<cv::Point2d> torso{{60, 10}, {140, 10}, {140, 110}, {60, 110}};
+    const std::vector<cv::Point2d> hand{{100, 70}, {120, 70}, {120, 90}, {100, 90}};
+    cv::rectangle(key, cv::Rect(10, 40, 81, 21), cv::Scalar(40, 40, 200), cv::FILLED);
+    cv::rectangle(key, cv::Rect(60, 10, 81, 101), cv::Scalar(60, 180, 60), cv::FILLED);
+    cv::rectangle(key, cv::Rect(60, 10, 81, 101), cv::Scalar(20, 20, 20), 2);
+    const std::vector<cv::Mat> covered = coveredOnKey(key, {arm, torso, hand});
+    ASSERT_EQ(covered.size(), 3u);
+    // The arm is covered where the torso overlaps it (inside the torso's ink), nowhere else.
+    EXPECT_EQ(covered[0].at<uchar>(50, 75), 255);
+    EXPECT_EQ(covered[0].at<uchar>(50, 30), 0);
+    // The torso is in front: nothing of it is covered, the arm's pixels there are green.
+    EXPECT_EQ(cv::countNonZero(covered[1]), 0);
+    // The hand shows nowhere: covered wherever the torso overlaps it (all of it).
+    EXPECT_EQ(covered[2].at<uchar>(80, 110), 255);
+    EXPECT_EQ(covered[2].at<uchar>(70, 100), 255);
+    // Ink is neither part's fill and is never marked.
+    EXPECT_EQ(covered[0].at<uchar>(50, 60), 0);
+}

@@ -334,6 +334,65 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     return out;
 }
 
+std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
+    CV_Assert(key.type() == CV_8UC3);
+    const size_t np = polygons.size();
+    std::vector<cv::Mat> own(np), out(np);
+    cv::Mat any = cv::Mat::zeros(key.size(), CV_8U), twice = cv::Mat::zeros(key.size(), CV_8U);
+    for (size_t j = 0; j < np; ++j) {
+        own[j] = cv::Mat::zeros(key.size(), CV_8U);
+        fillPolygon(own[j], polygons[j], cv::Point(0, 0));
+        twice |= any & own[j];
+        any |= own[j];
+    }
+    std::vector<cv::Mat> ch;
+    cv::split(key, ch);
+    const cv::Mat ink = cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
+    // Each part's fill colour: the per-channel median where no other part overlaps it, ink left out.
+    std::vector<cv::Vec3d> fill(np);
+    std::vector<bool> hasFill(np, false);
+    for (size_t j = 0; j < np; ++j) {
+        const cv::Mat alone = own[j] & ~twice & ~ink;
+        const int count = cv::countNonZero(alone);
+        if (count < 8) continue;
+        for (int c = 0; c < 3; ++c) {
+            int hist[256] = {0};
+            for (int y = 0; y < key.rows; ++y) {
+                const uchar* m = alone.ptr<uchar>(y);
+                const uchar* v = ch[size_t(c)].ptr<uchar>(y);
+                for (int x = 0; x < key.cols; ++x)
+                    if (m[x]) ++hist[v[x]];
+            }
+            int acc = 0, v = 0;
+            while (v < 255 && (acc += hist[v]) * 2 < count) ++v;
+            fill[j][c] = v;
+        }
+        hasFill[j] = true;
+    }
+    auto d2 = [](const cv::Vec3b& a, const cv::Vec3d& b) {
+        double s = 0;
+        for (int c = 0; c < 3; ++c) s += (a[c] - b[c]) * (a[c] - b[c]);
+        return s;
+    };
+    for (size_t j = 0; j < np; ++j) {
+        out[j] = cv::Mat::zeros(key.size(), CV_8U);
+        for (size_t o = 0; o < np; ++o) {
+            if (o == j) continue;
+            const cv::Rect box = cv::boundingRect(own[j] & own[o]);
+            if (box.area() == 0) continue;
+            for (int y = box.y; y < box.br().y; ++y)
+                for (int x = box.x; x < box.br().x; ++x) {
+                    if (!own[j].at<uchar>(y, x) || !own[o].at<uchar>(y, x) || ink.at<uchar>(y, x)) continue;
+                    const cv::Vec3b v = key.at<cv::Vec3b>(y, x);
+                    // No fill of its own seen anywhere: the part is behind others wherever they overlap it.
+                    const bool behind = !hasFill[j] || (hasFill[o] && d2(v, fill[o]) < d2(v, fill[j]));
+                    if (behind) out[j].at<uchar>(y, x) = 255;
+                }
+        }
+    }
+    return out;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Masked search
 
@@ -1307,23 +1366,15 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
 
         if (params.mode == SearchMode::Robust) {
             for (int k = 0; k < 2; ++k) {
-                const auto& polys = k == 0 ? d.keyPolyA : d.keyPolyB;
                 const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
+                const std::vector<cv::Mat> covered = coveredOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
                 auto& dk = d.doubt[size_t(k)];
                 dk.assign(size_t(np), std::vector<cv::Mat>(pyr.size()));
-                for (size_t l = 0; l < pyr.size(); ++l) {
-                    std::vector<cv::Mat> own(static_cast<size_t>(np));
-                    for (int j = 0; j < np; ++j) {
-                        own[size_t(j)] = cv::Mat::zeros(pyr[l].size(), CV_8U);
-                        fillPolygon(own[size_t(j)], polyToLevel(polys[size_t(j)], int(l)), cv::Point(0, 0));
+                for (int j = 0; j < np; ++j)
+                    for (size_t l = 0; l < pyr.size(); ++l) {
+                        if (l == 0) dk[size_t(j)][l] = covered[size_t(j)];
+                        else cv::resize(covered[size_t(j)], dk[size_t(j)][l], pyr[l].size(), 0, 0, cv::INTER_NEAREST);
                     }
-                    for (int j = 0; j < np; ++j) {
-                        cv::Mat m = cv::Mat::zeros(pyr[l].size(), CV_8U);
-                        for (int o = 0; o < np; ++o)
-                            if (o != j) m |= own[size_t(o)];
-                        dk[size_t(j)][l] = m;
-                    }
-                }
             }
         }
         std::vector<std::vector<Reconciled>> result(static_cast<size_t>(n), std::vector<Reconciled>(size_t(np)));

@@ -84,6 +84,13 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
                              const cv::Mat& sourceDoubt = cv::Mat(), double doubtWeight = 1.0);
 
 //! One position tried by the search.
+/** @brief Where each part is covered by another on a key frame: pixels of its polygon that another
+polygon overlaps and whose colour is nearer that part's fill than its own (fill: the per-channel
+median of the pixels only the part covers, dark ink left out). A part with no such pixels of its
+own is taken as covered wherever another overlaps it. One CV_8U mask (255 = covered) per polygon,
+the size of @p key (CV_8UC3). Robust mode weights these template pixels by doubtWeight. */
+std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
+
 struct Match {
     cv::Point2d centre;     //!< where the template's centre goes (sub-pixel)
     double cost = 0;        //!< mean squared colour difference per pixel (sum over B, G, R)
@@ -144,7 +151,7 @@ struct PretrackParams {
     double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
-    double doubtWeight = 1.0;       //!< template weight of pixels another part covers on the key (their colour may be that part's)
+    double doubtWeight = 0.0;       //!< template weight of pixels another part covers on the key (coveredOnKey: their colour is that part's); 1: off
     double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
     /** Weight of the children's evidence: a part with limbs hanging from it is scored also by how well
     its best-matching child fits when hung from its joint (a sleeve that looks like the torso has a
