@@ -22,10 +22,10 @@ using cv::ccap::Positions;
 // ------------------------------------------------------------------------------------------------
 // Metrics
 
-//! Mean, 95th percentile (nearest rank) and maximum of a sample; all 0 for an empty one.
+//! Mean, median, 95th percentile (nearest rank) and maximum of a sample; all 0 for an empty one.
 struct ErrorStats {
     int count = 0;
-    double mean = 0, p95 = 0, max = 0;
+    double mean = 0, median = 0, p95 = 0, max = 0;
 };
 ErrorStats errorStats(std::vector<double> values);
 

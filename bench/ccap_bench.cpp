@@ -493,7 +493,7 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
                 const ErrorStats es = errorStats(pointErrors(s.truth, pos));
                 const int effort = moved + static_cast<int>(pins.size());
                 trajectory.push_back({{"resolves", solves}, {"centres", moved}, {"pins", static_cast<int>(pins.size())},
-                                      {"mean", es.mean}, {"p95", es.p95}, {"max", es.max}});
+                                      {"mean", es.mean}, {"median", es.median}, {"p95", es.p95}, {"max", es.max}});
                 if (ratioLoose < 0 && es.max <= 2 * tau) ratioLoose = total > 0 ? double(effort) / total : 0.0;
             }
             struct Cand {
@@ -571,7 +571,8 @@ Json methodJson(const MethodResult& m, int frames) {
     Json j{{"method", m.method}, {"ok", m.ok}};
     if (!m.error.empty()) j["error"] = m.error;
     if (m.ok) {
-        j["points"] = {{"count", m.points.count}, {"mean", m.points.mean}, {"p95", m.points.p95}, {"max", m.points.max}};
+        j["points"] = {{"count", m.points.count}, {"mean", m.points.mean}, {"median", m.points.median}, {"p95", m.points.p95},
+                       {"max", m.points.max}};
         j["contour"] = {{"mean", m.contour.mean}, {"within1px", m.contour.within}, {"max", m.contour.max},
                         {"length", m.contour.length}, {"segments", m.contour.segments}};
         j["polygon"] = {{"mean", m.chord.mean}, {"within1px", m.chord.within}};
@@ -1034,8 +1035,8 @@ int main(int argc, char** argv) {
        << "Control-point error against the true positions, and contour error of the snapped curves "
           "(ccap-snap run on every method's points) against the true drawn curves. "
           "`user` columns: the simulated user's effort (paper Table 1 ratio) and re-solves.\n\n"
-       << "| shot | points (interm.) | method | pt mean | pt p95 | pt max | contour mean | within 1 px | polygon mean | user ratio | re-solves |\n"
-       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+       << "| shot | points (interm.) | method | pt mean | pt median | pt p95 | pt max | contour mean | within 1 px | polygon mean | user ratio | re-solves |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     std::map<std::string, std::vector<double>> pooledPts;
     std::map<std::string, std::array<double, 3>> pooledContour;  // weighted sum, within length, length
     std::vector<std::string> methodOrder;
@@ -1047,10 +1048,11 @@ int main(int argc, char** argv) {
             md << "| " << r.files.spec.name << " | " << r.files.truth.rig.numPoints() << " (" << ip << ") | " << m.method
                << " | ";
             if (!m.ok && m.positions.empty()) {
-                md << statusCell(m) << " | | | | | | | |\n";
+                md << statusCell(m) << " | | | | | | | | |\n";
                 continue;
             }
-            md << num(m.points.mean) << " | " << num(m.points.p95) << " | " << num(m.points.max) << " | ";
+            md << num(m.points.mean) << " | " << num(m.points.median) << " | " << num(m.points.p95) << " | " << num(m.points.max)
+               << " | ";
             if (m.snapped.empty())
                 md << statusCell(m) << " | | ";
             else
@@ -1076,10 +1078,10 @@ int main(int argc, char** argv) {
     for (const auto& name : methodOrder) {
         const ErrorStats st = errorStats(pooledPts[name]);
         const auto& pc = pooledContour[name];
-        md << "| **all** | " << st.count << " | **" << name << "** | " << num(st.mean) << " | " << num(st.p95) << " | "
-           << num(st.max) << " | " << (pc[2] > 0 ? num(pc[0] / pc[2]) : "-") << " | "
+        md << "| **all** | " << st.count << " | **" << name << "** | " << num(st.mean) << " | " << num(st.median) << " | "
+           << num(st.p95) << " | " << num(st.max) << " | " << (pc[2] > 0 ? num(pc[0] / pc[2]) : "-") << " | "
            << (pc[2] > 0 ? num(100 * pc[1] / pc[2], 1) + " %" : "-") << " | | | |\n";
-        summary.push_back({{"method", name}, {"points", {{"count", st.count}, {"mean", st.mean}, {"p95", st.p95}, {"max", st.max}}},
+        summary.push_back({{"method", name}, {"points", {{"count", st.count}, {"mean", st.mean}, {"median", st.median}, {"p95", st.p95}, {"max", st.max}}},
                            {"contourMean", pc[2] > 0 ? pc[0] / pc[2] : -1.0},
                            {"contourWithin1px", pc[2] > 0 ? pc[1] / pc[2] : -1.0}});
     }
@@ -1102,7 +1104,7 @@ int main(int argc, char** argv) {
                 if (o.method == base) before = &o;
             md << "| " << r.files.spec.name << " | " << base << " | " << m.user.value("intermediatePoints", 0) << " | ";
             if (!m.ok) {
-                md << statusCell(m) << " | | | | | | | |\n";
+                md << statusCell(m) << " | | | | | | | | |\n";
                 continue;
             }
             md << m.user["centresAdjusted"].get<int>() << " | " << m.user["pointsAdjusted"].get<int>() << " | "

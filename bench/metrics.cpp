@@ -14,6 +14,8 @@ ErrorStats errorStats(std::vector<double> values) {
     if (values.empty()) return s;
     std::sort(values.begin(), values.end());
     s.mean = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
+    const size_t n = values.size();
+    s.median = n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
     // Nearest rank: the smallest value with at least 95 % of the sample at or below it.
     const size_t rank = static_cast<size_t>(std::ceil(0.95 * static_cast<double>(values.size())));
     s.p95 = values[std::max<size_t>(rank, 1) - 1];

@@ -20,10 +20,13 @@ TEST(BenchMetrics, ErrorStatsNearestRank) {
     const ErrorStats s = errorStats(v);
     EXPECT_EQ(s.count, 100);
     EXPECT_DOUBLE_EQ(s.mean, 50.5);
+    EXPECT_DOUBLE_EQ(s.median, 50.5);
     EXPECT_DOUBLE_EQ(s.p95, 95);
     EXPECT_DOUBLE_EQ(s.max, 100);
     const ErrorStats one = errorStats({3.0});
     EXPECT_DOUBLE_EQ(one.p95, 3);
+    EXPECT_DOUBLE_EQ(one.median, 3);
+    EXPECT_DOUBLE_EQ(errorStats({5, 1, 9}).median, 5);
     EXPECT_EQ(errorStats({}).count, 0);
     EXPECT_DOUBLE_EQ(median({4, 1, 3, 2}), 2.5);
 }
