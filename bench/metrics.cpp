@@ -8,14 +8,20 @@
 
 namespace ccap_bench {
 
+namespace {
+double medianOfSorted(const std::vector<double>& v) {
+    const size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+}  // namespace
+
 ErrorStats errorStats(std::vector<double> values) {
     ErrorStats s;
     s.count = static_cast<int>(values.size());
     if (values.empty()) return s;
     std::sort(values.begin(), values.end());
     s.mean = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
-    const size_t n = values.size();
-    s.median = n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+    s.median = medianOfSorted(values);
     // Nearest rank: the smallest value with at least 95 % of the sample at or below it.
     const size_t rank = static_cast<size_t>(std::ceil(0.95 * static_cast<double>(values.size())));
     s.p95 = values[std::max<size_t>(rank, 1) - 1];
@@ -26,8 +32,7 @@ ErrorStats errorStats(std::vector<double> values) {
 double median(std::vector<double> v) {
     if (v.empty()) return 0;
     std::sort(v.begin(), v.end());
-    const size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    return medianOfSorted(v);
 }
 
 std::vector<int> intermediateFrames(const cv::ccap::GroundTruth& truth) {

@@ -204,6 +204,13 @@ cv::Rect polygonBox(const std::vector<cv::Point2d>& poly) {
     return {ix0, iy0, ix1 - ix0 + 1, iy1 - iy0 + 1};
 }
 
+//! Dark pixels of a BGR image: the ink lines, which belong to no part's fill.
+cv::Mat inkMask(const cv::Mat& bgr) {
+    std::vector<cv::Mat> ch;
+    cv::split(bgr, ch);
+    return cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
+}
+
 //! A region of @p img that may extend past its borders (replicated).
 cv::Mat regionReplicated(const cv::Mat& img, cv::Rect r) {
     const cv::Rect inside = r & cv::Rect(0, 0, img.cols, img.rows);
@@ -317,10 +324,7 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     if (ring > 0 && edgeWeight != 1.0) out.weight.setTo(cv::Scalar(edgeWeight), band);
     if (ring > 0) {
         // Outside the polygon only the ink counts: what lies beyond it (paper, another part) moves.
-        std::vector<cv::Mat> ch;
-        cv::split(out.image, ch);
-        const cv::Mat dark = cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
-        out.weight.setTo(cv::Scalar(0), (inner == 0) & (dark == 0));
+        out.weight.setTo(cv::Scalar(0), (inner == 0) & (inkMask(out.image) == 0));
     }
     if (!sourceDoubt.empty() && doubtWeight != 1.0) {
         // Pixels whose source colour may belong to another part (covered by it on the source frame) count less.
@@ -345,9 +349,7 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
         twice |= any & own[j];
         any |= own[j];
     }
-    std::vector<cv::Mat> ch;
-    cv::split(key, ch);
-    const cv::Mat ink = cv::max(cv::max(ch[0], ch[1]), ch[2]) < 90;
+    const cv::Mat ink = inkMask(key);
     // Each part's fill colour: the per-channel median where no other part overlaps it, ink left out.
     std::vector<cv::Vec3d> fill(np);
     std::vector<bool> hasFill(np, false);
@@ -356,15 +358,14 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
         const int count = cv::countNonZero(alone);
         if (count < 8) continue;
         for (int c = 0; c < 3; ++c) {
-            int hist[256] = {0};
-            for (int y = 0; y < key.rows; ++y) {
-                const uchar* m = alone.ptr<uchar>(y);
-                const uchar* v = ch[size_t(c)].ptr<uchar>(y);
-                for (int x = 0; x < key.cols; ++x)
-                    if (m[x]) ++hist[v[x]];
-            }
-            int acc = 0, v = 0;
-            while (v < 255 && (acc += hist[v]) * 2 < count) ++v;
+            cv::Mat hist;
+            const int bins = 256;
+            const float range[] = {0, 256};
+            const float* ranges[] = {range};
+            cv::calcHist(&key, 1, &c, alone, hist, 1, &bins, ranges);
+            double acc = 0;
+            int v = 0;
+            while (v < 255 && (acc += hist.at<float>(v)) * 2 < count) ++v;
             fill[j][c] = v;
         }
         hasFill[j] = true;
@@ -378,15 +379,14 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
         out[j] = cv::Mat::zeros(key.size(), CV_8U);
         for (size_t o = 0; o < np; ++o) {
             if (o == j) continue;
-            const cv::Rect box = cv::boundingRect(own[j] & own[o]);
-            if (box.area() == 0) continue;
+            const cv::Mat both = own[j] & own[o] & ~ink;
+            const cv::Rect box = cv::boundingRect(both);
             for (int y = box.y; y < box.br().y; ++y)
                 for (int x = box.x; x < box.br().x; ++x) {
-                    if (!own[j].at<uchar>(y, x) || !own[o].at<uchar>(y, x) || ink.at<uchar>(y, x)) continue;
+                    if (!both.at<uchar>(y, x)) continue;
                     const cv::Vec3b v = key.at<cv::Vec3b>(y, x);
                     // No fill of its own seen anywhere: the part is behind others wherever they overlap it.
-                    const bool behind = !hasFill[j] || (hasFill[o] && d2(v, fill[o]) < d2(v, fill[j]));
-                    if (behind) out[j].at<uchar>(y, x) = 255;
+                    if (!hasFill[j] || (hasFill[o] && d2(v, fill[o]) < d2(v, fill[j]))) out[j].at<uchar>(y, x) = 255;
                 }
         }
     }
@@ -398,10 +398,11 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
 
 namespace {
 
-//! Integer shift that puts the template centre nearest to @p around.
-cv::Point shiftFor(const ColouredPolygon& t, cv::Point2d around) {
-    return {int(std::lround(around.x - t.centre.x)), int(std::lround(around.y - t.centre.y))};
+//! Integer shift that puts a template centred at @p centre nearest to @p around.
+cv::Point shiftFor(cv::Point2d centre, cv::Point2d around) {
+    return {int(std::lround(around.x - centre.x)), int(std::lround(around.y - centre.y))};
 }
+cv::Point shiftFor(const ColouredPolygon& t, cv::Point2d around) { return shiftFor(t.centre, around); }
 
 cv::Mat costMapAtShift(const cv::Mat& frame, const ColouredPolygon& t, cv::Point s0, int radius) {
     CV_Assert(frame.type() == CV_8UC3 && radius >= 0);
@@ -811,46 +812,69 @@ bool hangCentre(const SubseqData& d, const RigInfo& rig, const std::vector<std::
     return true;
 }
 
+//! A part's typical mismatch: the median of a wide cost map (most offsets miss), at least 25.
+double typicalMismatch(const cv::Mat& cost) {
+    cv::Mat sorted = cost.reshape(1, 1).clone();
+    cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+    return std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
+}
+
 int ringPx(const PretrackParams& p, double H, int level) {
     return p.ring > 0 ? std::max(1, int(std::lround(p.ring * H / double(1 << level)))) : 0;
+}
+
+//! The weighted pixels of a template, packed for leastCostNear.
+struct PackedTemplate {
+    struct Px {
+        int x, y;
+        float w2;
+        int blue, green, red;
+    };
+    std::vector<Px> px;
+    cv::Point origin;
+    cv::Size size;
+    cv::Point2d centre;
+    double norm = 1;
+};
+
+PackedTemplate pack(const ColouredPolygon& t) {
+    PackedTemplate p;
+    p.origin = t.origin;
+    p.size = t.image.size();
+    p.centre = t.centre;
+    p.norm = std::max(1.0, t.weightSum);
+    for (int y = 0; y < t.image.rows; ++y) {
+        const float* w = t.weight.ptr<float>(y);
+        const cv::Vec3b* a = t.image.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < t.image.cols; ++x)
+            if (w[x] != 0) p.px.push_back({x, y, w[x] * w[x], a[x][0], a[x][1], a[x][2]});
+    }
+    return p;
 }
 
 /** Least cost of @p t with its centre within @p r pixels (each axis) of @p centre, or @p cap if none is
 lower. Direct sums with early exit: the templates here are a few dozen pixels and the window a few
 pixels across, where matchTemplate's set-up costs more than the arithmetic, and most offsets are
 abandoned after a few pixels once one good offset is known. */
-double leastCostNear(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, int r, double cap) {
-    const cv::Point s0 = shiftFor(t, centre);
+double leastCostNear(const cv::Mat& frame, const PackedTemplate& t, cv::Point2d centre, int r, double cap) {
+    const cv::Point s0 = shiftFor(t.centre, centre);
     const cv::Mat region = regionReplicated(
-        frame, cv::Rect(t.origin.x + s0.x - r, t.origin.y + s0.y - r, t.image.cols + 2 * r, t.image.rows + 2 * r));
-    struct Px {
-        size_t at;
-        float w2;
-        int blue, green, red;
-    };
-    std::vector<Px> px;
-    px.reserve(size_t(t.image.total()));
-    for (int y = 0; y < t.image.rows; ++y) {
-        const float* w = t.weight.ptr<float>(y);
-        const cv::Vec3b* a = t.image.ptr<cv::Vec3b>(y);
-        for (int x = 0; x < t.image.cols; ++x)
-            if (w[x] != 0) px.push_back({size_t(y) * region.step + size_t(x) * 3, w[x] * w[x], a[x][0], a[x][1], a[x][2]});
-    }
-    const double norm = std::max(1.0, t.weightSum);
-    double best = cap * norm;
+        frame, cv::Rect(t.origin.x + s0.x - r, t.origin.y + s0.y - r, t.size.width + 2 * r, t.size.height + 2 * r));
+    double best = cap * t.norm;
     for (int oy = 0; oy <= 2 * r; ++oy)
         for (int ox = 0; ox <= 2 * r; ++ox) {
             const uchar* base = region.data + size_t(oy) * region.step + size_t(ox) * 3;
             double sum = 0;
-            for (size_t i = 0; i < px.size(); ++i) {
-                const uchar* q = base + px[i].at;
-                const int db = q[0] - px[i].blue, dg = q[1] - px[i].green, dr = q[2] - px[i].red;
-                sum += double(px[i].w2) * double(db * db + dg * dg + dr * dr);
+            for (size_t i = 0; i < t.px.size(); ++i) {
+                const PackedTemplate::Px& p = t.px[i];
+                const uchar* q = base + size_t(p.y) * region.step + size_t(p.x) * 3;
+                const int db = q[0] - p.blue, dg = q[1] - p.green, dr = q[2] - p.red;
+                sum += double(p.w2) * double(db * db + dg * dg + dr * dr);
                 if ((i & 15) == 15 && sum >= best) break;
             }
             best = std::min(best, sum);
         }
-    return best / norm;
+    return best / t.norm;
 }
 
 // Coarse candidates of a root scored by its children: a root has hundreds (turns x squashes x minima)
@@ -864,7 +888,7 @@ struct ChildProbe {
     std::vector<int> jointParent;  // the parent's polygon vertices at the joint
     cv::Point2d jointRel;          // the child's joint minus its vertex mean (interpolated polygon)
     std::vector<double> turns;
-    std::vector<ColouredPolygon> templ;
+    std::vector<PackedTemplate> templ;
     double scale = 25;             // typical mismatch of the child on this frame
 };
 
@@ -891,19 +915,17 @@ std::vector<ChildProbe> childProbes(const SubseqData& d, const RigInfo& rig, con
         for (int k = -K; k <= K; ++k) {
             const double b = aroundTurn + k * params.childTurnStep * CV_PI / 180.0;
             p.turns.push_back(b);
-            p.templ.push_back(affineColour(d.pyramids[size_t(keyIdx)][size_t(p.level)], keyL,
-                                           polyToLevel(posed(target, b, vertexMean(target)), p.level),
-                                           ringPx(params, H, p.level), params.edgeWeight,
-                                           d.doubt[size_t(side)][c][size_t(p.level)], params.doubtWeight));
+            const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(p.level)], keyL,
+                                                   polyToLevel(posed(target, b, vertexMean(target)), p.level),
+                                                   ringPx(params, H, p.level), params.edgeWeight,
+                                                   d.doubt[size_t(side)][c][size_t(p.level)], params.doubtWeight);
+            p.templ.push_back(pack(T));
+            if (k != 0) continue;
+            // The scale the child's costs are judged on: its median mismatch over a wide window, as for the parts themselves.
+            const int rW = std::max(2, int(std::lround(params.coarseRadius * H / double(1 << p.level))));
+            p.scale = typicalMismatch(costMapAtShift(d.pyramids[size_t(fi)][size_t(p.level)], T,
+                                                     shiftFor(T, toLevel(vertexMean(target), p.level)), rW));
         }
-        // The scale the child's costs are judged on: its median mismatch over a wide window, as for the parts themselves.
-        const ColouredPolygon& mid = p.templ[size_t(K)];
-        const int rW = std::max(2, int(std::lround(params.coarseRadius * H / double(1 << p.level))));
-        const cv::Mat cost = costMapAtShift(d.pyramids[size_t(fi)][size_t(p.level)], mid,
-                                            shiftFor(mid, toLevel(vertexMean(target), p.level)), rW);
-        cv::Mat sorted = cost.reshape(1, 1).clone();
-        cv::sort(sorted, sorted, cv::SORT_ASCENDING);
-        p.scale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
         out.push_back(std::move(p));
     }
     return out;
@@ -923,9 +945,9 @@ double childEvidence(const SubseqData& d, const std::vector<ChildProbe>& probes,
         for (size_t i = 0; i < p.turns.size(); ++i) {
             const cv::Point2d hung = joint - turnSquash(p.jointRel, p.turns[i], 1.0, CV_PI / 2);
             best = std::min(best, leastCostNear(d.pyramids[size_t(fi)][size_t(p.level)], p.templ[i], toLevel(hung, p.level),
-                                                p.radius, std::min(best, p.scale)));
+                                                p.radius, best));
         }
-        sum += std::min(1.0, best / p.scale);
+        sum += best / p.scale;
     }
     return params.childWeight * sum / double(probes.size());
 }
@@ -1032,11 +1054,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                     const cv::Point s0 = shiftFor(T, toLevel(aroundFull, level));
                     const cv::Mat cost = costMapAtShift(d.pyramids[size_t(fi)][size_t(level)], T, s0, rL);
                     const cv::Point2d first = T.centre + cv::Point2d(s0) - cv::Point2d(rL, rL);
-                    if (tr.costScale < 0) {
-                        cv::Mat sorted = cost.reshape(1, 1).clone();
-                        cv::sort(sorted, sorted, cv::SORT_ASCENDING);
-                        tr.costScale = std::max(25.0, double(sorted.at<float>(0, sorted.cols / 2)));
-                    }
+                    if (tr.costScale < 0) tr.costScale = typicalMismatch(cost);
                     const double ap = anglePenalty(a, thetaPred, params) + squashPenalty(sq.first, params);
                     cv::Mat total(cost.size(), CV_32F);
                     for (int y = 0; y < cost.rows; ++y)
@@ -1058,7 +1076,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& x, const Coarse& y) { return x.total < y.total; });
             // A part with limbs of its own is also judged by them: every coarse candidate of a limb (one per turn),
             // the best few of a root (its fan of squashes gives hundreds); the rest count as if no child fitted.
-            const std::vector<ChildProbe> probes = childProbes(d, rig, params, levels, j, fi, dir > 0 ? 0 : 1, thetaPred);
+            const std::vector<ChildProbe> probes = childProbes(d, rig, params, levels, j, fi, side, thetaPred);
             if (!probes.empty()) {
                 const size_t judged = pj >= 0 ? coarse.size() : std::min(coarse.size(), size_t(kRootChildJudged));
                 for (size_t i = 0; i < coarse.size(); ++i)

@@ -83,7 +83,6 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
                              const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0,
                              const cv::Mat& sourceDoubt = cv::Mat(), double doubtWeight = 1.0);
 
-//! One position tried by the search.
 /** @brief Where each part is covered by another on a key frame: pixels of its polygon that another
 polygon overlaps and whose colour is nearer that part's fill than its own (fill: the per-channel
 median of the pixels only the part covers, dark ink left out). A part with no such pixels of its
@@ -91,6 +90,7 @@ own is taken as covered wherever another overlaps it. One CV_8U mask (255 = cove
 the size of @p key (CV_8UC3). Robust mode weights these template pixels by doubtWeight. */
 std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
 
+//! One position tried by the search.
 struct Match {
     cv::Point2d centre;     //!< where the template's centre goes (sub-pixel)
     double cost = 0;        //!< mean squared colour difference per pixel (sum over B, G, R)
