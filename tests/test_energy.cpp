@@ -117,6 +117,14 @@ TEST(EnergyResidual, RegionIsVertexMeanMinusCentre) {
     EXPECT_NEAR(evalResidual(c.get(), sq, 1), std::sqrt(32.0) * -1.5, 1e-12);
 }
 
+TEST(EnergyResidual, ShapeIsVertexMinusItsAffineKeyImage) {
+    // u = (1, 2) under [2 0 1; 0 3 -1] lands at (3, 5); the vertex at (5, 6) is off by (2, 1).
+    std::unique_ptr<ceres::CostFunction> c(createShapeCost({1, 2}, 4));
+    EXPECT_NEAR(evalResidual(c.get(), {{5, 6}, {2, 0, 1, 0, 3, -1}}, 0), 2 * 2.0, 1e-12);
+    EXPECT_NEAR(evalResidual(c.get(), {{5, 6}, {2, 0, 1, 0, 3, -1}}, 1), 2 * 1.0, 1e-12);
+    EXPECT_NEAR(evalResidual(c.get(), {{3, 5}, {2, 0, 1, 0, 3, -1}}, 0), 0.0, 1e-12);
+}
+
 TEST(EnergyField, PaperExtensionIsEq12) {
     const cv::Mat d = pointField({20, 16}, 10, 7);
     const DistanceSampler s(d, FieldInterpolation::Paper);
@@ -203,6 +211,9 @@ TEST(EnergyGradient, AutodiffTermsMatchNumericDifferences) {
         expectGradientsMatch(vel.get(), {pt(), pt(), pt()});
         std::unique_ptr<ceres::CostFunction> region(createRegionCost(3, {20, 30}, 32));
         expectGradientsMatch(region.get(), {pt(), pt(), pt()});
+        std::unique_ptr<ceres::CostFunction> shape(createShapeCost({rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)}, 20));
+        expectGradientsMatch(shape.get(), {pt(), {rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0), pt()[0],
+                                                  rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0), pt()[1]}});
     }
 }
 

@@ -80,6 +80,58 @@ TEST(SolverAccuracy, BeatsLinearInterpolationByAWideMargin) {
     EXPECT_LT(impr.mean, paper.mean);
 }
 
+// A smooth blob that squashes along its path: its outline says nothing about where along it each
+// point sits, but every frame is an affine copy of the key drawing, which the shape term knows.
+TEST(SolverShape, ASquashingBlobKeepsItsPointsWhereItsAffineCopyPutsThem) {
+    FixtureShot s;
+    const int n = 12;
+    std::vector<std::string> names;
+    std::vector<int> ring;
+    for (int i = 0; i < n; ++i) {
+        names.push_back("p" + std::to_string(i));
+        ring.push_back(i);
+    }
+    s.shot.rig = Rig(names, {{"blob", ring}}, "blob");
+    s.shot.plates = "blob.####.png";
+    s.shot.firstFrame = 1001;
+    s.shot.lastFrame = 1009;
+    s.shot.keys = {1001, 1009};
+    s.shot.imageSize = {480, 270};
+    for (int f = 1001; f <= 1009; ++f) {
+        const double tau = (f - 1001) / 8.0, squash = 1 + 0.4 * std::sin(CV_PI * tau);
+        const cv::Point2d c(120 + 240 * tau, 135 - 40 * std::sin(CV_PI * tau));
+        const cv::Size2d axes(60 * squash, 45 / squash);
+        Positions xy;
+        for (int i = 0; i < n; ++i) {
+            const double t = 2 * CV_PI * i / n + 0.2;
+            xy.push_back(c + cv::Point2d(axes.width * std::cos(t), axes.height * std::sin(t)));
+        }
+        s.truth[f] = xy;
+        if (s.shot.isKey(f)) s.shot.keyPositions[f] = xy;
+        cv::Mat img(270, 480, CV_8UC3, cv::Scalar(235, 240, 245));
+        const cv::Point centre(cvRound(c.x * 16), cvRound(c.y * 16));
+        const cv::Size ax(cvRound(axes.width * 16), cvRound(axes.height * 16));
+        cv::ellipse(img, centre, ax, 0, 0, 360, cv::Scalar(60, 140, 220), cv::FILLED, cv::LINE_AA, 4);
+        cv::ellipse(img, centre, ax, 0, 0, 360, cv::Scalar(20, 20, 20), 2, cv::LINE_AA, 4);
+        s.plates[f] = img;
+        s.fields[f] = synthField(img);
+        if (s.shot.isKey(f)) continue;
+        PartCenter pc;
+        pc.xy = pc.pretracked = c;
+        s.centers.frames[f] = {pc};
+    }
+    s.centers.mode = "robust";
+    SolveOptions without;
+    without.shapeWeight = 0;
+    const ErrorStats off = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), without))));
+    const ErrorStats on = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), SolveOptions()))));
+    std::printf("blob: without shape term mean %.2f median %.2f max %.2f | with mean %.2f median %.2f max %.2f\n",
+                off.mean, off.median, off.max, on.mean, on.median, on.max);
+    // What is left is mostly a sub-pixel offset across the line (Canny fires on both sides of the ink).
+    EXPECT_LT(on.mean, 1.0);
+    EXPECT_LT(on.mean, 0.75 * off.mean);
+}
+
 TEST(SolverPins, PinnedPointsSitExactlyAndMoveTheirNeighbours) {
     const FixtureShot s = makeFixtureShot(smallShot());
     SolveOptions o;
@@ -95,7 +147,8 @@ TEST(SolverPins, PinnedPointsSitExactlyAndMoveTheirNeighbours) {
     // The neighbouring frames follow the pin (temporal terms), the other subsequence does not move.
     for (int f : {frame - 1, frame + 1}) {
         const cv::Point2d moved = pinned.frames.at(f).xy[point] - free.frames.at(f).xy[point];
-        EXPECT_GT(cv::norm(moved), 0.5) << "frame " << f;
+        // (0.47 px on frame 1005 with the shape term, which holds the rest of the part to its key shape)
+        EXPECT_GT(cv::norm(moved), 0.3) << "frame " << f;
         EXPECT_GT(moved.dot(xy - free.frames.at(frame).xy[point]), 0) << "frame " << f;
     }
     EXPECT_EQ(pinned.frames.at(1012).xy, free.frames.at(1012).xy);
@@ -354,6 +407,8 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
         w.improvedVelocityWeight = envOr("CCAP_IWV", w.improvedVelocityWeight);
         w.velocityLossScale = envOr("CCAP_VL", w.velocityLossScale);
         w.confidenceWeights = envOr("CCAP_CONF", w.confidenceWeights) > 0;
+        w.shapeWeight = envOr("CCAP_SW", w.shapeWeight);
+        w.shapeLossScale = envOr("CCAP_SL", w.shapeLossScale);
     }
     auto parseList = [](const char* sg, std::vector<double>& out) {
         out.clear();

@@ -106,6 +106,10 @@ int main(int argc, char** argv) {
                                                      "bilinear, bicubic")
         ->check(CLI::IsMember({"paper", "bilinear", "bicubic"}));
     app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: paper 8,9,3,4,4,32; improved 8,9,3,1,4,64)");
+    double shapeWeight = -1;
+    app.add_option("--shape-weight", shapeWeight, "Improved mode: weight of each point's distance to the affine copy "
+                                                  "of its key part (default 20; 0 for parts drawn freely)")
+        ->check(CLI::NonNegativeNumber);
     app.add_option("--max-iterations", maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
         ->check(CLI::PositiveNumber);
     app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
@@ -119,6 +123,7 @@ int main(int argc, char** argv) {
         if (samples > 0) opt.edgeSamples = samples;
         if (!interpolation.empty()) opt.interpolation = parseInterpolation(interpolation);
         if (maxIterations > 0) opt.maxIterations = maxIterations;
+        if (shapeWeight >= 0) opt.shapeWeight = opt.mode == EnergyMode::Improved ? shapeWeight : 0.0;
         opt.backend = backend == "suitesparse" ? SparseBackend::SuiteSparse : SparseBackend::EigenSparse;
         if (!weights.empty()) {
             const std::vector<double> w = parseWeights(weights);

@@ -373,6 +373,11 @@ ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, doubl
     return f;
 }
 
+ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight) {
+    return new ceres::AutoDiffCostFunction<ShapeResidual, 2, 2, 6>(
+        new ShapeResidual{std::sqrt(weight), keyNormalised.x, keyNormalised.y});
+}
+
 ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind, double weight) {
     CV_Assert(!field.empty());
     return new EdgeCost(field, samples, kind, std::sqrt(weight));

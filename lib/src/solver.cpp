@@ -63,6 +63,8 @@ Json SolveOptions::toJson() const {
         j["appearanceWeight"] = appearanceWeight;
         j["appearanceRobust"] = appearanceRobust;
         j["appearanceSamples"] = appearanceSamples;
+        j["shapeWeight"] = shapeWeight;
+        j["shapeLossScale"] = shapeLossScale;
     }
     if (subsequence >= 0) j["subsequence"] = subsequence;
     return j;
@@ -81,6 +83,7 @@ SolveOptions paperOptions() {
     o.localCurvature = false;
     o.sequentialStart = false;
     o.appearanceWeight = 0;
+    o.shapeWeight = 0;
     return o;
 }
 
@@ -129,6 +132,12 @@ struct AppearanceRefs {
     double weight = 0, robust = 0;
 };
 
+//! Shape references of one stage: which keys' polygons a frame's parts are affine copies of.
+struct ShapeRefs {
+    double weight = 0, loss = 0;  // per vertex; Huber scale in px (0: none)
+    bool first = true, last = true;
+};
+
 //! What one Ceres problem holds (one stage).
 struct TermConfig {
     bool temporal = true, edge = true, region = true;
@@ -140,12 +149,50 @@ struct TermConfig {
     bool confidence = false;
     bool localCurvature = false;
     AppearanceRefs appearance;
+    ShapeRefs shape;
 };
 
 struct BuiltProblem {
     std::unique_ptr<ceres::Problem> problem;
     std::vector<ceres::ResidualBlockId> ids[kNumTerms];
+    std::vector<std::unique_ptr<double[]>> affine;  // the shape term's nuisance 2x3 maps (stable addresses)
 };
+
+//! A key polygon in normalised coordinates: centred on its vertex mean, divided by its RMS radius
+//! (keeps the shape term's affine parameters of comparable scale).
+std::vector<cv::Point2d> normalisedShape(const Positions& key, const std::vector<int>& points) {
+    cv::Point2d mean(0, 0);
+    for (int p : points) mean += key[static_cast<size_t>(p)];
+    mean *= 1.0 / static_cast<double>(points.size());
+    double r2 = 0;
+    for (int p : points) {
+        const cv::Point2d d = key[static_cast<size_t>(p)] - mean;
+        r2 += d.dot(d);
+    }
+    const double radius = std::max(1e-6, std::sqrt(r2 / static_cast<double>(points.size())));
+    std::vector<cv::Point2d> out;
+    for (int p : points) out.push_back((key[static_cast<size_t>(p)] - mean) / radius);
+    return out;
+}
+
+//! Least-squares 2x3 affine map from @p from to @p to (row-major a0..a5), the shape term's start.
+void fitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to, double* a) {
+    cv::Mat A(static_cast<int>(from.size()), 3, CV_64F), bx(A.rows, 1, CV_64F), by(A.rows, 1, CV_64F);
+    for (int i = 0; i < A.rows; ++i) {
+        A.at<double>(i, 0) = from[static_cast<size_t>(i)].x;
+        A.at<double>(i, 1) = from[static_cast<size_t>(i)].y;
+        A.at<double>(i, 2) = 1;
+        bx.at<double>(i) = to[static_cast<size_t>(i)].x;
+        by.at<double>(i) = to[static_cast<size_t>(i)].y;
+    }
+    cv::Mat sx, sy;
+    cv::solve(A, bx, sx, cv::DECOMP_SVD);
+    cv::solve(A, by, sy, cv::DECOMP_SVD);
+    for (int k = 0; k < 3; ++k) {
+        a[k] = sx.at<double>(k);
+        a[3 + k] = sy.at<double>(k);
+    }
+}
 
 BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
                           const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg, Window win) {
@@ -230,6 +277,34 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     bp.ids[kRegion].push_back(pr.AddResidualBlock(
                         createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
                 }
+        }
+        const ShapeRefs& sh = cfg.shape;
+        if (sh.weight > 0) {
+            // Every part of the frame as an affine copy of each key's polygon (weighted by closeness
+            // in time); the maps are nuisance variables started at the least-squares fit.
+            const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
+            const bool both = sh.first && sh.last;
+            const std::pair<int, double> refs[2] = {{sub.firstKey, sh.first ? (both ? 1 - s : 1.0) : 0.0},
+                                                    {sub.lastKey, sh.last ? (both ? s : 1.0) : 0.0}};
+            for (const auto& [key, share] : refs) {
+                if (share <= 0) continue;
+                const Positions& keyXY = shot.keyPositions.at(key);
+                for (const Part& part : rig.parts()) {
+                    if (part.points.size() < 4) continue;  // three points are always an affine copy
+                    const std::vector<cv::Point2d> u = normalisedShape(keyXY, part.points);
+                    std::vector<cv::Point2d> now;
+                    for (int p : part.points) now.push_back(blocks.xy(f, p));
+                    bp.affine.emplace_back(new double[6]);
+                    double* a = bp.affine.back().get();
+                    fitAffine(u, now, a);
+                    pr.AddParameterBlock(a, 6);
+                    const double weight = sh.weight * share;
+                    for (size_t i = 0; i < part.points.size(); ++i) {
+                        ceres::LossFunction* loss = sh.loss > 0 ? new ceres::HuberLoss(std::sqrt(weight) * sh.loss) : nullptr;
+                        pr.AddResidualBlock(createShapeCost(u[i], weight), loss, blocks.at(f, part.points[i]), a);
+                    }
+                }
+            }
         }
         const AppearanceRefs& ap = cfg.appearance;
         if (ap.images && ap.weight > 0) {
@@ -427,6 +502,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         base.localCurvature = o.localCurvature;
         base.weights.velocity = o.improvedVelocityWeight;
         base.weights.region = o.improvedRegionWeight;
+        base.shape.weight = o.shapeWeight;
+        base.shape.loss = o.shapeLossScale * scale;
 
         // Appearance samples of every part on both keys (colours re-read per blur level).
         std::vector<AppearanceSamples> keySamples[2];
@@ -487,6 +564,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
                         cfg.fields = &data.fields(sigma * scale, o.interpolation);
                         cfg.appearance = refsFor(sigma * scale, dir == 0, dir == 1);
                         if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
+                        cfg.shape.first = dir == 0;
+                        cfg.shape.last = dir == 1;
                         BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg, Window{lo, hi, f, f});
                         SolveOptions so = o;
                         so.maxIterations = std::min(o.maxIterations, o.sequentialMaxIterations);

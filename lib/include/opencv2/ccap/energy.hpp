@@ -151,6 +151,22 @@ struct RegionResidual {
     }
 };
 
+/** @brief ccap's shape term (not in the paper): a vertex minus the affine image of the same vertex on
+a key frame, u = (x, y) in that key polygon's normalised coordinates (centred on its vertex mean,
+divided by its RMS radius). Blocks: the vertex (2), the part's 2x3 affine map of this frame
+[a0 a1 a2; a3 a4 a5] (6). Two residuals. A cel part moves nearly as an affine copy of its key drawing
+(turn, squash, stretch); this pins a vertex's place ALONG the contour, which the edge term cannot. */
+struct ShapeResidual {
+    double scale = 1;
+    double ux = 0, uy = 0;
+    template <typename T>
+    bool operator()(const T* c, const T* a, T* r) const {
+        r[0] = T(scale) * (c[0] - (a[0] * T(ux) + a[1] * T(uy) + a[2]));
+        r[1] = T(scale) * (c[1] - (a[3] * T(ux) + a[4] * T(uy) + a[5]));
+        return true;
+    }
+};
+
 //! How the distance field D_i is read between pixel centres.
 enum class FieldInterpolation {
     Paper,     //!< the paper's continuous extension, Eqs. 11 and 12 (piecewise linear, slopes +-1)
@@ -244,6 +260,8 @@ ceres::CostFunction* createLocalCurvatureCost(double weight);
 ceres::CostFunction* createAreaCost(int numVertices, double weight);
 ceres::CostFunction* createVelocityCost(double weight);
 ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight);
+//! ShapeResidual of the key vertex at normalised coordinates @p keyNormalised.
+ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight);
 /** @brief Edge term of one segment (Eqs. 7, 8) with analytic derivatives: the field lookup has no
 closed form autodiff could see through. Blocks: a, b (2 each). Residuals: 1 (SegmentSum) or t. */
 ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind,

@@ -91,7 +91,7 @@ struct SolveOptions {
     // Improved mode only (ignored in paper mode). Lengths are in pixels at 540 image lines and scale
     // with the plate height.
     bool centreStart = true;         //!< stage 0: temporal + region terms only, to follow the centres
-    std::vector<double> blurSigmas = {4.0, 2.0};  //!< space-time stages, coarse to fine (0: the field itself)
+    std::vector<double> blurSigmas = {4.0, 1.0};  //!< space-time stages, coarse to fine (0: the field itself)
     double edgeLossScale = 4.0;      //!< Huber scale on each edge sample (px); 0: no robust loss
     double regionLossScale = 8.0;    //!< Cauchy scale on the centre offset (px); 0: none
     bool confidenceWeights = true;   //!< multiply the region weight by each centre's confidence (edited: 1)
@@ -105,6 +105,8 @@ struct SolveOptions {
     double appearanceWeight = 1000.0;  //!< appearance term (key-frame colours warped by each part's affine map); 0: off
     double appearanceRobust = 0.15;  //!< a of a*tanh(r/a) per colour channel (0..1 units)
     int appearanceSamples = 60;      //!< pixels per part and key
+    double shapeWeight = 20.0;       //!< per vertex: distance to the best affine copy of its key polygon; 0: off
+    double shapeLossScale = 2.0;     //!< Huber scale of the shape term (px); 0: none
 
     int subsequence = -1;            //!< solve only this subsequence index (-1: all)
 
