@@ -129,6 +129,16 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
         EXPECT_FALSE(fileExists(out));
         EXPECT_FALSE(fileExists(dir / "ov"));
     }
+    // Bad option values name the option.
+    for (const std::vector<std::string>& extra : {std::vector<std::string>{"--blur-sigmas", "4,x"},
+                                                 std::vector<std::string>{"--blur-sigmas", "4,-1"},
+                                                 std::vector<std::string>{"--weights", "1,2,3"}}) {
+        ToolRun r = runTool("ccap-solve", plus(d.args(out), extra));
+        EXPECT_EQ(r.status, 2) << r.err;
+        EXPECT_NE(r.err.find(extra[0]), std::string::npos) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+        EXPECT_FALSE(fileExists(out));
+    }
     // A missing distance field names the file.
     std::remove(distanceFieldPath(d.fields, 1006).c_str());
     ToolRun r = runTool("ccap-solve", d.args(out));

@@ -58,7 +58,8 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
     return canvas;
 }
 
-std::vector<double> parseWeights(const std::string& s) {
+//! Comma-separated non-negative numbers of option @p flag (e.g. "--weights").
+std::vector<double> parseNumbers(const std::string& s, const std::string& flag) {
     std::vector<double> w;
     std::stringstream ss(s);
     std::string item;
@@ -68,10 +69,15 @@ std::vector<double> parseWeights(const std::string& s) {
             w.push_back(std::stod(item, &used));
             if (used != item.size()) throw std::invalid_argument(item);
         } catch (const std::exception&) {
-            throw InputError("option", "--weights", "'" + item + "' is not a number");
+            throw InputError("option", flag, "'" + item + "' is not a number");
         }
-        require(w.back() >= 0, "option", "--weights", "weights must not be negative");
+        require(w.back() >= 0, "option", flag, "values must not be negative");
     }
+    return w;
+}
+
+std::vector<double> parseWeights(const std::string& s) {
+    const std::vector<double> w = parseNumbers(s, "--weights");
     require(w.size() == 6, "option", "--weights", "needs 6 comma-separated weights wL,wC,wA,wV,wE,wR");
     return w;
 }
@@ -106,6 +112,9 @@ int main(int argc, char** argv) {
                                                      "bilinear, bicubic")
         ->check(CLI::IsMember({"paper", "bilinear", "bicubic"}));
     app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: paper 8,9,3,4,4,32; improved 8,9,3,1,4,64)");
+    std::string blurSigmas;
+    app.add_option("--blur-sigmas", blurSigmas, "Improved mode: blur (px at 540 lines) of the distance fields in the "
+                                                "space-time stages, coarse to fine (default 4,1; 0: unblurred)");
     double shapeWeight = -1;
     app.add_option("--shape-weight", shapeWeight, "Improved mode: weight of each point's distance to the affine copy "
                                                   "of its key part (default 20; 0 for parts drawn freely)")
@@ -123,6 +132,10 @@ int main(int argc, char** argv) {
         if (samples > 0) opt.edgeSamples = samples;
         if (!interpolation.empty()) opt.interpolation = parseInterpolation(interpolation);
         if (maxIterations > 0) opt.maxIterations = maxIterations;
+        if (!blurSigmas.empty() && opt.mode == EnergyMode::Improved) {
+            opt.blurSigmas = parseNumbers(blurSigmas, "--blur-sigmas");
+            require(!opt.blurSigmas.empty(), "option", "--blur-sigmas", "needs at least one value");
+        }
         if (shapeWeight >= 0) opt.shapeWeight = opt.mode == EnergyMode::Improved ? shapeWeight : 0.0;
         opt.backend = backend == "suitesparse" ? SparseBackend::SuiteSparse : SparseBackend::EigenSparse;
         if (!weights.empty()) {
