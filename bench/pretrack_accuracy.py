@@ -8,7 +8,7 @@ kind: within 5 px, within 2 px, flagged share, misses (> 5 px) flagged.
 
   python3 bench/pretrack_accuracy.py [--tools build/tools] [--work /tmp/ccap-pretrack-acc]
                                      [--mode robust|paper] [--kinds easy,fast] [--seeds 1,2] [-j 2]
-                                     [--details] [--flag-below 0.7]
+                                     [--details] [--flag-below 0.7] [--set child_weight=0.3 ...]
 
 Shots are generated once into --work and reused; the centres are recomputed on every run.
 """
@@ -45,6 +45,8 @@ def measure(args, kind, seed):
     out = os.path.join(d, "centers.%s.json" % args.tag)
     cmd = [os.path.join(args.tools, "ccap-pretrack"), "-q", "-j", str(args.jobs), os.path.join(d, "shot.json"), "-o", out,
            "--fields", os.path.join(d, "fields"), "--prefilter", "none", "--overwrite-edits", "--mode", args.mode]
+    for kv in args.set:
+        cmd += ["--set", kv]
     if args.overlay:
         cmd += ["--overlay", os.path.join(d, "overlay." + args.tag)]
     t0 = time.time()
@@ -97,6 +99,8 @@ def main():
     ap.add_argument("--overlay", action="store_true", help="also write ccap-pretrack overlays (DIR/overlay.TAG)")
     ap.add_argument("--details", action="store_true", help="list every miss (kind, seed, frame, part, error, confidence)")
     ap.add_argument("--json", help="write all per-centre rows here")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="passed to ccap-pretrack --set (a search parameter by its CENTERS.json name); repeatable")
     args = ap.parse_args()
     args.tag = args.tag or args.mode
     os.makedirs(args.work, exist_ok=True)

@@ -260,6 +260,27 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
     EXPECT_TRUE(isEdited(readCentersFile(dir / "again.json", shot).frames.at(5)[1]));
 }
 
+TEST(Pretrack, ParametersSetByNameAreTheOnesCentersJsonRecords) {
+    PretrackParams p;
+    const Json before = p.toJson();
+    // Every recorded robust-mode parameter can be set by its name and reads back as set.
+    for (const auto& [name, value] : before.items()) {
+        if (name == "mode") continue;
+        if (value.is_boolean()) {
+            p.set(name, value.get<bool>() ? "false" : "true");
+            EXPECT_EQ(p.toJson()[name], !value.get<bool>()) << name;
+        } else {
+            const double v = value.get<double>() <= 0 ? 3 : value.get<double>() * 2;
+            p.set(name, std::to_string(v));
+            EXPECT_DOUBLE_EQ(p.toJson()[name].get<double>(), v) << name;
+        }
+    }
+    EXPECT_EQ(before.size(), p.toJson().size());
+    EXPECT_THROW(p.set("child_weight", "0.3x"), InputError);
+    EXPECT_THROW(p.set("no_such", "1"), InputError);
+    EXPECT_THROW(p.set("window", "2.5"), InputError);
+}
+
 TEST(Pretrack, CentersFileRefusesBadInput) {
     ccap_test::ScratchDir dir("pretrack_centers_bad");
     const ArcShot arc;

@@ -126,6 +126,9 @@ TEST(ToolPretrack, BadInputExitsTwoAndWritesNothing) {
     // Usage: --fields missing.
     check({shotPath, "-o", dir / "out.json"}, "--fields");
     check({shotPath, "-o", dir / "out.json", "--fields", dir / "fields", "--mode", "fastest"}, "--mode");
+    // Parameters set by name: unknown names and bad values are refused, naming the option.
+    for (const char* bad : {"nope=1", "child_weight=abc", "child_weight=-1", "candidates=0", "rigid_interpolation=2", "child_weight"})
+        check({shotPath, "-o", dir / "out.json", "--fields", dir / "fields", "--set", bad}, "--set");
     // A SHOT.json of a newer version.
     Json newer = shot;
     newer["version"] = 99;

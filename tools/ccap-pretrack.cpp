@@ -107,9 +107,17 @@ int main(int argc, char** argv) {
     app.add_option("--canny-high", ep.cannyHigh, "Canny high threshold")->capture_default_str();
     app.add_flag("--edges", writeEdges, "Also write the edge maps edges.FRAME.png into the fields folder");
     app.add_flag("--overwrite-edits", overwriteEdits, "Replace centres a person edited in an existing CENTERS.json");
+    std::vector<std::string> settings;
+    app.add_option("--set", settings, "NAME=VALUE: set a search parameter by its CENTERS.json name (e.g. "
+                                      "child_weight=0.3; repeatable; docs/pretrack.md lists them)");
 
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         pp.mode = parseSearchMode(mode);
+        for (const std::string& kv : settings) {
+            const size_t eq = kv.find('=');
+            require(eq != std::string::npos && eq > 0, "option", "--set", "'" + kv + "' is not NAME=VALUE");
+            pp.set(kv.substr(0, eq), kv.substr(eq + 1));
+        }
         ep.prefilter = parsePrefilter(prefilter);
         const Shot shot = readShotFile(shotPath);
         PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);

@@ -501,41 +501,115 @@ int PretrackParams::windowFor(cv::Size imageSize) const {
     return std::max(8, int(std::lround(100.0 * imageSize.height / 480.0)));
 }
 
+namespace {
+
+//! The robust-mode parameters by their CENTERS.json names: one table for writing them (toJson) and
+//! for setting them by name (ccap-pretrack --set), so the two cannot drift apart.
+struct ParamField {
+    const char* name;
+    double PretrackParams::*real = nullptr;
+    int PretrackParams::*integer = nullptr;
+    bool PretrackParams::*flag = nullptr;
+};
+const std::vector<ParamField>& robustFields() {
+    using P = PretrackParams;
+    static const std::vector<ParamField> fields = {
+        {"pyramid_levels", nullptr, &P::pyramidLevels},
+        {"coarse_radius", &P::coarseRadius},
+        {"prior_sigma", &P::priorSigma},
+        {"prior_weight", &P::priorWeight},
+        {"candidates", nullptr, &P::candidates},
+        {"angle_step", &P::angleStep},
+        {"angle_range", &P::angleRange},
+        {"root_angle_range", &P::rootAngleRange},
+        {"angle_sigma", &P::angleSigma},
+        {"angle_weight", &P::angleWeight},
+        {"rigid_interpolation", nullptr, nullptr, &P::rigidInterpolation},
+        {"squash_range", &P::squashRange},
+        {"squash_step", &P::squashStep},
+        {"squash_sigma", &P::squashSigma},
+        {"squash_weight", &P::squashWeight},
+        {"joint_slack", &P::jointSlack},
+        {"joint_sigma", &P::jointSigma},
+        {"joint_weight", &P::jointWeight},
+        {"acceleration_sigma", &P::accelerationSigma},
+        {"acceleration_weight", &P::accelerationWeight},
+        {"agree_tolerance", &P::agreeTolerance},
+        {"parent_doubt", &P::parentDoubt},
+        {"doubt_weight", &P::doubtWeight},
+        {"truncate", &P::truncate},
+        {"child_weight", &P::childWeight},
+        {"child_turn_range", &P::childTurnRange},
+        {"child_turn_step", &P::childTurnStep},
+        {"ring", &P::ring},
+        {"edge_weight", &P::edgeWeight},
+        {"limb_free_search", nullptr, nullptr, &P::limbFreeSearch},
+    };
+    return fields;
+}
+
+}  // namespace
+
 Json PretrackParams::toJson() const {
     Json j;
     j["mode"] = searchModeName(mode);
     j["window"] = window;
-    if (mode == SearchMode::Robust) {
-        j["pyramid_levels"] = pyramidLevels;
-        j["coarse_radius"] = coarseRadius;
-        j["prior_sigma"] = priorSigma;
-        j["prior_weight"] = priorWeight;
-        j["candidates"] = candidates;
-        j["angle_step"] = angleStep;
-        j["angle_range"] = angleRange;
-        j["root_angle_range"] = rootAngleRange;
-        j["angle_sigma"] = angleSigma;
-        j["angle_weight"] = angleWeight;
-        j["rigid_interpolation"] = rigidInterpolation;
-        j["squash_range"] = squashRange;
-        j["squash_step"] = squashStep;
-        j["squash_sigma"] = squashSigma;
-        j["squash_weight"] = squashWeight;
-        j["joint_slack"] = jointSlack;
-        j["joint_sigma"] = jointSigma;
-        j["joint_weight"] = jointWeight;
-        j["acceleration_sigma"] = accelerationSigma;
-        j["acceleration_weight"] = accelerationWeight;
-        j["agree_tolerance"] = agreeTolerance;
-        j["parent_doubt"] = parentDoubt;
-        j["doubt_weight"] = doubtWeight;
-        j["truncate"] = truncate;
-        j["child_weight"] = childWeight;
-        j["child_turn_range"] = childTurnRange;
-        j["child_turn_step"] = childTurnStep;
-    }
+    if (mode == SearchMode::Robust)
+        for (const ParamField& f : robustFields()) {
+            if (f.real) j[f.name] = this->*f.real;
+            if (f.integer) j[f.name] = this->*f.integer;
+            if (f.flag) j[f.name] = this->*f.flag;
+        }
     j["flag_below"] = flagThreshold();
     return j;
+}
+
+void PretrackParams::set(const std::string& name, const std::string& value) {
+    const std::string what = name + "=" + value;
+    auto number = [&]() {
+        size_t used = 0;
+        double v = 0;
+        try {
+            v = std::stod(value, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used == 0 || used != value.size() || !std::isfinite(v))
+            throw InputError("option", "--set", "'" + what + "': the value is not a number");
+        return v;
+    };
+    if (name == "window" || name == "flag_below") {
+        const double v = number();
+        if (name == "window") {
+            if (v < 0 || v != std::floor(v)) throw InputError("option", "--set", "'" + what + "': needs a whole number >= 0");
+            window = int(v);
+        } else {
+            flagBelow = v;
+        }
+        return;
+    }
+    for (const ParamField& f : robustFields()) {
+        if (name != f.name) continue;
+        if (f.flag) {
+            if (value == "true" || value == "1") this->*f.flag = true;
+            else if (value == "false" || value == "0") this->*f.flag = false;
+            else throw InputError("option", "--set", "'" + what + "': needs true or false");
+        } else if (f.integer) {
+            const double v = number();
+            const double lowest = name == "candidates" ? 1 : -1;
+            if (v != std::floor(v) || v < lowest)
+                throw InputError("option", "--set", "'" + what + "': needs a whole number >= " + std::to_string(int(lowest)));
+            this->*f.integer = int(v);
+        } else {
+            const double v = number();
+            if (v < 0) throw InputError("option", "--set", "'" + what + "': must not be negative");
+            this->*f.real = v;
+        }
+        return;
+    }
+    std::string known = "window, flag_below";
+    for (const ParamField& f : robustFields()) known += std::string(", ") + f.name;
+    throw InputError("option", "--set", "unknown parameter '" + name + "' (" + known + ")");
 }
 
 void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& parent) {

@@ -166,7 +166,11 @@ struct PretrackParams {
 
     //! Window side in pixels for plates of this size.
     int windowFor(cv::Size imageSize) const;
+    //! The parameters as CENTERS.json records them ("parameters"); robust-mode ones only in that mode.
     Json toJson() const;
+    /** @brief Sets one parameter by its CENTERS.json name (e.g. "child_weight", "0.3"; booleans take
+    true/false). InputError(file "option", field "--set") for an unknown name or a bad value. */
+    void set(const std::string& name, const std::string& value);
 };
 
 //! A frame source: the working image (CV_8UC3) of a frame. Must be safe to call from threads.
