@@ -156,7 +156,7 @@ struct PretrackParams {
     /** Weight of the children's evidence: a part with limbs hanging from it is scored also by how well
     its best-matching child fits when hung from its joint (a sleeve that looks like the torso has a
     hand that does not). 0: off. */
-    double childWeight = 0.25;
+    double childWeight = 0.8;
     double childTurnRange = 96.0;   //!< degrees: a child is tried this far either side of its parent's turn
     double childTurnStep = 12.0;    //!< degrees between those turns
     double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in robust
