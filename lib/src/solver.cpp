@@ -175,25 +175,6 @@ std::vector<cv::Point2d> normalisedShape(const Positions& key, const std::vector
     return out;
 }
 
-//! Least-squares 2x3 affine map from @p from to @p to (row-major a0..a5), the shape term's start.
-void fitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to, double* a) {
-    cv::Mat A(static_cast<int>(from.size()), 3, CV_64F), bx(A.rows, 1, CV_64F), by(A.rows, 1, CV_64F);
-    for (int i = 0; i < A.rows; ++i) {
-        A.at<double>(i, 0) = from[static_cast<size_t>(i)].x;
-        A.at<double>(i, 1) = from[static_cast<size_t>(i)].y;
-        A.at<double>(i, 2) = 1;
-        bx.at<double>(i) = to[static_cast<size_t>(i)].x;
-        by.at<double>(i) = to[static_cast<size_t>(i)].y;
-    }
-    cv::Mat sx, sy;
-    cv::solve(A, bx, sx, cv::DECOMP_SVD);
-    cv::solve(A, by, sy, cv::DECOMP_SVD);
-    for (int k = 0; k < 3; ++k) {
-        a[k] = sx.at<double>(k);
-        a[3 + k] = sy.at<double>(k);
-    }
-}
-
 BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
                           const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg, Window win) {
     const Rig& rig = shot.rig;
@@ -296,7 +277,8 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     for (int p : part.points) now.push_back(blocks.xy(f, p));
                     bp.affine.emplace_back(new double[6]);
                     double* a = bp.affine.back().get();
-                    fitAffine(u, now, a);
+                    const cv::Matx23d start = fitAffine(u, now);  // Algorithm 1's least-squares map
+                    std::copy(start.val, start.val + 6, a);
                     pr.AddParameterBlock(a, 6);
                     const double weight = sh.weight * share;
                     for (size_t i = 0; i < part.points.size(); ++i) {
