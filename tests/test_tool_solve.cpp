@@ -137,6 +137,7 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
         EXPECT_EQ(r.status, 2) << r.err;
         EXPECT_NE(r.err.find(extra[0]), std::string::npos) << r.err;
         EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+        EXPECT_LT(r.err.size(), 120u) << r.err;  // says what is wrong, not DBL_MAX in full
         EXPECT_FALSE(fileExists(out));
     }
     // A missing distance field names the file.

@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
                    "id = part name); repeat per key frame. RIG.json then needs only plates, frames and keys")
         ->type_name("FRAME=SVG");
     app.add_option("--merge-tolerance", mergeTolerance, "SVG import: vertices of different parts closer than this (px) are one point")
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--write-rig", writeRig, "SVG import: also write the merged labels as a RIG.json");
 
     return ccap_tool::runTool(app, common, argc, argv, [&]() {

@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
                                    "reconciliation) or paper (one window around the interpolated centre)")
         ->check(CLI::IsMember({"robust", "paper"}));
     app.add_option("--window", pp.window, "Search window side in px (0: paper's 100 px scaled with plate height / 480)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--prefilter", prefilter, "Noise filter before Canny: meanshift (paper), meanshift-pyramid, bilateral, none")
         ->check(CLI::IsMember({"meanshift", "meanshift-pyramid", "bilateral", "none"}))
         ->capture_default_str();

@@ -43,19 +43,19 @@ int main(int argc, char** argv) {
                    "Part outlines (and mattes, SVG) on the ink's centre, its outer edge (matte includes the ink) or inner edge")
         ->capture_default_str();
     app.add_option("--line-width", params.lineWidth, "Ink line width in px (0: 3 px per 540 lines)")->capture_default_str()
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--band", params.bandPx, "Band half-width around the chord: this many px ...")->capture_default_str()
-        ->check(CLI::PositiveNumber);
+        ->check(ccap_tool::positiveNumber());
     app.add_option("--band-rel", params.bandRel, "... plus this share of the segment length")->capture_default_str()
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--band-max", params.bandMaxPx, "... at most this many px")
         ->capture_default_str()
-        ->check(CLI::PositiveNumber);
+        ->check(ccap_tool::positiveNumber());
     app.add_option("--max-deviation", params.maxDeviation,
                    "Fall back to the chord beyond this share of the band half-width from it")->capture_default_str()
-        ->check(CLI::PositiveNumber);
+        ->check(ccap_tool::positiveNumber());
     app.add_option("--min-contrast", params.minContrast, "Darkness of an ink line against its surround (0..1)")->capture_default_str()
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--min-support", params.minSupport, "Share of a path on an ink line below which it falls back")->capture_default_str()
         ->check(CLI::Range(0.0, 1.0));
     app.add_flag("--no-subpixel", noSubpixel, "Keep pixel-centre paths (no refinement across the line)");

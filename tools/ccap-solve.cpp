@@ -58,30 +58,6 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
     return canvas;
 }
 
-//! Comma-separated non-negative numbers of option @p flag (e.g. "--weights").
-std::vector<double> parseNumbers(const std::string& s, const std::string& flag) {
-    std::vector<double> w;
-    std::stringstream ss(s);
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-        try {
-            size_t used = 0;
-            w.push_back(std::stod(item, &used));
-            if (used != item.size()) throw std::invalid_argument(item);
-        } catch (const std::exception&) {
-            throw InputError("option", flag, "'" + item + "' is not a number");
-        }
-        require(w.back() >= 0, "option", flag, "values must not be negative");
-    }
-    return w;
-}
-
-std::vector<double> parseWeights(const std::string& s) {
-    const std::vector<double> w = parseNumbers(s, "--weights");
-    require(w.size() == 6, "option", "--weights", "needs 6 comma-separated weights wL,wC,wA,wV,wE,wR");
-    return w;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -90,7 +66,8 @@ int main(int argc, char** argv) {
                  "ccap-solve");
     ccap_tool::CommonOptions common;
     std::string shotPath, centersPath, fieldsDir, outPath, pinsPath, initPath, overlayDir;
-    std::string energy = "improved", interpolation, weights, backend = "eigen";
+    std::string energy = "improved", interpolation, backend = "eigen";
+    std::vector<double> weights;
     bool noTiming = false;
     SolveOptions opt;
     int samples = -1, maxIterations = -1;
@@ -105,22 +82,27 @@ int main(int argc, char** argv) {
                                        "robust solve (docs/solve.md)")
         ->check(CLI::IsMember({"paper", "improved"}));
     app.add_option("--subsequence", opt.subsequence, "Solve only this subsequence index (0-based)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--samples", samples, "t: points sampled per segment in the edge term (Eq. 7; default 5)")
         ->check(CLI::Range(2, 100));
     app.add_option("--interpolation", interpolation, "Distance field between pixels: paper (Eq. 12, default), "
                                                      "bilinear, bicubic")
         ->check(CLI::IsMember({"paper", "bilinear", "bicubic"}));
-    app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: paper 8,9,3,4,4,32; improved 8,9,3,1,4,64)");
-    std::string blurSigmas;
+    app.add_option("--weights", weights, "wL,wC,wA,wV,wE,wR (default: paper 8,9,3,4,4,32; improved 8,9,3,1,4,64)")
+        ->delimiter(',')
+        ->expected(6)
+        ->check(ccap_tool::nonNegativeNumber());
+    std::vector<double> blurSigmas;
     app.add_option("--blur-sigmas", blurSigmas, "Improved mode: blur (px at 540 lines) of the distance fields in the "
-                                                "space-time stages, coarse to fine (default 4,1; 0: unblurred)");
+                                                "space-time stages, coarse to fine (default 4,1; 0: unblurred)")
+        ->delimiter(',')
+        ->check(ccap_tool::nonNegativeNumber());
     double shapeWeight = -1;
     app.add_option("--shape-weight", shapeWeight, "Improved mode: weight of each point's distance to the affine copy "
                                                   "of its key part (default 20; 0 for parts drawn freely)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--max-iterations", maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
-        ->check(CLI::PositiveNumber);
+        ->check(ccap_tool::positiveNumber());
     app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
         ->check(CLI::IsMember({"eigen", "suitesparse"}));
     app.add_flag("--no-timing", noTiming, "Do not write the timing sidecar SOLVED.timing.json");
@@ -132,14 +114,11 @@ int main(int argc, char** argv) {
         if (samples > 0) opt.edgeSamples = samples;
         if (!interpolation.empty()) opt.interpolation = parseInterpolation(interpolation);
         if (maxIterations > 0) opt.maxIterations = maxIterations;
-        if (!blurSigmas.empty() && opt.mode == EnergyMode::Improved) {
-            opt.blurSigmas = parseNumbers(blurSigmas, "--blur-sigmas");
-            require(!opt.blurSigmas.empty(), "option", "--blur-sigmas", "needs at least one value");
-        }
+        if (!blurSigmas.empty() && opt.mode == EnergyMode::Improved) opt.blurSigmas = blurSigmas;
         if (shapeWeight >= 0) opt.shapeWeight = opt.mode == EnergyMode::Improved ? shapeWeight : 0.0;
         opt.backend = backend == "suitesparse" ? SparseBackend::SuiteSparse : SparseBackend::EigenSparse;
         if (!weights.empty()) {
-            const std::vector<double> w = parseWeights(weights);
+            const std::vector<double>& w = weights;
             opt.weights = {w[0], w[1], w[2], w[3], w[4], w[5]};
             opt.improvedVelocityWeight = w[3];  // explicit weights hold in both modes
             opt.improvedRegionWeight = w[5];

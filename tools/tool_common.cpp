@@ -1,5 +1,6 @@
 #include "tool_common.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -13,12 +14,34 @@ namespace {
 std::string g_toolName = "ccap";
 }
 
+namespace {
+CLI::Validator numberAbove(double lowest, bool orEqual, const std::string& name, const std::string& needs) {
+    return CLI::Validator(
+        [=](std::string& in) -> std::string {
+            size_t used = 0;
+            double v = 0;
+            try {
+                v = std::stod(in, &used);
+            } catch (const std::exception&) {
+                used = 0;
+            }
+            if (used == 0 || used != in.size() || !std::isfinite(v)) return "'" + in + "' is not a number";
+            if (orEqual ? v < lowest : v <= lowest) return "'" + in + "' must be " + needs;
+            return std::string();
+        },
+        name);
+}
+}  // namespace
+
+CLI::Validator nonNegativeNumber() { return numberAbove(0, true, "NONNEGATIVE", "0 or more"); }
+CLI::Validator positiveNumber() { return numberAbove(0, false, "POSITIVE", "more than 0"); }
+
 int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const std::function<int()>& body) {
     g_toolName = app.get_name();
     app.set_version_flag("--version", std::string(app.get_name()) + " " + CCAP_VERSION);
     app.add_flag("-q,--quiet", common.quiet, "No progress or summary on stderr");
     app.add_option("-j,--threads", common.threads, "Worker threads (0: all cores); results are identical for any value")
-        ->check(CLI::NonNegativeNumber);
+        ->check(nonNegativeNumber());
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

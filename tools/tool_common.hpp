@@ -24,6 +24,12 @@ struct CommonOptions {
 and maps failures to exit statuses (usage and InputError: 2 with one line on stderr; anything else: 1). */
 int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const std::function<int()>& body);
 
+/** @brief Option checks for numbers >= 0 and > 0. CLI11's NonNegativeNumber and PositiveNumber are
+Ranges whose error message spells out DBL_MAX (300 digits) as the upper bound; these say in a few
+words what is wrong with the value. */
+CLI::Validator nonNegativeNumber();
+CLI::Validator positiveNumber();
+
 //! Prints "NAME: message" on stderr unless quiet.
 void info(const CommonOptions& common, const std::string& message);
 

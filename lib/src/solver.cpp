@@ -270,8 +270,11 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
             for (const auto& [key, share] : refs) {
                 if (share <= 0) continue;
                 const Positions& keyXY = shot.keyPositions.at(key);
+                const double weight = sh.weight * share;
+                ceres::LossFunction* loss = nullptr;  // one per key and frame, shared (the problem owns it)
                 for (const Part& part : rig.parts()) {
                     if (part.points.size() < 4) continue;  // three points are always an affine copy
+                    if (!loss && sh.loss > 0) loss = new ceres::HuberLoss(std::sqrt(weight) * sh.loss);
                     const std::vector<cv::Point2d> u = normalisedShape(keyXY, part.points);
                     std::vector<cv::Point2d> now;
                     for (int p : part.points) now.push_back(blocks.xy(f, p));
@@ -280,11 +283,8 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     const cv::Matx23d start = fitAffine(u, now);  // Algorithm 1's least-squares map
                     std::copy(start.val, start.val + 6, a);
                     pr.AddParameterBlock(a, 6);
-                    const double weight = sh.weight * share;
-                    for (size_t i = 0; i < part.points.size(); ++i) {
-                        ceres::LossFunction* loss = sh.loss > 0 ? new ceres::HuberLoss(std::sqrt(weight) * sh.loss) : nullptr;
+                    for (size_t i = 0; i < part.points.size(); ++i)
                         pr.AddResidualBlock(createShapeCost(u[i], weight), loss, blocks.at(f, part.points[i]), a);
-                    }
                 }
             }
         }
