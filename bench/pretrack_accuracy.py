@@ -9,6 +9,7 @@ kind: within 5 px, within 2 px, flagged share, misses (> 5 px) flagged.
   python3 bench/pretrack_accuracy.py [--tools build/tools] [--work /tmp/ccap-pretrack-acc]
                                      [--mode robust|paper] [--kinds easy,fast] [--seeds 1,2] [-j 2]
                                      [--details] [--flag-below 0.7] [--set child_weight=0.3 ...]
+                                     [--shots build/bench-work/540/*]   (existing shots instead of generated ones)
 
 Shots are generated once into --work and reused; the centres are recomputed on every run.
 """
@@ -31,6 +32,8 @@ def run(cmd):
 
 
 def shot_dir(args, kind, seed):
+    if args.shots:
+        return args.shots[kind]
     d = os.path.join(args.work, "%s_s%d_%dx%d_f%d" % (kind, seed, args.width, args.height, args.frames))
     shot = os.path.join(d, "shot.json")
     if not os.path.exists(shot):
@@ -99,12 +102,18 @@ def main():
     ap.add_argument("--overlay", action="store_true", help="also write ccap-pretrack overlays (DIR/overlay.TAG)")
     ap.add_argument("--details", action="store_true", help="list every miss (kind, seed, frame, part, error, confidence)")
     ap.add_argument("--json", help="write all per-centre rows here")
+    ap.add_argument("--shots", nargs="+", metavar="DIR",
+                    help="measure these shot directories (shot.json + groundtruth.json, e.g. build/bench-work/540/*) "
+                         "instead of generating --kinds x --seeds; the row is the directory's name")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="passed to ccap-pretrack --set (a search parameter by its CENTERS.json name); repeatable")
     args = ap.parse_args()
     args.tag = args.tag or args.mode
     os.makedirs(args.work, exist_ok=True)
     thresholds = [float(t) for t in args.flag_below.split(",")]
+    if args.shots:
+        args.shots = {os.path.basename(os.path.normpath(d)): d for d in args.shots}
+        args.kinds, args.seeds = ",".join(args.shots), "0"
 
     allRows = []
     print("| kind | within 5 px | within 2 px | " + " | ".join("flagged (< %g) | misses flagged" % t for t in thresholds) +

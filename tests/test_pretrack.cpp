@@ -432,3 +432,99 @@ TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {
     // Ink is neither part's fill and is never marked.
     EXPECT_EQ(covered[0].at<uchar>(50, 60), 0);
 }
+
+TEST(Pretrack, HiddenCostMapIsTheMaskedSumOfSquaresDoneByHand) {
+    cv::RNG rng(7);
+    cv::Mat frame(60, 80, CV_8UC3);
+    rng.fill(frame, cv::RNG::UNIFORM, 0, 256);
+    cv::Mat source(60, 80, CV_8UC3);
+    rng.fill(source, cv::RNG::UNIFORM, 0, 256);
+    const std::vector<cv::Point2d> poly{{20, 20}, {40, 18}, {44, 36}, {22, 40}};
+    const ColouredPolygon t = affineColour(source, poly, poly, 2, 2.0);
+    cv::Mat hidden = cv::Mat::zeros(frame.size(), CV_8U);
+    cv::rectangle(hidden, cv::Rect(30, 10, 30, 40), cv::Scalar(255), cv::FILLED);
+    const double hiddenCost = 3.0 * 40 * 40;
+    const cv::Point around(32, 30);
+    const int radius = 3;
+    const cv::Mat fast = matchCostMapHidden(frame, t, around, radius, hidden, hiddenCost);
+    ASSERT_EQ(fast.size(), cv::Size(2 * radius + 1, 2 * radius + 1));
+    // By hand: every offset, every weighted template pixel (all inside the frame here).
+    const cv::Point s0(int(std::lround(around.x - t.centre.x)), int(std::lround(around.y - t.centre.y)));
+    for (int dy = -radius; dy <= radius; ++dy)
+        for (int dx = -radius; dx <= radius; ++dx) {
+            double sum = 0;
+            for (int y = 0; y < t.image.rows; ++y)
+                for (int x = 0; x < t.image.cols; ++x) {
+                    const double w = t.weight.at<float>(y, x);
+                    if (w == 0) continue;
+                    const cv::Point q = t.origin + s0 + cv::Point(dx + x, dy + y);
+                    double d2 = hiddenCost;
+                    if (!hidden.at<uchar>(q)) {
+                        d2 = 0;
+                        for (int c = 0; c < 3; ++c) {
+                            const double e = double(frame.at<cv::Vec3b>(q)[c]) - double(t.image.at<cv::Vec3b>(y, x)[c]);
+                            d2 += e * e;
+                        }
+                    }
+                    sum += w * w * d2;
+                }
+            EXPECT_NEAR(fast.at<float>(dy + radius, dx + radius), sum / t.weightSum, 0.5) << dx << "," << dy;
+        }
+    // Nothing hidden: exactly the plain map.
+    const cv::Mat plain = matchCostMap(frame, t, around, radius);
+    EXPECT_EQ(cv::norm(matchCostMapHidden(frame, t, around, radius, cv::Mat(), hiddenCost), plain, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(matchCostMapHidden(frame, t, around, radius, cv::Mat::zeros(frame.size(), CV_8U), hiddenCost), plain,
+                       cv::NORM_INF), 0.0);
+}
+
+TEST(Pretrack, DepthOnKeyOrdersOverlappingPartsAndIgnoresSeamsAndOneColour) {
+    // A red arm under a green torso; a hand that only shares an edge with the arm; a green sleeve on the torso.
+    cv::Mat key(120, 200, CV_8UC3, cv::Scalar(230, 240, 245));
+    const std::vector<cv::Point2d> arm{{10, 40}, {90, 40}, {90, 60}, {10, 60}};
+    const std::vector<cv::Point2d> torso{{60, 10}, {140, 10}, {140, 110}, {60, 110}};
+    const std::vector<cv::Point2d> hand{{0, 40}, {10, 40}, {10, 60}, {0, 60}};
+    const std::vector<cv::Point2d> sleeve{{120, 20}, {190, 20}, {190, 40}, {120, 40}};
+    cv::rectangle(key, cv::Rect(0, 40, 11, 21), cv::Scalar(150, 170, 230), cv::FILLED);
+    cv::rectangle(key, cv::Rect(10, 40, 81, 21), cv::Scalar(40, 40, 200), cv::FILLED);
+    cv::rectangle(key, cv::Rect(60, 10, 81, 101), cv::Scalar(60, 180, 60), cv::FILLED);
+    cv::rectangle(key, cv::Rect(120, 20, 71, 21), cv::Scalar(62, 178, 60), cv::FILLED);
+    const auto rel = depthOnKey(key, {arm, torso, hand, sleeve});
+    ASSERT_EQ(rel.size(), 4u);
+    EXPECT_EQ(rel[0][1], 1);   // the torso is in front of the arm
+    EXPECT_EQ(rel[1][0], -1);  // and the arm behind the torso
+    EXPECT_EQ(rel[0][2], 0);   // a shared edge is no overlap
+    EXPECT_EQ(rel[2][0], 0);
+    EXPECT_EQ(rel[1][3], 0);   // one colour: cannot tell
+    EXPECT_EQ(rel[3][1], 0);
+    EXPECT_EQ(rel[2][1], 0);   // no overlap at all
+    for (size_t j = 0; j < 4; ++j) EXPECT_EQ(rel[j][j], 0);
+}
+
+TEST(Pretrack, AlignCentreRecoversASubPixelShiftAndASquash) {
+    // A flat-colour blob with an ink outline on paper, then the same blob squashed about a point and moved.
+    const std::vector<cv::Point2d> poly{{60, 40}, {100, 45}, {110, 80}, {85, 105}, {55, 90}};
+    auto draw = [](const std::vector<cv::Point2d>& p) {
+        cv::Mat img(160, 200, CV_8UC3, cv::Scalar(225, 235, 240));
+        std::vector<cv::Point> q;
+        for (const auto& v : p) q.emplace_back(int(std::lround(v.x * 16)), int(std::lround(v.y * 16)));
+        cv::fillPoly(img, std::vector<std::vector<cv::Point>>{q}, cv::Scalar(60, 160, 200), cv::LINE_AA, 4);
+        cv::polylines(img, std::vector<std::vector<cv::Point>>{q}, true, cv::Scalar(20, 20, 20), 2, cv::LINE_AA, 4);
+        cv::GaussianBlur(img, img, cv::Size(3, 3), 0.8);
+        return img;
+    };
+    const cv::Mat key = draw(poly);
+    const double sq = 1.05;  // squash about (75, 70), then move
+    const cv::Matx23d M(sq, 0.0, 75 * (1 - sq) + 2.4, 0.0, 1.0 / sq, 70 * (1 - 1 / sq) + 1.7);
+    std::vector<cv::Point2d> moved;
+    for (const auto& p : poly) moved.emplace_back(M(0, 0) * p.x + M(0, 1) * p.y + M(0, 2), M(1, 0) * p.x + M(1, 1) * p.y + M(1, 2));
+    const cv::Mat frame = draw(moved);
+    cv::Point2d truth(0, 0);
+    for (const auto& p : moved) truth += p * (1.0 / double(moved.size()));
+    // The template is the unsquashed key drawing; the search put it 2 px off the truth.
+    const ColouredPolygon t = affineColour(key, poly, poly, 3, 2.0);
+    const cv::Point2d guess = truth + cv::Point2d(1.5, -1.2);
+    const cv::Point2d aligned = alignCentre(frame, t, guess, 10.0);
+    EXPECT_LT(cv::norm(aligned - truth), 0.4) << aligned << " vs " << truth;
+    // A bound smaller than the needed move keeps the centre.
+    EXPECT_EQ(alignCentre(frame, t, guess, 0.5), guess);
+}

@@ -12,6 +12,7 @@
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 
 #include <opencv2/ccap/error.hpp>
 
@@ -338,23 +339,33 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     return out;
 }
 
-std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
+namespace {
+
+//! The parts' polygons rasterised on a key and each part's fill colour.
+struct KeyLayers {
+    std::vector<cv::Mat> own;       // CV_8U, 255 inside part j's polygon
+    cv::Mat ink;                    // dark pixels
+    std::vector<cv::Vec3d> fill;    // per-channel median where no other part overlaps it, ink left out
+    std::vector<bool> hasFill;      // false: no pixel of its own (wholly behind others)
+};
+
+KeyLayers keyLayers(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
     CV_Assert(key.type() == CV_8UC3);
     const size_t np = polygons.size();
-    std::vector<cv::Mat> own(np), out(np);
+    KeyLayers L;
+    L.own.resize(np);
     cv::Mat any = cv::Mat::zeros(key.size(), CV_8U), twice = cv::Mat::zeros(key.size(), CV_8U);
     for (size_t j = 0; j < np; ++j) {
-        own[j] = cv::Mat::zeros(key.size(), CV_8U);
-        fillPolygon(own[j], polygons[j], cv::Point(0, 0));
-        twice |= any & own[j];
-        any |= own[j];
+        L.own[j] = cv::Mat::zeros(key.size(), CV_8U);
+        fillPolygon(L.own[j], polygons[j], cv::Point(0, 0));
+        twice |= any & L.own[j];
+        any |= L.own[j];
     }
-    const cv::Mat ink = inkMask(key);
-    // Each part's fill colour: the per-channel median where no other part overlaps it, ink left out.
-    std::vector<cv::Vec3d> fill(np);
-    std::vector<bool> hasFill(np, false);
+    L.ink = inkMask(key);
+    L.fill.resize(np);
+    L.hasFill.assign(np, false);
     for (size_t j = 0; j < np; ++j) {
-        const cv::Mat alone = own[j] & ~twice & ~ink;
+        const cv::Mat alone = L.own[j] & ~twice & ~L.ink;
         const int count = cv::countNonZero(alone);
         if (count < 8) continue;
         for (int c = 0; c < 3; ++c) {
@@ -366,31 +377,79 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
             double acc = 0;
             int v = 0;
             while (v < 255 && (acc += hist.at<float>(v)) * 2 < count) ++v;
-            fill[j][c] = v;
+            L.fill[j][c] = v;
         }
-        hasFill[j] = true;
+        L.hasFill[j] = true;
     }
-    auto d2 = [](const cv::Vec3b& a, const cv::Vec3d& b) {
-        double s = 0;
-        for (int c = 0; c < 3; ++c) s += (a[c] - b[c]) * (a[c] - b[c]);
-        return s;
-    };
+    return L;
+}
+
+double squaredDistance(const cv::Vec3b& a, const cv::Vec3d& b) {
+    double s = 0;
+    for (int c = 0; c < 3; ++c) s += (a[c] - b[c]) * (a[c] - b[c]);
+    return s;
+}
+
+//! Calls @p f(x, y, colour) for every non-ink pixel where the polygons of parts @p j and @p o overlap.
+template <class F>
+void forOverlap(const cv::Mat& key, const KeyLayers& L, size_t j, size_t o, F f) {
+    const cv::Mat both = L.own[j] & L.own[o] & ~L.ink;
+    const cv::Rect box = cv::boundingRect(both);
+    for (int y = box.y; y < box.br().y; ++y)
+        for (int x = box.x; x < box.br().x; ++x)
+            if (both.at<uchar>(y, x)) f(x, y, key.at<cv::Vec3b>(y, x));
+}
+
+}  // namespace
+
+std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
+    const KeyLayers L = keyLayers(key, polygons);
+    const size_t np = polygons.size();
+    std::vector<cv::Mat> out(np);
     for (size_t j = 0; j < np; ++j) {
         out[j] = cv::Mat::zeros(key.size(), CV_8U);
         for (size_t o = 0; o < np; ++o) {
             if (o == j) continue;
-            const cv::Mat both = own[j] & own[o] & ~ink;
-            const cv::Rect box = cv::boundingRect(both);
-            for (int y = box.y; y < box.br().y; ++y)
-                for (int x = box.x; x < box.br().x; ++x) {
-                    if (!both.at<uchar>(y, x)) continue;
-                    const cv::Vec3b v = key.at<cv::Vec3b>(y, x);
-                    // No fill of its own seen anywhere: the part is behind others wherever they overlap it.
-                    if (!hasFill[j] || (hasFill[o] && d2(v, fill[o]) < d2(v, fill[j]))) out[j].at<uchar>(y, x) = 255;
-                }
+            forOverlap(key, L, j, o, [&](int x, int y, const cv::Vec3b& v) {
+                // No fill of its own seen anywhere: the part is behind others wherever they overlap it.
+                if (!L.hasFill[j] || (L.hasFill[o] && squaredDistance(v, L.fill[o]) < squaredDistance(v, L.fill[j])))
+                    out[j].at<uchar>(y, x) = 255;
+            });
         }
     }
     return out;
+}
+
+std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
+    const KeyLayers L = keyLayers(key, polygons);
+    const size_t np = polygons.size();
+    std::vector<std::vector<int>> rel(np, std::vector<int>(np, 0));
+    for (size_t j = 0; j < np; ++j) {
+        const int area = cv::countNonZero(L.own[j]);
+        for (size_t k = j + 1; k < np; ++k) {
+            int overlap = 0, nearJ = 0, nearK = 0;
+            forOverlap(key, L, j, k, [&](int, int, const cv::Vec3b& v) {
+                ++overlap;
+                if (!L.hasFill[j] || !L.hasFill[k]) return;
+                const double dj = squaredDistance(v, L.fill[j]), dk = squaredDistance(v, L.fill[k]);
+                if (dk < dj) ++nearK;
+                else if (dj < dk) ++nearJ;
+            });
+            // A shared seam rasterises to a sliver in both polygons: not an overlap.
+            if (overlap < std::max({20, area / 30, cv::countNonZero(L.own[k]) / 30})) continue;
+            int r = 0;
+            if (!L.hasFill[j] && L.hasFill[k]) r = 1;
+            else if (L.hasFill[j] && !L.hasFill[k]) r = -1;
+            else if (L.hasFill[j] && cv::norm(L.fill[j] - L.fill[k]) >= kDistinctFill) {
+                // One colour must clearly dominate the overlap; parts of one colour (a sleeve on a shirt) say nothing.
+                if (nearK >= 2 * nearJ && 10 * nearK >= 3 * overlap) r = 1;
+                else if (nearJ >= 2 * nearK && 10 * nearJ >= 3 * overlap) r = -1;
+            }
+            rel[j][k] = r;
+            rel[k][j] = -r;
+        }
+    }
+    return rel;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -416,6 +475,41 @@ cv::Mat costMapAtShift(const cv::Mat& frame, const ColouredPolygon& t, cv::Point
     cv::matchTemplate(region, tpl, res, cv::TM_SQDIFF, mask);
     res *= 1.0 / std::max(1.0, t.weight.empty() ? double(t.pixels) : t.weightSum);
     cv::max(res, 0.0, res);  // the FFT formulation leaves tiny negative round-off
+    return res;
+}
+
+/** costMapAtShift where the frame pixels under @p occluded (CV_8U, the frame's size) are hidden by a part in
+front: a template pixel landing there costs @p hiddenCost instead of its colour difference. The masked SSD
+expanded into four correlations (OpenCV has no frame-side mask); unmasked regions take the plain path. */
+cv::Mat costMapOccluded(const cv::Mat& frame, const ColouredPolygon& t, cv::Point s0, int radius, const cv::Mat& occluded,
+                        double hiddenCost) {
+    const cv::Rect roi(t.origin.x + s0.x - radius, t.origin.y + s0.y - radius, t.image.cols + 2 * radius,
+                       t.image.rows + 2 * radius);
+    if (occluded.empty() || hiddenCost <= 0) return costMapAtShift(frame, t, s0, radius);
+    const cv::Mat hidden = regionReplicated(occluded, roi);
+    if (cv::countNonZero(hidden) == 0) return costMapAtShift(frame, t, s0, radius);
+    cv::Mat region, tpl, visible, w2;
+    regionReplicated(frame, roi).convertTo(region, CV_32F);
+    t.image.convertTo(tpl, CV_32F);
+    cv::Mat(hidden == 0).convertTo(visible, CV_32F, 1.0 / 255.0);
+    if (t.weight.empty()) t.mask.convertTo(w2, CV_32F, 1.0 / 255.0);
+    else w2 = t.weight.mul(t.weight);
+    cv::Mat visible3, w23;
+    cv::merge(std::vector<cv::Mat>{visible, visible, visible}, visible3);
+    cv::merge(std::vector<cv::Mat>{w2, w2, w2}, w23);
+    const cv::Mat vF = region.mul(visible3), wT = tpl.mul(w23);
+    cv::Mat vF2, wT2;
+    cv::transform(region.mul(vF), vF2, cv::Matx13f(1, 1, 1));
+    cv::transform(tpl.mul(wT), wT2, cv::Matx13f(1, 1, 1));
+    cv::Mat a, b, c, v;
+    cv::matchTemplate(vF2, w2, a, cv::TM_CCORR);
+    cv::matchTemplate(vF, wT, b, cv::TM_CCORR);
+    cv::matchTemplate(visible, wT2, c, cv::TM_CCORR);
+    cv::matchTemplate(visible, w2, v, cv::TM_CCORR);
+    const double W = std::max(1e-9, cv::sum(w2)[0]);
+    cv::Mat res = a - 2 * b + c + hiddenCost * (W - v);
+    res *= 1.0 / std::max(1.0, t.weight.empty() ? double(t.pixels) : t.weightSum);
+    cv::max(res, 0.0, res);
     return res;
 }
 
@@ -449,6 +543,12 @@ cv::Mat matchCostMap(const cv::Mat& frame, const ColouredPolygon& templ, cv::Poi
     return costMapAtShift(frame, templ, s0, radius);
 }
 
+cv::Mat matchCostMapHidden(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius,
+                           const cv::Mat& hidden, double hiddenCost) {
+    CV_Assert(hidden.empty() || (hidden.type() == CV_8U && hidden.size() == frame.size()));
+    return costMapOccluded(frame, templ, shiftFor(templ, cv::Point2d(around)), radius, hidden, hiddenCost);
+}
+
 Match searchCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d around, int radius) {
     const cv::Point s0 = shiftFor(templ, around);
     const cv::Mat cost = costMapAtShift(frame, templ, s0, radius);
@@ -459,20 +559,86 @@ double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d
     return double(costMapAtShift(frame, templ, shiftFor(templ, centre), 0).at<float>(0, 0));
 }
 
+cv::Point2d alignCentre(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, double maxShift) {
+    const cv::Point s0 = shiftFor(t, centre);
+    const int margin = int(std::ceil(maxShift)) + 2;
+    const cv::Rect box(t.origin.x + s0.x - margin, t.origin.y + s0.y - margin, t.image.cols + 2 * margin,
+                       t.image.rows + 2 * margin);
+    cv::Mat region, regionF, tpl, tplF, mask;
+    cv::cvtColor(regionReplicated(frame, box), region, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(t.image, tpl, cv::COLOR_BGR2GRAY);
+    region.convertTo(regionF, CV_32F);
+    tpl.convertTo(tplF, CV_32F);
+    mask = t.weight.empty() ? t.mask.clone() : cv::Mat(t.weight > 0);
+    if (cv::countNonZero(mask) < 12) return centre;
+    // Template pixel = W * (region pixel): region (0,0) is box.tl(), the template's (0,0) is t.origin + s0.
+    const cv::Point2d frac = centre - (t.centre + cv::Point2d(s0));
+    cv::Mat W = (cv::Mat_<float>(2, 3) << 1, 0, float(-margin - frac.x), 0, 1, float(-margin - frac.y));
+    const cv::Mat W0 = W.clone();
+    // The colour cost (weighted, as the search's) of the template mapped into the region by a 2x3 map.
+    cv::Mat regionColour;
+    regionReplicated(frame, box).convertTo(regionColour, CV_32F);
+    cv::Mat tplColour, weight;
+    t.image.convertTo(tplColour, CV_32F);
+    weight = t.weight.empty() ? cv::Mat(t.mask.size(), CV_32F, cv::Scalar(1)) : t.weight;
+    auto colourCost = [&](const cv::Mat& map) {
+        cv::Mat img, w;
+        cv::warpAffine(tplColour, img, map, regionColour.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP);
+        cv::warpAffine(weight, w, map, regionColour.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP);
+        cv::Mat d = img - regionColour;
+        d = d.mul(d);
+        cv::Mat d1;
+        cv::transform(d, d1, cv::Matx13f(1, 1, 1));
+        const cv::Mat w2 = w.mul(w);
+        return d1.dot(w2) / std::max(1e-9, cv::sum(w2)[0]);
+    };
+    try {
+        cv::findTransformECC(regionF, tplF, W, cv::MOTION_AFFINE,
+                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-4), mask, 3);
+    } catch (const cv::Exception&) {
+        return centre;  // did not converge: keep the pose's centre
+    }
+
+    cv::Matx23d A;
+    for (int r = 0; r < 2; ++r)
+        for (int c = 0; c < 3; ++c) A(r, c) = W.at<float>(r, c);
+    const double det = A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0);
+    if (!(det > 0.5 && det < 2.0)) return centre;  // folded or blown up: not a part of this size
+    // The template's centre in template coordinates, back through the map into the frame.
+    const cv::Point2d ct = t.centre - cv::Point2d(t.origin);
+    const cv::Point2d q(ct.x - A(0, 2), ct.y - A(1, 2));
+    const cv::Point2d inRegion((A(1, 1) * q.x - A(0, 1) * q.y) / det, (-A(1, 0) * q.x + A(0, 0) * q.y) / det);
+    const cv::Point2d out = cv::Point2d(box.tl()) + inRegion;
+    if (!(std::isfinite(out.x) && std::isfinite(out.y)) || cv::norm(out - centre) > maxShift) return centre;
+    // Edges alone can pull a flat part onto a neighbour's outline: the colours must agree better too.
+    if (!(colourCost(W) < colourCost(W0))) return centre;
+    return out;
+}
+
+
 namespace {
 
-//! matchCost with each pixel's squared difference capped at @p cap (another part in front costs no more than that).
-double truncatedCost(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, double cap) {
+/** matchCost with each pixel's squared difference capped at @p cap (another part in front costs no more than
+that); pixels under @p occluded (CV_8U, the frame's size; may be empty) cost min(@p hiddenCost, cap). */
+double truncatedCost(const cv::Mat& frame, const ColouredPolygon& t, cv::Point2d centre, double cap,
+                     const cv::Mat& occluded = cv::Mat(), double hiddenCost = 0) {
     const cv::Point s0 = shiftFor(t, centre);
-    const cv::Mat region = regionReplicated(frame, cv::Rect(t.origin + s0, t.image.size()));
+    const cv::Rect box(t.origin + s0, t.image.size());
+    const cv::Mat region = regionReplicated(frame, box);
+    const bool occ = !occluded.empty() && hiddenCost > 0;
+    const cv::Mat hidden = occ ? regionReplicated(occluded, box) : cv::Mat();
     double sum = 0;
     for (int y = 0; y < t.image.rows; ++y)
         for (int x = 0; x < t.image.cols; ++x) {
             const float w = t.weight.at<float>(y, x);
             if (w == 0) continue;
-            const cv::Vec3b a = t.image.at<cv::Vec3b>(y, x), b = region.at<cv::Vec3b>(y, x);
             double d2 = 0;
-            for (int c = 0; c < 3; ++c) d2 += (double(a[c]) - double(b[c])) * (double(a[c]) - double(b[c]));
+            if (occ && hidden.at<uchar>(y, x)) {
+                d2 = hiddenCost;
+            } else {
+                const cv::Vec3b a = t.image.at<cv::Vec3b>(y, x), b = region.at<cv::Vec3b>(y, x);
+                for (int c = 0; c < 3; ++c) d2 += (double(a[c]) - double(b[c])) * (double(a[c]) - double(b[c]));
+            }
             sum += double(w) * double(w) * std::min(d2, cap);
         }
     return sum / std::max(1.0, t.weightSum);
@@ -537,6 +703,8 @@ const std::vector<ParamField>& robustFields() {
         {"agree_tolerance", &P::agreeTolerance},
         {"parent_doubt", &P::parentDoubt},
         {"doubt_weight", &P::doubtWeight},
+        {"hidden_diff", &P::hiddenDiff},
+        {"align_shift", &P::alignShift},
         {"truncate", &P::truncate},
         {"child_weight", &P::childWeight},
         {"child_turn_range", &P::childTurnRange},
@@ -719,6 +887,8 @@ struct SubseqData {
     std::vector<std::vector<std::array<ColouredPolygon, 2>>> templ;
     // Robust mode: where other parts cover each part on each key, [0 first / 1 last key][part][level].
     std::array<std::vector<std::vector<cv::Mat>>, 2> doubt;
+    // Robust mode: [0 first / 1 last key][part j][part k] is true when k is in front of j (frontOfParts).
+    std::array<std::vector<std::vector<bool>>, 2> front;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
@@ -768,6 +938,7 @@ struct PartTrack {
 };
 
 //! The rig's structure as the robust search uses it.
+
 struct RigInfo {
     std::vector<int> order, parent;
     std::vector<std::vector<int>> jointChild, jointParent;  // polygon vertex indices of the shared points
@@ -884,6 +1055,48 @@ bool hangCentre(const SubseqData& d, const RigInfo& rig, const std::vector<std::
     const cv::Point2d jointRel = meanOf(target, rig.jointChild[size_t(j)]) - vertexMean(target);
     out = meanOf(parentNow, rig.jointParent[size_t(j)]) - turnSquash(jointRel, child.theta, child.squash, child.axis);
     return true;
+}
+
+/** Who is in front of whom on each key, [key][j][k]: measured on that key (depthOnKey), else on the other key
+(depth order seldom changes between keys), else a limb's parent's relation (a far arm is behind the torso
+down to the hand). */
+std::array<std::vector<std::vector<bool>>, 2> frontOfParts(std::array<std::vector<std::vector<int>>, 2> rel,
+                                                           const RigInfo& rig) {
+    const size_t np = rel[0].size();
+    const auto measured = rel;
+    std::array<std::vector<std::vector<bool>>, 2> out;
+    for (int side = 0; side < 2; ++side) {
+        auto& r = rel[size_t(side)];
+        for (size_t j = 0; j < np; ++j)
+            for (size_t k = 0; k < np; ++k)
+                if (r[j][k] == 0) r[j][k] = measured[size_t(1 - side)][j][k];
+        for (int j : rig.order) {
+            const int p = rig.parent[size_t(j)];
+            if (p < 0) continue;
+            for (size_t k = 0; k < np; ++k)
+                if (r[size_t(j)][k] == 0 && int(k) != p && int(k) != j) r[size_t(j)][k] = r[size_t(p)][k];
+        }
+        out[size_t(side)].assign(np, std::vector<bool>(np, false));
+        for (size_t j = 0; j < np; ++j)
+            for (size_t k = 0; k < np; ++k) out[size_t(side)][j][k] = r[j][k] > 0;
+    }
+    return out;
+}
+
+/** Frame pixels (pyramid @p level) hidden from part @p j on frame @p fi: the settled polygons of the parts in
+front of it on key @p side. Empty when there are none. */
+cv::Mat hiddenMask(const SubseqData& d, const std::vector<std::vector<Pose>>& settled, int j, int fi, int side,
+                   int level) {
+    if (d.front[size_t(side)].empty()) return {};
+    cv::Mat mask;
+    const auto& front = d.front[size_t(side)][size_t(j)];
+    for (size_t k = 0; k < front.size(); ++k) {
+        if (!front[k] || settled[k].empty()) continue;
+        if (mask.empty()) mask = cv::Mat::zeros(d.pyramids[size_t(fi)][size_t(level)].size(), CV_8U);
+        const Pose& p = settled[k][size_t(fi)];
+        fillPolygon(mask, polyToLevel(posed(d.interp[size_t(fi)][k], p.theta, p.c, p.squash, p.axis), level), cv::Point(0, 0));
+    }
+    return mask;
 }
 
 //! A part's typical mismatch: the median of a wide cost map (most offsets miss), at least 25.
@@ -1108,6 +1321,10 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             // Templates from the track's own key. (Also trying the other key's, for parts hidden on one key, was
             // measured: fast unchanged, occlusion 87.0 -> 83.5 %, 1.5x slower.)
             const int side = dir > 0 ? 0 : 1;
+            // Pixels hidden by parts already placed in front of this one (by the track's key's depth order).
+            const double hiddenCost = 3.0 * params.hiddenDiff * params.hiddenDiff;
+            const cv::Mat hiddenL = hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, level) : cv::Mat();
+            const cv::Mat hidden0 = level == 0 ? hiddenL : hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, 0) : cv::Mat();
 
             struct Coarse {
                 double total;
@@ -1126,7 +1343,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
                     const cv::Point s0 = shiftFor(T, toLevel(aroundFull, level));
-                    const cv::Mat cost = costMapAtShift(d.pyramids[size_t(fi)][size_t(level)], T, s0, rL);
+                    const cv::Mat cost = costMapOccluded(d.pyramids[size_t(fi)][size_t(level)], T, s0, rL, hiddenL, hiddenCost);
                     const cv::Point2d first = T.centre + cv::Point2d(s0) - cv::Point2d(rL, rL);
                     if (tr.costScale < 0) tr.costScale = typicalMismatch(cost);
                     const double ap = anglePenalty(a, thetaPred, params) + squashPenalty(sq.first, params);
@@ -1177,7 +1394,10 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                         affineColour(d.frames[size_t(keyIdx)], keyPoly[size_t(j)],
                                      posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0), params.edgeWeight,
                                      d.doubt[size_t(side)][size_t(j)][0], params.doubtWeight);
-                    const Match r = searchCentre(frame, T, cc.pose.c, (1 << level) + 1);
+                    const int r0 = (1 << level) + 1;
+                    const cv::Point s0 = shiftFor(T, cc.pose.c);
+                    const Match r = bestOf(costMapOccluded(frame, T, s0, r0, hidden0, hiddenCost),
+                                           T.centre + cv::Point2d(s0) - cv::Point2d(r0, r0));
                     if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
                 st.candidates.push_back(best);
@@ -1241,6 +1461,10 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
         for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
         const Polygon& target = d.interp[size_t(fi)][size_t(j)];
+        const double hiddenCost = 3.0 * params.hiddenDiff * params.hiddenDiff;
+        std::array<cv::Mat, 2> hidden;
+        if (hiddenCost > 0)
+            for (int side = 0; side < 2; ++side) hidden[size_t(side)] = hiddenMask(d, settled, j, fi, side, 0);
         std::array<std::vector<ChildProbe>, 2> probes;
         {
             const double around = 0.5 * (fw.steps[size_t(fi)].pick.theta + bw.steps[size_t(fi)].pick.theta);
@@ -1259,11 +1483,11 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
                                                     d.doubt[1][size_t(j)][0], params.doubtWeight);
             if (params.truncate > 0) {
                 const double cap = 3.0 * params.truncate * params.truncate;
-                nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap);
-                nd.costB = truncatedCost(d.frames[size_t(fi)], tB, p.c, cap);
+                nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap, hidden[0], hiddenCost);
+                nd.costB = truncatedCost(d.frames[size_t(fi)], tB, p.c, cap, hidden[1], hiddenCost);
             } else {
-                nd.costA = matchCost(d.frames[size_t(fi)], tA, p.c);
-                nd.costB = matchCost(d.frames[size_t(fi)], tB, p.c);
+                nd.costA = costMapOccluded(d.frames[size_t(fi)], tA, shiftFor(tA, p.c), 0, hidden[0], hiddenCost).at<float>(0, 0);
+                nd.costB = costMapOccluded(d.frames[size_t(fi)], tB, shiftFor(tB, p.c), 0, hidden[1], hiddenCost).at<float>(0, 0);
             }
             nd.unary = std::min(nd.costA, nd.costB) / scale;
             if (!probes[0].empty())
@@ -1445,9 +1669,9 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 d.interp[size_t(i)].resize(size_t(np));
                 d.templ[size_t(i)].resize(size_t(np));
                 for (int j = 0; j < np; ++j) {
-                    // Measured: shape-keeping interpolation helps the end parts, hurts the parts limbs hang from.
-                    const bool leaf = std::find(rig.parent.begin(), rig.parent.end(), j) == rig.parent.end();
-                    d.interp[size_t(i)][size_t(j)] = params.mode == SearchMode::Robust && params.rigidInterpolation && leaf
+                    // Shape-keeping for every part (docs/pretrack.md: once measured worse for the parts limbs hang
+                    // from, better for them too since the children's evidence and the covered-on-key weights).
+                    d.interp[size_t(i)][size_t(j)] = params.mode == SearchMode::Robust && params.rigidInterpolation
                                                          ? rigidLerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t)
                                                          : lerpPolygon(d.keyPolyA[size_t(j)], d.keyPolyB[size_t(j)], t);
                     d.templ[size_t(i)][size_t(j)][0] = affineColour(d.frames[0], d.keyPolyA[size_t(j)], d.interp[size_t(i)][size_t(j)]);
@@ -1457,6 +1681,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
         });
 
         if (params.mode == SearchMode::Robust) {
+            std::array<std::vector<std::vector<int>>, 2> depth;
             for (int k = 0; k < 2; ++k) {
                 const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
                 const std::vector<cv::Mat> covered = coveredOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
@@ -1467,7 +1692,17 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                         if (l == 0) dk[size_t(j)][l] = covered[size_t(j)];
                         else cv::resize(covered[size_t(j)], dk[size_t(j)][l], pyr[l].size(), 0, 0, cv::INTER_NEAREST);
                     }
+                depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
             }
+            d.front = frontOfParts(depth, rig);
+            if (std::getenv("CCAP_PRETRACK_DEBUG"))
+                for (int k = 0; k < 2; ++k)
+                    for (int j = 0; j < np; ++j) {
+                        std::fprintf(stderr, "front key %d part %d:", k, j);
+                        for (int o = 0; o < np; ++o)
+                            if (d.front[size_t(k)][size_t(j)][size_t(o)]) std::fprintf(stderr, " %d", o);
+                        std::fprintf(stderr, "\n");
+                    }
         }
         std::vector<std::vector<Reconciled>> result(static_cast<size_t>(n), std::vector<Reconciled>(size_t(np)));
         auto report = [&](int frames_, const std::string& what) {
@@ -1514,6 +1749,25 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     const Reconciled& rc = perPart[size_t(j)][size_t(i)];
                     sp[size_t(i)] = {rc.centre, rc.theta, rc.squash, rc.axis};
                 }
+            }
+            // The centres written are aligned last: the limbs hung from the unaligned poses (aligning before
+            // placing the children was measured: the children's tracks changed, for the worse on three kinds).
+            if (params.alignShift > 0) {
+                const double H = d.frames[0].rows;
+                const int ring = std::max(0, int(std::lround(params.ring * H)));
+                cv::parallel_for_(cv::Range(1, n - 1), [&](const cv::Range& r) {
+                    for (int i = r.start; i < r.end; ++i)
+                        for (int j = 0; j < np; ++j) {
+                            Reconciled& rc = perPart[size_t(j)][size_t(i)];
+                            const int side = rc.fromKey == sub.firstKey ? 0 : 1;
+                            const Polygon& target = d.interp[size_t(i)][size_t(j)];
+                            const ColouredPolygon t = affineColour(
+                                d.frames[side == 0 ? 0 : size_t(n - 1)], side == 0 ? d.keyPolyA[size_t(j)] : d.keyPolyB[size_t(j)],
+                                posed(target, rc.theta, vertexMean(target), rc.squash, rc.axis), ring, params.edgeWeight,
+                                d.doubt[size_t(side)][size_t(j)][0], params.doubtWeight);
+                            rc.centre = alignCentre(d.frames[size_t(i)], t, rc.centre, params.alignShift * H);
+                        }
+                });
             }
             for (int i = 1; i < n - 1; ++i)
                 for (int j = 0; j < np; ++j) result[size_t(i)][size_t(j)] = perPart[size_t(j)][size_t(i)];

@@ -90,6 +90,15 @@ own is taken as covered wherever another overlaps it. One CV_8U mask (255 = cove
 the size of @p key (CV_8UC3). Robust mode weights these template pixels by doubtWeight. */
 std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
 
+//! Fills closer than this (8-bit BGR distance) are one colour to depthOnKey (a sleeve and its shirt).
+constexpr double kDistinctFill = 20.0;
+
+/** @brief Depth order of the parts on a key, [j][k]: 1 when k is in front of j, -1 when behind, 0 when their
+polygons do not overlap (a shared seam is no overlap) or the overlap cannot tell (fills of one colour, no
+colour dominating). In the overlap, the fill (as coveredOnKey) that at least twice as many pixels are nearer
+to, and at least 30 % of them, is in front; a part with no fill of its own is behind. Antisymmetric. */
+std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
+
 //! One position tried by the search.
 struct Match {
     cv::Point2d centre;     //!< where the template's centre goes (sub-pixel)
@@ -103,11 +112,24 @@ is the mean squared colour difference per pixel. Parts of the frame outside the 
 replicated from the border. */
 cv::Mat matchCostMap(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius);
 
+/** @brief matchCostMap where the frame pixels under @p hidden (CV_8U, the frame's size; empty: none) are hidden
+by a part in front: a template pixel landing on one costs @p hiddenCost (squared colour difference, summed
+over B, G, R) instead of its own difference. Same as matchCostMap where nothing is hidden. */
+cv::Mat matchCostMapHidden(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius,
+                           const cv::Mat& hidden, double hiddenCost);
+
 //! Best position of @p templ within +-radius of @p around (sub-pixel by a parabola through the minimum).
 Match searchCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d around, int radius);
 
 //! Cost of @p templ with its centre at @p centre (rounded to the nearest pixel).
 double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d centre);
+
+/** @brief Final alignment of a found centre (robust mode, beyond the paper): @p templ, placed with its centre
+at @p centre, aligned to @p frame by a full affine map (cv::findTransformECC, masked to the template's
+weighted pixels), so squash, shear and sub-pixel shifts the pose search cannot express move the centre
+too. Returns the template centre's image under that map, or @p centre when the alignment fails, folds the
+template, moves the centre more than @p maxShift pixels or does not lower the weighted colour difference. */
+cv::Point2d alignCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d centre, double maxShift);
 
 // ---------------------------------------------------------------------------------------------
 // The pretrack of a whole shot.
@@ -136,7 +158,7 @@ struct PretrackParams {
     double rootAngleRange = 30.0;   //!< the same for parts without a parent (the torso)
     double angleSigma = 20.0;       //!< degrees: spread of the turn prior and scale of the turn acceleration
     double angleWeight = 0.15;      //!< weight of the turn prior
-    bool rigidInterpolation = true; //!< end parts (no limb hangs from them) start from shape-keeping, not linear, interpolation
+    bool rigidInterpolation = true; //!< parts start from shape-keeping, not linear, interpolation between the keys
     double squashRange = 0.2;       //!< a root is tried squashed by up to exp(+-this) along the vertical (area kept); 0: off
     double squashStep = 0.1;        //!< log-squash step of that fan
     double squashSigma = 0.1;       //!< log-squash spread of the squash prior and scale of its acceleration
@@ -152,6 +174,13 @@ struct PretrackParams {
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
     double doubtWeight = 0.0;       //!< template weight of pixels another part covers on the key (coveredOnKey: their colour is that part's); 1: off
+    /** Where a part already placed on the frame is in front of this one (depthOnKey on either key; a limb takes
+    its parent's order where it does not overlap on the keys), a template pixel counts as this per-channel
+    colour difference (8-bit units) instead of its own. 0: off, the default (measured no better, docs/pretrack.md). */
+    double hiddenDiff = 0.0;
+    /** Each chosen centre is finally aligned to the frame by a full affine map of its template
+    (cv::findTransformECC), moving it at most this fraction of the plate height; 0: off. */
+    double alignShift = 0.01;
     double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
     /** Weight of the children's evidence: a part with limbs hanging from it is scored also by how well
     its best-matching child fits when hung from its joint (a sleeve that looks like the torso has a
