@@ -196,16 +196,20 @@ TEST(Pretrack, ResultDoesNotDependOnThreadCount) {
     const ArcShot arc;
     const Shot shot = arc.shot();
     const auto loader = [&](int f) { return arc.frame(f); };
-    const int before = cv::getNumThreads();
-    cv::setNumThreads(1);
-    const Centers one = pretrackShot(shot, loader, {});
-    cv::setNumThreads(4);
-    const Centers four = pretrackShot(shot, loader, {});
-    cv::setNumThreads(before);
-    ccap_test::ScratchDir dir("pretrack_threads");
-    writeCentersFile(dir / "a.json", one);
-    writeCentersFile(dir / "b.json", four);
-    EXPECT_EQ(ccap_test::readFile(dir / "a.json"), ccap_test::readFile(dir / "b.json"));
+    PretrackParams hidden;  // the optional hidden-by-parts-in-front cost too
+    hidden.hiddenDiff = 60;
+    for (const PretrackParams& params : {PretrackParams{}, hidden}) {
+        const int before = cv::getNumThreads();
+        cv::setNumThreads(1);
+        const Centers one = pretrackShot(shot, loader, params);
+        cv::setNumThreads(4);
+        const Centers four = pretrackShot(shot, loader, params);
+        cv::setNumThreads(before);
+        ccap_test::ScratchDir dir("pretrack_threads");
+        writeCentersFile(dir / "a.json", one);
+        writeCentersFile(dir / "b.json", four);
+        EXPECT_EQ(ccap_test::readFile(dir / "a.json"), ccap_test::readFile(dir / "b.json")) << params.hiddenDiff;
+    }
 }
 
 TEST(Pretrack, RigOrderStartsAtLargestPartAndFollowsSharedPoints) {

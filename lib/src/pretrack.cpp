@@ -1692,10 +1692,10 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                         if (l == 0) dk[size_t(j)][l] = covered[size_t(j)];
                         else cv::resize(covered[size_t(j)], dk[size_t(j)][l], pyr[l].size(), 0, 0, cv::INTER_NEAREST);
                     }
-                depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
+                if (params.hiddenDiff > 0) depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
             }
-            d.front = frontOfParts(depth, rig);
-            if (std::getenv("CCAP_PRETRACK_DEBUG"))
+            if (params.hiddenDiff > 0) d.front = frontOfParts(depth, rig);
+            if (params.hiddenDiff > 0 && std::getenv("CCAP_PRETRACK_DEBUG"))
                 for (int k = 0; k < 2; ++k)
                     for (int j = 0; j < np; ++j) {
                         std::fprintf(stderr, "front key %d part %d:", k, j);
