@@ -705,6 +705,7 @@ const std::vector<ParamField>& robustFields() {
         {"doubt_weight", &P::doubtWeight},
         {"hidden_diff", &P::hiddenDiff},
         {"align_shift", &P::alignShift},
+        {"align_size_fraction", &P::alignSizeFraction},
         {"truncate", &P::truncate},
         {"child_weight", &P::childWeight},
         {"child_turn_range", &P::childTurnRange},
@@ -1765,7 +1766,10 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                                 d.frames[side == 0 ? 0 : size_t(n - 1)], side == 0 ? d.keyPolyA[size_t(j)] : d.keyPolyB[size_t(j)],
                                 posed(target, rc.theta, vertexMean(target), rc.squash, rc.axis), ring, params.edgeWeight,
                                 d.doubt[size_t(side)][size_t(j)][0], params.doubtWeight);
-                            rc.centre = alignCentre(d.frames[size_t(i)], t, rc.centre, params.alignShift * H);
+                            // A centre moves at most a fraction of the part's own size (its area's square root) too.
+                            const double partSize = std::sqrt(std::abs(cv::contourArea(std::vector<cv::Point2f>(target.begin(), target.end()))));
+                            rc.centre = alignCentre(d.frames[size_t(i)], t, rc.centre,
+                                                    std::min(params.alignShift * H, params.alignSizeFraction * partSize));
                         }
                 });
             }

@@ -180,7 +180,8 @@ struct PretrackParams {
     double hiddenDiff = 0.0;
     /** Each chosen centre is finally aligned to the frame by a full affine map of its template
     (cv::findTransformECC), moving it at most this fraction of the plate height; 0: off. */
-    double alignShift = 0.01;
+    double alignShift = 0.02;
+    double alignSizeFraction = 0.15; //!< ... and at most this fraction of the part's size (square root of its area)
     double parentDoubt = 0.3;       //!< a limb's confidence times 1 - parentDoubt * (1 - its parent's confidence)
     /** Weight of the children's evidence: a part with limbs hanging from it is scored also by how well
     its best-matching child fits when hung from its joint (a sleeve that looks like the torso has a
