@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/files.hpp>
 #include <opencv2/core/utility.hpp>
 
 namespace ccap_tool {
@@ -18,14 +19,8 @@ namespace {
 CLI::Validator numberAbove(double lowest, bool orEqual, const std::string& name, const std::string& needs) {
     return CLI::Validator(
         [=](std::string& in) -> std::string {
-            size_t used = 0;
             double v = 0;
-            try {
-                v = std::stod(in, &used);
-            } catch (const std::exception&) {
-                used = 0;
-            }
-            if (used == 0 || used != in.size() || !std::isfinite(v)) return "'" + in + "' is not a number";
+            if (!cv::ccap::parseFiniteNumber(in, v)) return "'" + in + "' is not a number";
             if (orEqual ? v < lowest : v <= lowest) return "'" + in + "' must be " + needs;
             return std::string();
         },

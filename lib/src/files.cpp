@@ -72,6 +72,19 @@ std::atomic<unsigned> g_tempCounter{0};
 
 }  // namespace
 
+bool parseFiniteNumber(const std::string& text, double& value) {
+    size_t used = 0;
+    double v = 0;
+    try {
+        v = std::stod(text, &used);
+    } catch (const std::exception&) {
+        return false;
+    }
+    if (used == 0 || used != text.size() || !std::isfinite(v)) return false;
+    value = v;
+    return true;
+}
+
 int parseFrameKey(const std::string& key, const std::string& file, const std::string& where) {
     size_t used = 0;
     int frame = 0;

@@ -424,8 +424,9 @@ std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<s
     const KeyLayers L = keyLayers(key, polygons);
     const size_t np = polygons.size();
     std::vector<std::vector<int>> rel(np, std::vector<int>(np, 0));
+    std::vector<int> area(np);
+    for (size_t j = 0; j < np; ++j) area[j] = cv::countNonZero(L.own[j]);
     for (size_t j = 0; j < np; ++j) {
-        const int area = cv::countNonZero(L.own[j]);
         for (size_t k = j + 1; k < np; ++k) {
             int overlap = 0, nearJ = 0, nearK = 0;
             forOverlap(key, L, j, k, [&](int, int, const cv::Vec3b& v) {
@@ -436,7 +437,7 @@ std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<s
                 else if (dj < dk) ++nearJ;
             });
             // A shared seam rasterises to a sliver in both polygons: not an overlap.
-            if (overlap < std::max({20, area / 30, cv::countNonZero(L.own[k]) / 30})) continue;
+            if (overlap < std::max({20, area[j] / 30, area[k] / 30})) continue;
             int r = 0;
             if (!L.hasFill[j] && L.hasFill[k]) r = 1;
             else if (L.hasFill[j] && !L.hasFill[k]) r = -1;
@@ -564,8 +565,9 @@ cv::Point2d alignCentre(const cv::Mat& frame, const ColouredPolygon& t, cv::Poin
     const int margin = int(std::ceil(maxShift)) + 2;
     const cv::Rect box(t.origin.x + s0.x - margin, t.origin.y + s0.y - margin, t.image.cols + 2 * margin,
                        t.image.rows + 2 * margin);
+    const cv::Mat patch = regionReplicated(frame, box);
     cv::Mat region, regionF, tpl, tplF, mask;
-    cv::cvtColor(regionReplicated(frame, box), region, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(patch, region, cv::COLOR_BGR2GRAY);
     cv::cvtColor(t.image, tpl, cv::COLOR_BGR2GRAY);
     region.convertTo(regionF, CV_32F);
     tpl.convertTo(tplF, CV_32F);
@@ -577,7 +579,7 @@ cv::Point2d alignCentre(const cv::Mat& frame, const ColouredPolygon& t, cv::Poin
     const cv::Mat W0 = W.clone();
     // The colour cost (weighted, as the search's) of the template mapped into the region by a 2x3 map.
     cv::Mat regionColour;
-    regionReplicated(frame, box).convertTo(regionColour, CV_32F);
+    patch.convertTo(regionColour, CV_32F);
     cv::Mat tplColour, weight;
     t.image.convertTo(tplColour, CV_32F);
     weight = t.weight.empty() ? cv::Mat(t.mask.size(), CV_32F, cv::Scalar(1)) : t.weight;
@@ -614,7 +616,6 @@ cv::Point2d alignCentre(const cv::Mat& frame, const ColouredPolygon& t, cv::Poin
     if (!(colourCost(W) < colourCost(W0))) return centre;
     return out;
 }
-
 
 namespace {
 
@@ -736,15 +737,8 @@ Json PretrackParams::toJson() const {
 void PretrackParams::set(const std::string& name, const std::string& value) {
     const std::string what = name + "=" + value;
     auto number = [&]() {
-        size_t used = 0;
         double v = 0;
-        try {
-            v = std::stod(value, &used);
-        } catch (const std::exception&) {
-            used = 0;
-        }
-        if (used == 0 || used != value.size() || !std::isfinite(v))
-            throw InputError("option", "--set", "'" + what + "': the value is not a number");
+        if (!parseFiniteNumber(value, v)) throw InputError("option", "--set", "'" + what + "': the value is not a number");
         return v;
     };
     if (name == "window" || name == "flag_below") {
@@ -939,7 +933,6 @@ struct PartTrack {
 };
 
 //! The rig's structure as the robust search uses it.
-
 struct RigInfo {
     std::vector<int> order, parent;
     std::vector<std::vector<int>> jointChild, jointParent;  // polygon vertex indices of the shared points
@@ -1099,6 +1092,9 @@ cv::Mat hiddenMask(const SubseqData& d, const std::vector<std::vector<Pose>>& se
     }
     return mask;
 }
+
+//! What a template pixel on a part in front costs (squared difference summed over B, G, R); 0: the option is off.
+double hiddenCostOf(const PretrackParams& p) { return 3.0 * p.hiddenDiff * p.hiddenDiff; }
 
 //! A part's typical mismatch: the median of a wide cost map (most offsets miss), at least 25.
 double typicalMismatch(const cv::Mat& cost) {
@@ -1323,7 +1319,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             // measured: fast unchanged, occlusion 87.0 -> 83.5 %, 1.5x slower.)
             const int side = dir > 0 ? 0 : 1;
             // Pixels hidden by parts already placed in front of this one (by the track's key's depth order).
-            const double hiddenCost = 3.0 * params.hiddenDiff * params.hiddenDiff;
+            const double hiddenCost = hiddenCostOf(params);
             const cv::Mat hiddenL = hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, level) : cv::Mat();
             const cv::Mat hidden0 = level == 0 ? hiddenL : hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, 0) : cv::Mat();
 
@@ -1462,7 +1458,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
         for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
         const Polygon& target = d.interp[size_t(fi)][size_t(j)];
-        const double hiddenCost = 3.0 * params.hiddenDiff * params.hiddenDiff;
+        const double hiddenCost = hiddenCostOf(params);
         std::array<cv::Mat, 2> hidden;
         if (hiddenCost > 0)
             for (int side = 0; side < 2; ++side) hidden[size_t(side)] = hiddenMask(d, settled, j, fi, side, 0);

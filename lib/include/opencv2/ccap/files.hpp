@@ -44,6 +44,9 @@ std::string relativeTo(const std::string& jsonFile, const std::string& target);
 //! A frame number used as a JSON object key ("1004"); InputError(file, where) if it is not an integer.
 int parseFrameKey(const std::string& key, const std::string& file, const std::string& where);
 
+//! True when all of @p text is one finite number (std::stod's syntax), then stored in @p value.
+bool parseFiniteNumber(const std::string& text, double& value);
+
 //! Point arrays as JSON: [[x, y], ...].
 Json positionsToJson(const Positions& xy);
 Positions positionsFromJson(const Json& j);
