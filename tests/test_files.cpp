@@ -137,3 +137,16 @@ TEST(Files, EveryEmbeddedSchemaIsValidJson) {
         EXPECT_TRUE(parsed.is_object()) << k;
     }
 }
+
+TEST(Files, ParseFiniteNumberTakesOnlyAWholeFiniteNumber) {
+    double v = -7;
+    EXPECT_TRUE(parseFiniteNumber("0.25", v));
+    EXPECT_EQ(v, 0.25);
+    EXPECT_TRUE(parseFiniteNumber("-3e2", v));
+    EXPECT_EQ(v, -300.0);
+    for (const char* bad : {"", "abc", "1.5x", "nan", "inf", "1e999", " "}) {
+        v = 42;
+        EXPECT_FALSE(parseFiniteNumber(bad, v)) << bad;
+        EXPECT_EQ(v, 42.0) << bad;  // left alone on failure
+    }
+}
