@@ -385,6 +385,55 @@ TEST(Pretrack, AffineColouringDoubtScalesWeights) {
     EXPECT_LT(doubted.weightSum, plain.weightSum);
 }
 
+TEST(Pretrack, FillDoubtedTakesTheOtherKeysColourWhereOnlyItSeesThePart) {
+    // A bar, green on its left half and blue on its right; on key A a grey part covers the right half
+    // (in doubt there), on key B (moved) the bar is seen whole. The frame holds the bar and, elsewhere, a
+    // decoy: the green half alone beside grey.
+    const cv::Scalar green(40, 200, 40), blue(200, 60, 40), grey(128, 128, 128), paper(235, 240, 245);
+    auto bar = [&](cv::Mat& img, cv::Point tl) {
+        cv::rectangle(img, cv::Rect(tl, cv::Size(20, 16)), green, cv::FILLED);
+        cv::rectangle(img, cv::Rect(tl + cv::Point(20, 0), cv::Size(20, 16)), blue, cv::FILLED);
+    };
+    auto barPolygon = [](cv::Point2d tl) {
+        return std::vector<cv::Point2d>{tl, tl + cv::Point2d(39, 0), tl + cv::Point2d(39, 15), tl + cv::Point2d(0, 15)};
+    };
+    cv::Mat keyA(120, 160, CV_8UC3, paper), keyB = keyA.clone(), frame = keyA.clone();
+    bar(keyA, {20, 20});
+    cv::rectangle(keyA, cv::Rect(40, 14, 30, 28), grey, cv::FILLED);
+    cv::Mat doubtA = cv::Mat::zeros(keyA.size(), CV_8U);
+    cv::rectangle(doubtA, cv::Rect(40, 14, 30, 28), cv::Scalar(255), cv::FILLED);
+    bar(keyB, {90, 70});
+    bar(frame, {60, 80});
+    cv::rectangle(frame, cv::Rect(20, 30, 20, 16), green, cv::FILLED);
+    cv::rectangle(frame, cv::Rect(40, 30, 20, 16), grey, cv::FILLED);
+    const std::vector<cv::Point2d> target = barPolygon({60, 80});
+    ColouredPolygon fromA = affineColour(keyA, barPolygon({20, 20}), target, 0, 1.0, doubtA, 0.0);
+    const ColouredPolygon fromB = affineColour(keyB, barPolygon({90, 70}), target, 0, 1.0, cv::Mat::zeros(keyB.size(), CV_8U), 0.0);
+    ASSERT_FALSE(fromA.doubted.empty());
+    const int doubted = cv::countNonZero(fromA.doubted);
+    EXPECT_NEAR(doubted, 20 * 16, 20);  // the covered half (pixel centres on the polygon's edges count)
+    // Unfused, only the green half counts: the decoy matches as well as the bar.
+    EXPECT_NEAR(matchCost(frame, fromA, vertexMean(target)), 0.0, 1e-6);
+    EXPECT_NEAR(matchCost(frame, fromA, vertexMean(barPolygon({20, 30}))), 0.0, 1e-6);
+    const double unfusedSum = fromA.weightSum;
+    EXPECT_EQ(fillDoubted(fromA, fromB), doubted);
+    EXPECT_EQ(cv::countNonZero(fromA.doubted), 0);
+    EXPECT_GT(fromA.weightSum, 1.8 * unfusedSum);
+    // The covered half now has key B's blue at full weight.
+    for (int y = 0; y < fromA.image.rows; ++y)
+        for (int x = 0; x < fromA.image.cols; ++x)
+            if (fromA.mask.at<uchar>(y, x) && x + fromA.origin.x >= 81) {
+                EXPECT_EQ(fromA.image.at<cv::Vec3b>(y, x), cv::Vec3b(200, 60, 40));
+                EXPECT_FLOAT_EQ(fromA.weight.at<float>(y, x), 1.0f);
+            }
+    // Fused, the bar matches and the decoy does not.
+    EXPECT_NEAR(matchCost(frame, fromA, vertexMean(target)), 0.0, 1e-6);
+    EXPECT_GT(matchCost(frame, fromA, vertexMean(barPolygon({20, 30}))), 1000.0);
+    // Nothing to take from a colouring in doubt at the same pixels.
+    ColouredPolygon again = affineColour(keyA, barPolygon({20, 20}), target, 0, 1.0, doubtA, 0.0);
+    EXPECT_EQ(fillDoubted(again, affineColour(keyA, barPolygon({20, 20}), target, 0, 1.0, doubtA, 0.0)), 0);
+}
+
 TEST(Pretrack, ChildrenPlaceALimbWhoseKeyColouringIsTheTorsos) {
     // The jump of ccap-synth's "fast" preset, seed 1: the right arm swings up ~90 degrees and back, and on
     // both keys its sleeve overlaps the torso, so the upper arm's key colouring is torso colour and no

@@ -332,11 +332,26 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
         CV_Assert(sourceDoubt.type() == CV_8U && sourceDoubt.size() == source.size());
         cv::Mat doubt;
         cv::remap(sourceDoubt, doubt, mapx, mapy, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+        out.doubted = (doubt != 0) & out.mask;
         const cv::Mat less = out.weight * doubtWeight;
         less.copyTo(out.weight, doubt);
     }
     out.weightSum = cv::sum(out.weight.mul(out.weight))[0];
     return out;
+}
+
+int fillDoubted(ColouredPolygon& templ, const ColouredPolygon& other) {
+    if (templ.doubted.empty()) return 0;
+    CV_Assert(other.image.size() == templ.image.size() && other.origin == templ.origin && other.weight.size() == templ.image.size());
+    cv::Mat take = templ.doubted & other.mask;
+    if (!other.doubted.empty()) take &= ~other.doubted;
+    const int taken = cv::countNonZero(take);
+    if (taken == 0) return 0;
+    other.image.copyTo(templ.image, take);
+    other.weight.copyTo(templ.weight, take);
+    templ.doubted.setTo(0, take);
+    templ.weightSum = cv::sum(templ.weight.mul(templ.weight))[0];
+    return taken;
 }
 
 namespace {
@@ -714,6 +729,8 @@ const std::vector<ParamField>& robustFields() {
         {"ring", &P::ring},
         {"edge_weight", &P::edgeWeight},
         {"limb_free_search", nullptr, nullptr, &P::limbFreeSearch},
+        {"cross_tracks", nullptr, nullptr, &P::crossTracks},
+        {"fuse_keys", nullptr, nullptr, &P::fuseKeys},
     };
     return fields;
 }
@@ -1108,6 +1125,22 @@ int ringPx(const PretrackParams& p, double H, int level) {
 }
 
 //! The weighted pixels of a template, packed for leastCostNear.
+/** Part @p j's template for @p target (full-resolution polygon) on pyramid @p level, coloured from key @p side
+(0 first, 1 last). With fuseKeys, pixels another part covers on that key take the other key's colour and
+weight where that key sees them. */
+ColouredPolygon keyTemplate(const SubseqData& d, int side, int j, int level, const Polygon& target, int ring,
+                            const PretrackParams& params) {
+    const int n = d.sub.numFrames();
+    auto atLevel = [&](const Polygon& P) { return level == 0 ? P : polyToLevel(P, level); };
+    auto colour = [&](int k) {
+        return affineColour(d.pyramids[k == 0 ? 0 : size_t(n - 1)][size_t(level)], atLevel((k == 0 ? d.keyPolyA : d.keyPolyB)[size_t(j)]),
+                            atLevel(target), ring, params.edgeWeight, d.doubt[size_t(k)][size_t(j)][size_t(level)], params.doubtWeight);
+    };
+    ColouredPolygon t = colour(side);
+    if (params.fuseKeys && !t.doubted.empty() && cv::countNonZero(t.doubted) > 0) fillDoubted(t, colour(1 - side));
+    return t;
+}
+
 struct PackedTemplate {
     struct Px {
         int x, y;
@@ -1181,10 +1214,7 @@ std::vector<ChildProbe> childProbes(const SubseqData& d, const RigInfo& rig, con
                                     int j, int fi, int side, double aroundTurn, double extraRange = 0) {
     std::vector<ChildProbe> out;
     if (params.childWeight <= 0 || params.childTurnStep <= 0) return out;
-    const int n = d.sub.numFrames();
     const double H = d.frames[0].rows;
-    const int keyIdx = side == 0 ? 0 : n - 1;
-    const std::vector<Polygon>& keyPoly = side == 0 ? d.keyPolyA : d.keyPolyB;
     for (size_t c = 0; c < rig.parent.size(); ++c) {
         if (rig.parent[c] != j || rig.jointChild[c].empty()) continue;
         ChildProbe p;
@@ -1194,15 +1224,12 @@ std::vector<ChildProbe> childProbes(const SubseqData& d, const RigInfo& rig, con
         p.radius = std::max(1, int(std::ceil(params.jointSlack * H / double(1 << p.level))));
         p.jointParent = rig.jointParent[c];
         p.jointRel = meanOf(target, rig.jointChild[c]) - vertexMean(target);
-        const Polygon keyL = polyToLevel(keyPoly[c], p.level);
         const int K = int(std::lround((params.childTurnRange + extraRange) / params.childTurnStep));
         for (int k = -K; k <= K; ++k) {
             const double b = aroundTurn + k * params.childTurnStep * CV_PI / 180.0;
             p.turns.push_back(b);
-            const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(p.level)], keyL,
-                                                   polyToLevel(posed(target, b, vertexMean(target)), p.level),
-                                                   ringPx(params, H, p.level), params.edgeWeight,
-                                                   d.doubt[size_t(side)][c][size_t(p.level)], params.doubtWeight);
+            const ColouredPolygon T = keyTemplate(d, side, int(c), p.level, posed(target, b, vertexMean(target)),
+                                                  ringPx(params, H, p.level), params);
             p.templ.push_back(pack(T));
             if (k != 0) continue;
             // The scale the child's costs are judged on: its median mismatch over a wide window, as for the parts themselves.
@@ -1240,12 +1267,13 @@ double childEvidence(const SubseqData& d, const std::vector<ChildProbe>& probes,
 is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
 the parent's motion, standing still, the linear interpolation), all under a bounded motion prior. */
-void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, const RigInfo& rig, int levels,
+void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams& params, const RigInfo& rig, int levels,
                     int only, const std::vector<std::vector<Pose>>& settled, std::vector<PartTrack>& tracks) {
     const int n = d.sub.numFrames();
     const int np = int(rig.order.size());
     const int keyIdx = dir > 0 ? 0 : n - 1;
     const std::vector<Polygon>& keyPoly = dir > 0 ? d.keyPolyA : d.keyPolyB;
+    // The templates are coloured from key @p side (0 first, 1 last), not necessarily the key the track starts at.
     const double H = d.frames[0].rows;
     const double sigma = params.priorSigma * H;
     const double step = params.angleStep * CV_PI / 180.0;
@@ -1315,9 +1343,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             const double range = (pj >= 0 ? params.angleRange : params.rootAngleRange) * CV_PI / 180.0;
             const int K = int(std::lround(range / step));
             PartTrack& tr = tracks[size_t(j)];
-            // Templates from the track's own key. (Also trying the other key's, for parts hidden on one key, was
-            // measured: fast unchanged, occlusion 87.0 -> 83.5 %, 1.5x slower.)
-            const int side = dir > 0 ? 0 : 1;
+            // Templates from one key. (Trying both keys' within one track was measured: fast unchanged,
+            // occlusion 87.0 -> 83.5 %, 1.5x slower; crossTracks runs separate tracks instead.)
             // Pixels hidden by parts already placed in front of this one (by the track's key's depth order).
             const double hiddenCost = hiddenCostOf(params);
             const cv::Mat hiddenL = hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, level) : cv::Mat();
@@ -1331,11 +1358,8 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
             for (const auto& sq : squashes)
             for (int k = -K; k <= K; ++k) {
                 const double a = thetaPred + k * step;
-                const ColouredPolygon T = affineColour(d.pyramids[size_t(keyIdx)][size_t(level)],
-                                                       polyToLevel(keyPoly[size_t(j)], level),
-                                                       polyToLevel(posed(target, a, interpC, sq.first, sq.second), level),
-                                                       ringAt(level), params.edgeWeight, d.doubt[size_t(side)][size_t(j)][size_t(level)],
-                                                       params.doubtWeight);
+                const ColouredPolygon T =
+                    keyTemplate(d, side, j, level, posed(target, a, interpC, sq.first, sq.second), ringAt(level), params);
                 const cv::Point2d hung = pj >= 0 ? hungAt(a, sq) : cv::Point2d();
                 auto scan = [&](cv::Point2d aroundFull, double radius, int keep) {
                     const int rL = std::max(1, int(std::ceil(radius / double(1 << level))));
@@ -1388,9 +1412,7 @@ void trackDirection(const SubseqData& d, int dir, const PretrackParams& params, 
                 for (double da : {-step / 3, 0.0, step / 3}) {
                     const double a = cc.pose.theta + da;
                     const ColouredPolygon T =
-                        affineColour(d.frames[size_t(keyIdx)], keyPoly[size_t(j)],
-                                     posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0), params.edgeWeight,
-                                     d.doubt[size_t(side)][size_t(j)][0], params.doubtWeight);
+                        keyTemplate(d, side, j, 0, posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0), params);
                     const int r0 = (1 << level) + 1;
                     const cv::Point s0 = shiftFor(T, cc.pose.c);
                     const Match r = bestOf(costMapOccluded(frame, T, s0, r0, hidden0, hiddenCost),
@@ -1429,7 +1451,7 @@ colourings at that pose) plus penalties on the acceleration of the centre and of
 path from the first key's centre to the last key's, solved exactly by dynamic programming over
 pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
-                                  const PretrackParams& params, const RigInfo& rig, int levels,
+                                  const std::vector<const PartTrack*>& cross, const PretrackParams& params, const RigInfo& rig, int levels,
                                   const std::vector<std::vector<Pose>>& settled,
                                   const std::vector<std::vector<Reconciled>>& done) {
     const int n = d.sub.numFrames();
@@ -1457,6 +1479,10 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         add(bw.steps[size_t(fi)].pick);
         for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
         for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
+        for (const PartTrack* x : cross) {
+            add(x->steps[size_t(fi)].pick);
+            for (const auto& c : x->steps[size_t(fi)].candidates) add(c.pose);
+        }
         const Polygon& target = d.interp[size_t(fi)][size_t(j)];
         const double hiddenCost = hiddenCostOf(params);
         std::array<cv::Mat, 2> hidden;
@@ -1474,10 +1500,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             nd.p = p;
             const Polygon q = posed(target, p.theta, vertexMean(target), p.squash, p.axis);
             const int ring = std::max(0, int(std::lround(params.ring * H)));
-            const ColouredPolygon tA = affineColour(d.frames[0], d.keyPolyA[size_t(j)], q, ring, params.edgeWeight,
-                                                    d.doubt[0][size_t(j)][0], params.doubtWeight);
-            const ColouredPolygon tB = affineColour(d.frames[size_t(n - 1)], d.keyPolyB[size_t(j)], q, ring, params.edgeWeight,
-                                                    d.doubt[1][size_t(j)][0], params.doubtWeight);
+            const ColouredPolygon tA = keyTemplate(d, 0, j, 0, q, ring, params);
+            const ColouredPolygon tB = keyTemplate(d, 1, j, 0, q, ring, params);
             if (params.truncate > 0) {
                 const double cap = 3.0 * params.truncate * params.truncate;
                 nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap, hidden[0], hiddenCost);
@@ -1732,12 +1756,17 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             std::vector<std::vector<Reconciled>> perPart(static_cast<size_t>(np));
             std::vector<std::vector<Pose>> settled(static_cast<size_t>(np));
             for (int j : rig.order) {
-                std::array<std::vector<PartTrack>, 2> tracks;
-                cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+                // Forward and backward, each with its own key's templates; with crossTracks also each with the
+                // other key's (a part seen differently on the two keys is often recognised only by the far one).
+                std::array<std::vector<PartTrack>, 4> tracks;
+                const int numTracks = params.crossTracks ? 4 : 2;
+                cv::parallel_for_(cv::Range(0, numTracks), [&](const cv::Range& r) {
                     for (int k = r.start; k < r.end; ++k)
-                        trackDirection(d, k == 0 ? 1 : -1, params, rig, levels, j, settled, tracks[size_t(k)]);
+                        trackDirection(d, k % 2 == 0 ? 1 : -1, (k % 2) ^ (k / 2), params, rig, levels, j, settled, tracks[size_t(k)]);
                 });
-                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], params, rig, levels, settled, perPart);
+                std::vector<const PartTrack*> cross;
+                for (int k = 2; k < numTracks; ++k) cross.push_back(&tracks[size_t(k)][size_t(j)]);
+                perPart[size_t(j)] = reconcile(d, j, tracks[0][size_t(j)], tracks[1][size_t(j)], cross, params, rig, levels, settled, perPart);
                 auto& sp = settled[size_t(j)];
                 sp.resize(size_t(n));
                 sp[0] = {vertexMean(d.keyPolyA[size_t(j)]), 0.0};
@@ -1758,10 +1787,8 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                             Reconciled& rc = perPart[size_t(j)][size_t(i)];
                             const int side = rc.fromKey == sub.firstKey ? 0 : 1;
                             const Polygon& target = d.interp[size_t(i)][size_t(j)];
-                            const ColouredPolygon t = affineColour(
-                                d.frames[side == 0 ? 0 : size_t(n - 1)], side == 0 ? d.keyPolyA[size_t(j)] : d.keyPolyB[size_t(j)],
-                                posed(target, rc.theta, vertexMean(target), rc.squash, rc.axis), ring, params.edgeWeight,
-                                d.doubt[size_t(side)][size_t(j)][0], params.doubtWeight);
+                            const ColouredPolygon t =
+                                keyTemplate(d, side, j, 0, posed(target, rc.theta, vertexMean(target), rc.squash, rc.axis), ring, params);
                             // A centre moves at most a fraction of the part's own size (its area's square root) too.
                             const double partSize = std::sqrt(std::abs(cv::contourArea(std::vector<cv::Point2f>(target.begin(), target.end()))));
                             rc.centre = alignCentre(d.frames[size_t(i)], t, rc.centre,

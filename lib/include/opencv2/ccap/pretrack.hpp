@@ -66,6 +66,7 @@ struct ColouredPolygon {
     int pixels = 0;      //!< pixels inside the mask
     cv::Mat weight;      //!< CV_32F matching weight per pixel (mask / 255, or heavier along the outline)
     double weightSum = 0;//!< sum of squared weights: the cost normaliser
+    cv::Mat doubted;     //!< CV_8U, 255 where the source colour is in doubt (sourceDoubt); empty when none was given
 };
 
 /** @brief Algorithm 1: colours @p target from @p source. T is fitted from the target polygon to the
@@ -82,6 +83,12 @@ no doubt is Algorithm 1 exactly. */
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
                              const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0,
                              const cv::Mat& sourceDoubt = cv::Mat(), double doubtWeight = 1.0);
+
+/** @brief Robust mode, beyond the paper: the pixels of @p templ whose colour is in doubt (its `doubted`) take
+@p other's colour and weight where @p other is not in doubt. Both are colourings of the same target polygon
+with the same ring (from the two key frames): a part half hidden on one key and seen whole on the other is
+matched whole. Returns the number of pixels taken. */
+int fillDoubted(ColouredPolygon& templ, const ColouredPolygon& other);
 
 /** @brief Where each part is covered by another on a key frame: pixels of its polygon that another
 polygon overlaps and whose colour is nearer that part's fill than its own (fill: the per-channel
@@ -169,6 +176,12 @@ struct PretrackParams {
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill
     bool limbFreeSearch = false;    //!< also search limbs freely (not hung from the parent) at every turn: ~2x slower
+    /** Also track forward with the last key's templates and backward with the first's (four tracks, not two),
+    as more candidates for the reconciliation: ~2x slower. */
+    bool crossTracks = false;
+    /** Template pixels another part covers on the key they are coloured from take the other key's colour
+    where that key sees them (fillDoubted: a far arm hidden on one key and not the other is matched whole). */
+    bool fuseKeys = true;
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
