@@ -486,6 +486,44 @@ TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {
     EXPECT_EQ(covered[0].at<uchar>(50, 60), 0);
 }
 
+TEST(Pretrack, CoveredOnKeyTellsBehindFromTheInkWhenThePartsAreOneColour) {
+    // A purple shirt and two purple sleeves hanging out of its bottom, each mostly inside the shirt's
+    // polygon: the back one drawn first (only its end shows), the front one drawn last with its outline.
+    const cv::Scalar purple(150, 70, 140), ink(20, 20, 20);
+    cv::Mat key(160, 180, CV_8UC3, cv::Scalar(230, 240, 245));
+    const std::vector<cv::Point2d> shirt{{30, 10}, {150, 10}, {150, 110}, {30, 110}};
+    const std::vector<cv::Point2d> front{{45, 30}, {85, 30}, {85, 135}, {45, 135}};
+    const std::vector<cv::Point2d> back{{100, 30}, {135, 30}, {135, 135}, {100, 135}};
+    auto box = [&](const std::vector<cv::Point2d>& p) {
+        cv::rectangle(key, cv::Point(int(p[0].x), int(p[0].y)), cv::Point(int(p[2].x), int(p[2].y)), purple, cv::FILLED);
+        cv::rectangle(key, cv::Point(int(p[0].x), int(p[0].y)), cv::Point(int(p[2].x), int(p[2].y)), ink, 3);
+    };
+    box(back);
+    box(shirt);
+    box(front);
+    const std::vector<cv::Mat> covered = coveredOnKey(key, {shirt, front, back});
+    ASSERT_EQ(covered.size(), 3u);
+    // The back sleeve is behind the shirt wherever they overlap, and only there.
+    EXPECT_EQ(covered[2].at<uchar>(70, 117), 255);
+    EXPECT_EQ(covered[2].at<uchar>(35, 105), 255);
+    EXPECT_EQ(covered[2].at<uchar>(125, 117), 0);
+    EXPECT_GT(cv::countNonZero(covered[2]), 0.9 * 36 * 78);
+    // The front sleeve's outline is drawn over the shirt: not covered; nor is the shirt by either.
+    EXPECT_EQ(cv::countNonZero(covered[1]), 0);
+    EXPECT_EQ(cv::countNonZero(covered[0]), 0);
+
+    // Two overlapping polygons drawn as one purple blob (neither outline inside the other): the ink tells
+    // nothing, and one colour says nothing either.
+    cv::Mat blob(120, 180, CV_8UC3, cv::Scalar(230, 240, 245));
+    cv::rectangle(blob, cv::Point(40, 30), cv::Point(130, 90), purple, cv::FILLED);
+    cv::rectangle(blob, cv::Point(40, 30), cv::Point(130, 90), ink, 3);
+    const std::vector<cv::Point2d> left{{40, 30}, {100, 30}, {100, 90}, {40, 90}};
+    const std::vector<cv::Point2d> right{{70, 30}, {130, 30}, {130, 90}, {70, 90}};
+    const std::vector<cv::Mat> neither = coveredOnKey(blob, {left, right});
+    EXPECT_EQ(cv::countNonZero(neither[0]), 0);
+    EXPECT_EQ(cv::countNonZero(neither[1]), 0);
+}
+
 TEST(Pretrack, HiddenCostMapIsTheMaskedSumOfSquaresDoneByHand) {
     cv::RNG rng(7);
     cv::Mat frame(60, 80, CV_8UC3);

@@ -417,6 +417,33 @@ void forOverlap(const cv::Mat& key, const KeyLayers& L, size_t j, size_t o, F f)
 
 }  // namespace
 
+namespace {
+
+/** Share of inked pixels along part @p j's outline where it runs inside part @p o (away from o's own
+outline); -1 when too little of it does. A part drawn in front has its outline inked there, one behind
+a part of its own colour does not. */
+double inkedOutlineInside(const KeyLayers& L, const std::vector<std::vector<cv::Point2d>>& polygons, size_t j, size_t o) {
+    const cv::Rect box = cv::boundingRect(L.own[j] & L.own[o]);
+    if (box.area() == 0) return -1;
+    // Away from o's outline: o's polygon shrunk by a little more than a line's width.
+    const int margin = 4;
+    const cv::Rect roi = (box + cv::Size(2 * margin + 2, 2 * margin + 2) - cv::Point(margin + 1, margin + 1)) &
+                         cv::Rect(0, 0, L.ink.cols, L.ink.rows);
+    cv::Mat inner;
+    cv::erode(L.own[o](roi), inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin + 1, 2 * margin + 1)),
+              cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::Mat outline = cv::Mat::zeros(roi.size(), CV_8U);
+    std::vector<cv::Point> pts;
+    for (const auto& p : polygons[j]) pts.push_back(cv::Point(int(std::lround(p.x)) - roi.x, int(std::lround(p.y)) - roi.y));
+    cv::polylines(outline, std::vector<std::vector<cv::Point>>{pts}, true, cv::Scalar(255), 3);
+    const cv::Mat along = outline & inner;
+    const int n = cv::countNonZero(along);
+    if (n < 12) return -1;
+    return cv::countNonZero(along & L.ink(roi)) / double(n);
+}
+
+}  // namespace
+
 std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
     const KeyLayers L = keyLayers(key, polygons);
     const size_t np = polygons.size();
@@ -425,6 +452,19 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
         out[j] = cv::Mat::zeros(key.size(), CV_8U);
         for (size_t o = 0; o < np; ++o) {
             if (o == j) continue;
+            // Fills of one colour (a sleeve and its shirt) cannot tell which is in front; the ink can: a part
+            // whose outline is not drawn where it runs over the other is behind it there.
+            if (L.hasFill[j] && L.hasFill[o] && cv::norm(L.fill[j] - L.fill[o]) < kDistinctFill &&
+                cv::countNonZero(L.own[j] & L.own[o]) >= kHiddenOverlap * cv::countNonZero(L.own[j])) {
+                const double inked = inkedOutlineInside(L, polygons, j, o);
+                const double otherInked = inkedOutlineInside(L, polygons, o, j);
+                // ... and the other's is, where it runs over this one (or does not run over it at all): two
+                // polygons nearly on top of each other, neither outline drawn, tell nothing.
+                if (inked >= 0 && inked < kHiddenOutlineInk && (otherInked < 0 || otherInked >= inked + 0.2)) {
+                    out[j].setTo(255, L.own[j] & L.own[o] & ~L.ink);
+                    continue;
+                }
+            }
             forOverlap(key, L, j, o, [&](int x, int y, const cv::Vec3b& v) {
                 // No fill of its own seen anywhere: the part is behind others wherever they overlap it.
                 if (!L.hasFill[j] || (L.hasFill[o] && squaredDistance(v, L.fill[o]) < squaredDistance(v, L.fill[j])))

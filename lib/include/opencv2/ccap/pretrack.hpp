@@ -93,12 +93,20 @@ int fillDoubted(ColouredPolygon& templ, const ColouredPolygon& other);
 /** @brief Where each part is covered by another on a key frame: pixels of its polygon that another
 polygon overlaps and whose colour is nearer that part's fill than its own (fill: the per-channel
 median of the pixels only the part covers, dark ink left out). A part with no such pixels of its
-own is taken as covered wherever another overlaps it. One CV_8U mask (255 = covered) per polygon,
+own is taken as covered wherever another overlaps it. Two parts of one colour (fills closer than
+kDistinctFill, a sleeve and its shirt) are told apart by the ink instead: a part at least half inside the
+other, whose outline is inked along less than kHiddenOutlineInk of where it runs inside the other (and
+the other's less so inside it), is behind it there. One CV_8U mask (255 = covered) per polygon,
 the size of @p key (CV_8UC3). Robust mode weights these template pixels by doubtWeight. */
 std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
 
-//! Fills closer than this (8-bit BGR distance) are one colour to depthOnKey (a sleeve and its shirt).
+//! Fills closer than this (8-bit BGR distance) are one colour to depthOnKey and coveredOnKey (a sleeve and its shirt).
 constexpr double kDistinctFill = 20.0;
+//! coveredOnKey: between parts of one colour, a part whose outline is inked along less than this share of where
+//! it runs inside the other is behind the other.
+constexpr double kHiddenOutlineInk = 0.3;
+//! ... when at least this share of it lies inside the other (a seam at a joint is left to the colours).
+constexpr double kHiddenOverlap = 0.5;
 
 /** @brief Depth order of the parts on a key, [j][k]: 1 when k is in front of j, -1 when behind, 0 when their
 polygons do not overlap (a shared seam is no overlap) or the overlap cannot tell (fills of one colour, no
