@@ -770,6 +770,7 @@ const std::vector<ParamField>& robustFields() {
         {"edge_weight", &P::edgeWeight},
         {"limb_free_search", nullptr, nullptr, &P::limbFreeSearch},
         {"cross_tracks", nullptr, nullptr, &P::crossTracks},
+        {"far_key_handicap", &P::farKeyHandicap},
         {"fuse_keys", nullptr, nullptr, &P::fuseKeys},
     };
     return fields;
@@ -1550,7 +1551,9 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
                 nd.costA = costMapOccluded(d.frames[size_t(fi)], tA, shiftFor(tA, p.c), 0, hidden[0], hiddenCost).at<float>(0, 0);
                 nd.costB = costMapOccluded(d.frames[size_t(fi)], tB, shiftFor(tB, p.c), 0, hidden[1], hiddenCost).at<float>(0, 0);
             }
-            nd.unary = std::min(nd.costA, nd.costB) / scale;
+            // A key's colouring is less to be trusted the farther the frame is from it (the part turns, overlaps change).
+            const double t = double(fi) / double(n - 1);
+            nd.unary = std::min(nd.costA * (1 + params.farKeyHandicap * t), nd.costB * (1 + params.farKeyHandicap * (1 - t))) / scale;
             if (!probes[0].empty())
                 nd.unary += std::min(childEvidence(d, probes[0], j, fi, p, params), childEvidence(d, probes[1], j, fi, p, params));
             cv::Point2d hc;

@@ -187,6 +187,8 @@ struct PretrackParams {
     /** Also track forward with the last key's templates and backward with the first's (four tracks, not two),
     as more candidates for the reconciliation: ~2x slower. */
     bool crossTracks = false;
+    //! Reconciliation: a key's colour cost counts (1 + this x the frame's distance from it, 0 at the key, 1 at the other).
+    double farKeyHandicap = 1.0;
     /** Template pixels another part covers on the key they are coloured from take the other key's colour
     where that key sees them (fillDoubted: a far arm hidden on one key and not the other is matched whole). */
     bool fuseKeys = true;
