@@ -415,10 +415,6 @@ void forOverlap(const cv::Mat& key, const KeyLayers& L, size_t j, size_t o, F f)
             if (both.at<uchar>(y, x)) f(x, y, key.at<cv::Vec3b>(y, x));
 }
 
-}  // namespace
-
-namespace {
-
 /** Share of inked pixels along part @p j's outline where it runs inside part @p o (away from o's own
 outline); -1 when too little of it does. A part drawn in front has its outline inked there, one behind
 a part of its own colour does not. */
@@ -1165,7 +1161,6 @@ int ringPx(const PretrackParams& p, double H, int level) {
     return p.ring > 0 ? std::max(1, int(std::lround(p.ring * H / double(1 << level)))) : 0;
 }
 
-//! The weighted pixels of a template, packed for leastCostNear.
 /** Part @p j's template for @p target (full-resolution polygon) on pyramid @p level, coloured from key @p side
 (0 first, 1 last). With fuseKeys, pixels another part covers on that key take the other key's colour and
 weight where that key sees them. */
@@ -1182,6 +1177,7 @@ ColouredPolygon keyTemplate(const SubseqData& d, int side, int j, int level, con
     return t;
 }
 
+//! The weighted pixels of a template, packed for leastCostNear.
 struct PackedTemplate {
     struct Px {
         int x, y;
@@ -1307,14 +1303,14 @@ double childEvidence(const SubseqData& d, const std::vector<ChildProbe>& probes,
 /** One direction of the robust search: frame by frame away from a key, parts in rig order. Each part
 is tried at a fan of angles around its predicted turn; a limb is hung from the joint its parent was
 found at, every part is also searched coarse to fine around its position predictions (own velocity,
-the parent's motion, standing still, the linear interpolation), all under a bounded motion prior. */
+the parent's motion, standing still, the linear interpolation), all under a bounded motion prior. The
+templates are coloured from key @p side (0 first, 1 last), usually the one the track starts from. */
 void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams& params, const RigInfo& rig, int levels,
                     int only, const std::vector<std::vector<Pose>>& settled, std::vector<PartTrack>& tracks) {
     const int n = d.sub.numFrames();
     const int np = int(rig.order.size());
     const int keyIdx = dir > 0 ? 0 : n - 1;
     const std::vector<Polygon>& keyPoly = dir > 0 ? d.keyPolyA : d.keyPolyB;
-    // The templates are coloured from key @p side (0 first, 1 last), not necessarily the key the track starts at.
     const double H = d.frames[0].rows;
     const double sigma = params.priorSigma * H;
     const double step = params.angleStep * CV_PI / 180.0;
