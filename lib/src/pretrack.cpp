@@ -362,6 +362,7 @@ struct KeyLayers {
     cv::Mat ink;                    // dark pixels
     std::vector<cv::Vec3d> fill;    // per-channel median where no other part overlaps it, ink left out
     std::vector<bool> hasFill;      // false: no pixel of its own (wholly behind others)
+    std::vector<int> area;          // pixels of each polygon
 };
 
 KeyLayers keyLayers(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons) {
@@ -373,6 +374,7 @@ KeyLayers keyLayers(const cv::Mat& key, const std::vector<std::vector<cv::Point2
     for (size_t j = 0; j < np; ++j) {
         L.own[j] = cv::Mat::zeros(key.size(), CV_8U);
         fillPolygon(L.own[j], polygons[j], cv::Point(0, 0));
+        L.area.push_back(cv::countNonZero(L.own[j]));
         twice |= any & L.own[j];
         any |= L.own[j];
     }
@@ -416,10 +418,10 @@ void forOverlap(const cv::Mat& key, const KeyLayers& L, size_t j, size_t o, F f)
 }
 
 /** Share of inked pixels along part @p j's outline where it runs inside part @p o (away from o's own
-outline); -1 when too little of it does. A part drawn in front has its outline inked there, one behind
-a part of its own colour does not. */
-double inkedOutlineInside(const KeyLayers& L, const std::vector<std::vector<cv::Point2d>>& polygons, size_t j, size_t o) {
-    const cv::Rect box = cv::boundingRect(L.own[j] & L.own[o]);
+outline), @p box bounding their overlap; -1 when too little of it does. A part drawn in front has its
+outline inked there, one behind a part of its own colour does not. */
+double inkedOutlineInside(const KeyLayers& L, const std::vector<std::vector<cv::Point2d>>& polygons, size_t j, size_t o,
+                          cv::Rect box) {
     if (box.area() == 0) return -1;
     // Away from o's outline: o's polygon shrunk by a little more than a line's width.
     const int margin = 4;
@@ -450,15 +452,18 @@ std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vec
             if (o == j) continue;
             // Fills of one colour (a sleeve and its shirt) cannot tell which is in front; the ink can: a part
             // whose outline is not drawn where it runs over the other is behind it there.
-            if (L.hasFill[j] && L.hasFill[o] && cv::norm(L.fill[j] - L.fill[o]) < kDistinctFill &&
-                cv::countNonZero(L.own[j] & L.own[o]) >= kHiddenOverlap * cv::countNonZero(L.own[j])) {
-                const double inked = inkedOutlineInside(L, polygons, j, o);
-                const double otherInked = inkedOutlineInside(L, polygons, o, j);
-                // ... and the other's is, where it runs over this one (or does not run over it at all): two
-                // polygons nearly on top of each other, neither outline drawn, tell nothing.
-                if (inked >= 0 && inked < kHiddenOutlineInk && (otherInked < 0 || otherInked >= inked + 0.2)) {
-                    out[j].setTo(255, L.own[j] & L.own[o] & ~L.ink);
-                    continue;
+            if (L.hasFill[j] && L.hasFill[o] && cv::norm(L.fill[j] - L.fill[o]) < kDistinctFill) {
+                const cv::Mat both = L.own[j] & L.own[o];
+                if (cv::countNonZero(both) >= kHiddenOverlap * L.area[j]) {
+                    const cv::Rect box = cv::boundingRect(both);
+                    const double inked = inkedOutlineInside(L, polygons, j, o, box);
+                    const double otherInked = inkedOutlineInside(L, polygons, o, j, box);
+                    // ... and the other's is, where it runs over this one (or does not run over it at all): two
+                    // polygons nearly on top of each other, neither outline drawn, tell nothing.
+                    if (inked >= 0 && inked < kHiddenOutlineInk && (otherInked < 0 || otherInked >= inked + 0.2)) {
+                        out[j].setTo(255, both & ~L.ink);
+                        continue;
+                    }
                 }
             }
             forOverlap(key, L, j, o, [&](int x, int y, const cv::Vec3b& v) {
@@ -475,8 +480,6 @@ std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<s
     const KeyLayers L = keyLayers(key, polygons);
     const size_t np = polygons.size();
     std::vector<std::vector<int>> rel(np, std::vector<int>(np, 0));
-    std::vector<int> area(np);
-    for (size_t j = 0; j < np; ++j) area[j] = cv::countNonZero(L.own[j]);
     for (size_t j = 0; j < np; ++j) {
         for (size_t k = j + 1; k < np; ++k) {
             int overlap = 0, nearJ = 0, nearK = 0;
@@ -488,7 +491,7 @@ std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<s
                 else if (dj < dk) ++nearJ;
             });
             // A shared seam rasterises to a sliver in both polygons: not an overlap.
-            if (overlap < std::max({20, area[j] / 30, area[k] / 30})) continue;
+            if (overlap < std::max({20, L.area[j] / 30, L.area[k] / 30})) continue;
             int r = 0;
             if (!L.hasFill[j] && L.hasFill[k]) r = 1;
             else if (L.hasFill[j] && !L.hasFill[k]) r = -1;
@@ -1484,7 +1487,7 @@ struct Reconciled {
 };
 
 /** Picks one candidate pose per frame for one part: unary colour cost (better of the two keys'
-colourings at that pose) plus penalties on the acceleration of the centre and of the turn, along the
+colourings at that pose, each weighted up with the frame's distance from its key) plus penalties on the acceleration of the centre and of the turn, along the
 path from the first key's centre to the last key's, solved exactly by dynamic programming over
 pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
