@@ -8,7 +8,7 @@ kind: within 5 px, within 2 px, flagged share, misses (> 5 px) flagged.
 
   python3 bench/pretrack_accuracy.py [--tools build/tools] [--work /tmp/ccap-pretrack-acc]
                                      [--mode robust|paper] [--kinds easy,fast] [--seeds 1,2] [-j 2]
-                                     [--details] [--flag-below 0.7] [--set child_weight=0.3 ...]
+                                     [--details] [--visibility] [--flag-below 0.7] [--set child_weight=0.3 ...]
                                      [--shots build/bench-work/540/*]   (existing shots instead of generated ones)
 
 Shots are generated once into --work and reused; the centres are recomputed on every run.
@@ -68,7 +68,36 @@ def measure(args, kind, seed):
             err = math.hypot(e["pretracked"][0] - tx, e["pretracked"][1] - ty)
             rows.append({"kind": kind, "seed": seed, "frame": frame, "part": e["part"], "err": err,
                          "conf": e["confidence"], "key": e["from_key"]})
+            if args.visibility and err > 5:
+                rows[-1]["visible"] = visible_share(gt, frame, j)
     return rows, seconds
+
+
+def inside(poly, x, y):
+    """Even-odd rule: is (x, y) inside the polygon [[x, y], ...]?"""
+    c = False
+    for i in range(len(poly)):
+        (x1, y1), (x2, y2) = poly[i], poly[(i + 1) % len(poly)]
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            c = not c
+    return c
+
+
+def visible_share(gt, frame, j):
+    """Share of part j's true polygon on `frame` not hidden by parts drawn after it (every second pixel centre)."""
+    t = next(t for t in gt["truth"] if t["frame"] == frame)
+    polys = [[t["points"][i] for i in p["points"]] for p in gt["parts"]]
+    order = t["drawOrder"]
+    later = [polys[k] for k in order[order.index(j) + 1:]]
+    P = polys[j]
+    xs, ys = [p[0] for p in P], [p[1] for p in P]
+    total = seen = 0
+    for y in range(int(min(ys)), int(max(ys)) + 1, 2):
+        for x in range(int(min(xs)), int(max(xs)) + 1, 2):
+            if inside(P, x, y):
+                total += 1
+                seen += not any(inside(q, x, y) for q in later)
+    return seen / total if total else 1.0
 
 
 def summary(rows, flag_below):
@@ -101,6 +130,8 @@ def main():
     ap.add_argument("--flag-below", default="0.7", help="confidence threshold(s) for the flag columns, comma separated")
     ap.add_argument("--overlay", action="store_true", help="also write ccap-pretrack overlays (DIR/overlay.TAG)")
     ap.add_argument("--details", action="store_true", help="list every miss (kind, seed, frame, part, error, confidence)")
+    ap.add_argument("--visibility", action="store_true",
+                    help="count the misses by how much of the true part is visible (not under parts drawn in front)")
     ap.add_argument("--json", help="write all per-centre rows here")
     ap.add_argument("--shots", nargs="+", metavar="DIR",
                     help="measure these shot directories (shot.json + groundtruth.json, e.g. build/bench-work/540/*) "
@@ -139,6 +170,13 @@ def main():
             if r["err"] > 5:
                 print("miss %-9s s%d %d %-12s err %6.1f conf %.2f key %d" % (r["kind"], r["seed"], r["frame"], r["part"],
                                                                            r["err"], r["conf"], r["key"]))
+    if args.visibility:
+        miss = [r for r in allRows if r["err"] > 5]
+        bands = [("< 30 %", 0.0, 0.3), ("30-70 %", 0.3, 0.7), (">= 70 %", 0.7, 1.01)]
+        print("misses by the true part's visible share: " + ", ".join(
+            "%s: %d (%d within 8 px)" % (name, sum(lo <= r["visible"] < hi for r in miss),
+                                         sum(lo <= r["visible"] < hi and r["err"] <= 8 for r in miss))
+            for name, lo, hi in bands))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(allRows, f)
