@@ -434,32 +434,48 @@ TEST(Pretrack, FillDoubtedTakesTheOtherKeysColourWhereOnlyItSeesThePart) {
     EXPECT_EQ(fillDoubted(again, affineColour(keyA, barPolygon({20, 20}), target, 0, 1.0, doubtA, 0.0)), 0);
 }
 
+/** How many of @p part's pretracked centres on frames [@p first, @p last] of ccap-synth's @p preset shot
+(seed @p seed, plates in memory) lie within 5 px of the truth with parameters @p params. */
+int synthCentresWithin5(const std::string& preset, int seed, const std::string& part, int first, int last,
+                        const PretrackParams& params) {
+    cv::ccap::SynthParams sp = cv::ccap::synthPreset(preset);
+    sp.seed = seed;
+    const cv::ccap::SynthShot synth = cv::ccap::generateShot(sp);
+    const Shot shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
+    const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
+    int j = -1;
+    for (int k = 0; k < shot.rig.numParts(); ++k)
+        if (shot.rig.parts()[size_t(k)].name == part) j = k;
+    if (j < 0) ADD_FAILURE() << "no part " << part;
+    if (j < 0) return -1;
+    const Centers c = pretrackShot(shot, loader, params);
+    int good = 0;
+    for (const auto& [f, centres] : c.frames)
+        if (f >= first && f <= last)
+            good += dist(centres[size_t(j)].xy, synth.truth.frames[size_t(f - synth.firstFrame())].centres[size_t(j)]) < 5.0;
+    return good;
+}
+
 TEST(Pretrack, ChildrenPlaceALimbWhoseKeyColouringIsTheTorsos) {
     // The jump of ccap-synth's "fast" preset, seed 1: the right arm swings up ~90 degrees and back, and on
     // both keys its sleeve overlaps the torso, so the upper arm's key colouring is torso colour and no
     // pose of it matches out in the air. Its forearm (a mitten of skin colour) does: hung from the right
     // upper-arm pose, it places the upper arm.
-    cv::ccap::SynthParams sp = cv::ccap::synthPreset("fast");
-    sp.seed = 1;
-    const cv::ccap::SynthShot synth = cv::ccap::generateShot(sp);
-    const Shot shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
-    const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
-    int arm = -1;
-    for (int j = 0; j < shot.rig.numParts(); ++j)
-        if (shot.rig.parts()[size_t(j)].name == "r_upper_arm") arm = j;
-    ASSERT_GE(arm, 0);
-    auto within5 = [&](const PretrackParams& pp) {
-        const Centers c = pretrackShot(shot, loader, pp);
-        int good = 0;
-        for (const auto& [f, centres] : c.frames) {
-            good += dist(centres[size_t(arm)].xy, synth.truth.frames[size_t(f - synth.firstFrame())].centres[size_t(arm)]) < 5.0;
-        }
-        return good;
-    };
     PretrackParams noChildren;
     noChildren.childWeight = 0;
-    EXPECT_LE(within5(noChildren), 4);    // lost while the arm is up (frames 1004-1010)
-    EXPECT_GE(within5(PretrackParams{}), 9);  // of 10
+    EXPECT_LE(synthCentresWithin5("fast", 1, "r_upper_arm", 1002, 1011, noChildren), 4);  // lost while the arm is up (1004-1010)
+    EXPECT_GE(synthCentresWithin5("fast", 1, "r_upper_arm", 1002, 1011, PretrackParams{}), 9);  // of 10
+}
+
+TEST(Pretrack, AFarCandidateFindsALimbSwungFarFromItsPredictedTurn) {
+    // The walk of ccap-synth's "noisy" preset, seed 5: mid-way the far arm swings out to the horizontal,
+    // ~65 degrees from the turn either track predicts, while its dark sleeve matches the shirt about as
+    // well where the tracks crowd their candidates. The elsewhere candidate offers the reconciliation
+    // the arm out in the air.
+    PretrackParams none;
+    none.elsewhereCandidates = 0;
+    EXPECT_LE(synthCentresWithin5("noisy", 5, "l_forearm", 1005, 1008, none), 1);               // 44-111 px off
+    EXPECT_GE(synthCentresWithin5("noisy", 5, "l_forearm", 1005, 1008, PretrackParams{}), 4);  // of 4
 }
 
 TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {

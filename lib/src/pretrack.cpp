@@ -740,6 +740,7 @@ const std::vector<ParamField>& robustFields() {
         {"prior_sigma", &P::priorSigma},
         {"prior_weight", &P::priorWeight},
         {"candidates", nullptr, &P::candidates},
+        {"elsewhere_candidates", nullptr, &P::elsewhereCandidates},
         {"angle_step", &P::angleStep},
         {"angle_range", &P::angleRange},
         {"root_angle_range", &P::rootAngleRange},
@@ -1237,6 +1238,8 @@ double leastCostNear(const cv::Mat& frame, const PackedTemplate& t, cv::Point2d 
 // Coarse candidates of a root scored by its children: a root has hundreds (turns x squashes x minima)
 // and five children; its best 32 hold the ones that matter, at ~1.5x the pretrack time of no children.
 constexpr int kRootChildJudged = 32;
+//! An elsewhere candidate lies at least this share of the part's smaller box side from every refined one.
+constexpr double kElsewhereShare = 0.5;
 
 //! One child of a part, coloured from one key at a fan of turns, ready to be hung from the part's candidate poses.
 struct ChildProbe {
@@ -1439,14 +1442,8 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
             TrackStep& st = tr.steps[size_t(fi)];
             double bestTotal = std::numeric_limits<double>::infinity();
             const double sepPx = std::max(2.0, 0.25 * std::min(box.width, box.height));
-            for (const Coarse& cc : coarse) {
-                if (int(st.candidates.size()) >= std::max(1, params.candidates)) break;
-                bool dup = false;
-                for (const auto& o : st.candidates)
-                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step &&
-                        sameSquash(o.pose, cc.pose))
-                        dup = true;
-                if (dup) continue;
+            // Refines one coarse pose (a few turns, +-2^L + 1 px) into a candidate; mayPick: it may become the track's pick.
+            auto refine = [&](const Coarse& cc, bool mayPick) {
                 Candidate best;
                 best.cost = std::numeric_limits<double>::infinity();
                 for (double da : {-step / 3, 0.0, step / 3}) {
@@ -1460,6 +1457,7 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
                     if (r.cost < best.cost) best = {{r.centre, a, cc.pose.squash, cc.pose.axis}, r.cost};
                 }
                 st.candidates.push_back(best);
+                if (!mayPick) return;
                 double t = best.cost / tr.costScale + priorPenalty(best.pose.c, hyps, sigma, params.priorWeight) +
                            anglePenalty(best.pose.theta, thetaPred, params) + squashPenalty(best.pose.squash, params);
                 if (pj >= 0)
@@ -1470,6 +1468,30 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
                     bestTotal = t;
                     st.pick = best.pose;
                     st.pickCost = best.cost;
+                }
+            };
+            for (const Coarse& cc : coarse) {
+                if (int(st.candidates.size()) >= std::max(1, params.candidates)) break;
+                bool dup = false;
+                for (const auto& o : st.candidates)
+                    if (cv::norm(o.pose.c - cc.pose.c) < sepPx && std::abs(o.pose.theta - cc.pose.theta) < 1.5 * step &&
+                        sameSquash(o.pose, cc.pose))
+                        dup = true;
+                if (!dup) refine(cc, true);
+            }
+            // A few more, each the best coarse pose well away from every one refined so far: the reconciliation
+            // then also sees a limb swung far from its predicted turn, whose cost the turn prior and a child
+            // matching elsewhere had ranked below poses crowding one place. Not the track's pick (measured: worse).
+            const double farPx = std::max(2.0 * sepPx, kElsewhereShare * std::min(box.width, box.height));
+            for (int k = 0; k < params.elsewhereCandidates; ++k) {
+                const size_t refined = st.candidates.size();
+                for (const Coarse& cc : coarse) {
+                    bool near = false;
+                    for (size_t i = 0; i < refined && !near; ++i) near = cv::norm(st.candidates[i].pose.c - cc.pose.c) < farPx;
+                    if (!near) {
+                        refine(cc, false);
+                        break;
+                    }
                 }
             }
             pose[size_t(j)][size_t(fi)] = st.pick;
