@@ -446,8 +446,10 @@ int synthCentresWithin5(const std::string& preset, int seed, const std::string& 
     int j = -1;
     for (int k = 0; k < shot.rig.numParts(); ++k)
         if (shot.rig.parts()[size_t(k)].name == part) j = k;
-    if (j < 0) ADD_FAILURE() << "no part " << part;
-    if (j < 0) return -1;
+    if (j < 0) {
+        ADD_FAILURE() << "no part " << part;
+        return -1;
+    }
     const Centers c = pretrackShot(shot, loader, params);
     int good = 0;
     for (const auto& [f, centres] : c.frames)
