@@ -1482,7 +1482,7 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
             // A few more, each the best coarse pose well away from every one refined so far: the reconciliation
             // then also sees a limb swung far from its predicted turn, whose cost the turn prior and a child
             // matching elsewhere had ranked below poses crowding one place. Not the track's pick (measured: worse).
-            const double farPx = std::max(2.0 * sepPx, kElsewhereShare * std::min(box.width, box.height));
+            const double farPx = std::max(4.0, kElsewhereShare * std::min(box.width, box.height));
             for (int k = 0; k < params.elsewhereCandidates; ++k) {
                 const size_t refined = st.candidates.size();
                 for (const Coarse& cc : coarse) {
@@ -1509,9 +1509,9 @@ struct Reconciled {
 };
 
 /** Picks one candidate pose per frame for one part: unary colour cost (better of the two keys'
-colourings at that pose, each weighted up with the frame's distance from its key) plus penalties on the acceleration of the centre and of the turn, along the
-path from the first key's centre to the last key's, solved exactly by dynamic programming over
-pairs of consecutive candidates. */
+colourings at that pose, each weighted up with the frame's distance from its key) plus penalties on
+the acceleration of the centre and of the turn, along the path from the first key's centre to the
+last key's, solved exactly by dynamic programming over pairs of consecutive candidates. */
 std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw,
                                   const std::vector<const PartTrack*>& cross, const PretrackParams& params, const RigInfo& rig, int levels,
                                   const std::vector<std::vector<Pose>>& settled,

@@ -168,7 +168,8 @@ struct PretrackParams {
     double priorSigma = 0.08;       //!< spread of the motion prior as a fraction of the plate height
     double priorWeight = 0.25;      //!< weight of the motion prior against the normalised colour cost
     int candidates = 4;             //!< candidates kept per frame and direction for the reconciliation
-    //! ... plus this many, each the best coarse pose far (half the part's size) from all of those: for the reconciliation only
+    /** Also this many per frame and direction, each the best coarse pose at least half the part's smaller box
+    side from every one refined: for the reconciliation only, never the track's pick. */
     int elsewhereCandidates = 1;
     double angleStep = 8.0;         //!< degrees between the turns tried at the coarse level
     double angleRange = 72.0;       //!< a limb is tried turned up to this many degrees from its predicted turn
