@@ -480,6 +480,29 @@ TEST(Pretrack, AFarCandidateFindsALimbSwungFarFromItsPredictedTurn) {
     EXPECT_GE(synthCentresWithin5("noisy", 5, "l_forearm", 1005, 1008, PretrackParams{}), 4);  // of 4
 }
 
+TEST(Pretrack, TheMeanOfNearTiesMissesLessThanTheChosenPose) {
+    // The walk of ccap-synth's "easy" preset, seed 2: on a few frames the reconciliation's best path and a
+    // rival a few pixels away cost about the same (the far thigh and the near upper arm, 5-7 px off).
+    // Writing their weighted mean brings more centres within 5 px of the truth over the whole shot.
+    cv::ccap::SynthParams sp = cv::ccap::synthPreset("easy");
+    sp.seed = 2;
+    const cv::ccap::SynthShot synth = cv::ccap::generateShot(sp);
+    const Shot shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
+    const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
+    auto within5 = [&](const PretrackParams& params) {
+        const Centers c = pretrackShot(shot, loader, params);
+        int good = 0;
+        for (const auto& [f, centres] : c.frames)
+            for (size_t j = 0; j < centres.size(); ++j)
+                good += dist(centres[j].xy, synth.truth.frames[size_t(f - synth.firstFrame())].centres[j]) < 5.0;
+        return good;
+    };
+    PretrackParams chosenOnly;
+    chosenOnly.softPick = 0;
+    const int hard = within5(chosenOnly), soft = within5(PretrackParams{});
+    EXPECT_GE(soft, hard + 2) << "chosen pose " << hard << ", mean of near ties " << soft << " of 100";
+}
+
 TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {
     // Paper background, a green torso drawn over a red arm where they overlap, ink outlines, and a
     // blue hand entirely behind the torso (no pixel of its own colour on the key).

@@ -756,6 +756,8 @@ const std::vector<ParamField>& robustFields() {
         {"joint_weight", &P::jointWeight},
         {"acceleration_sigma", &P::accelerationSigma},
         {"acceleration_weight", &P::accelerationWeight},
+        {"soft_pick", &P::softPick},
+        {"soft_pick_radius", &P::softPickRadius},
         {"agree_tolerance", &P::agreeTolerance},
         {"parent_doubt", &P::parentDoubt},
         {"doubt_weight", &P::doubtWeight},
@@ -1500,7 +1502,8 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
 }
 
 struct Reconciled {
-    cv::Point2d centre;
+    cv::Point2d centre;   // the chosen pose's: the children hang from it
+    cv::Point2d written;  // the centre written (softPick: the mean of the chosen pose and its close rivals)
     double theta = 0;
     double squash = 1, axis = CV_PI / 2;
     double cost = 0;
@@ -1621,6 +1624,27 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
         for (int fi = n - 1; fi >= 2; --fi)
             choice[size_t(fi - 2)] = back[size_t(fi)][size_t(choice[size_t(fi - 1)])][size_t(choice[size_t(fi)])];
     }
+    // Max-marginals: the best path through each node (forward cost plus the best continuation).
+    std::vector<std::vector<double>> through(static_cast<size_t>(n));
+    if (params.softPick > 0) {
+        std::vector<std::vector<std::vector<double>>> ahead(static_cast<size_t>(n));
+        ahead[size_t(n - 1)].assign(nodes[size_t(n - 2)].size(), std::vector<double>(1, 0.0));
+        for (int fi = n - 2; fi >= 1; --fi) {
+            const auto& P = nodes[size_t(fi - 1)];
+            const auto& Q = nodes[size_t(fi)];
+            const auto& R = nodes[size_t(fi + 1)];
+            ahead[size_t(fi)].assign(P.size(), std::vector<double>(Q.size(), std::numeric_limits<double>::infinity()));
+            for (size_t k = 0; k < P.size(); ++k)
+                for (size_t m = 0; m < Q.size(); ++m)
+                    for (size_t o = 0; o < R.size(); ++o)
+                        ahead[size_t(fi)][k][m] = std::min(ahead[size_t(fi)][k][m], acc(P[k].p, Q[m].p, R[o].p) + R[o].unary +
+                                                                                           ahead[size_t(fi + 1)][m][o]);
+            through[size_t(fi)].assign(Q.size(), std::numeric_limits<double>::infinity());
+            for (size_t k = 0; k < P.size(); ++k)
+                for (size_t m = 0; m < Q.size(); ++m)
+                    through[size_t(fi)][m] = std::min(through[size_t(fi)][m], cost[size_t(fi)][k][m] + ahead[size_t(fi)][k][m]);
+        }
+    }
     std::vector<Reconciled> out(static_cast<size_t>(n));
     const double tol = std::max(1.5, params.agreeTolerance * H);
     // CCAP_PRETRACK_DEBUG=1 prints every frame's candidates and choice (for tuning).
@@ -1635,8 +1659,25 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
     for (int fi = 1; fi < n - 1; ++fi) {
         const Node& nd = nodes[size_t(fi)][size_t(choice[size_t(fi)])];
         Reconciled r;
-        r.centre = nd.p.c;
+        r.centre = r.written = nd.p.c;
         r.theta = nd.p.theta;
+        // Near ties a few pixels apart (one pose a turn step along a sleeve from another) are common, and
+        // their weighted mean misses the truth by less than the one chosen (measured: docs/pretrack.md).
+        if (params.softPick > 0) {
+            const auto& M = through[size_t(fi)];
+            const double best = M[size_t(choice[size_t(fi)])];
+            const double near = params.softPickRadius * H;
+            cv::Point2d sum;
+            double sumW = 0;
+            for (size_t o = 0; o < M.size(); ++o) {
+                const Node& on = nodes[size_t(fi)][o];
+                if (cv::norm(on.p.c - nd.p.c) > near || !sameSquash(on.p, nd.p)) continue;
+                const double w = std::exp(-(M[o] - best) / params.softPick);
+                sum += w * on.p.c;
+                sumW += w;
+            }
+            if (sumW > 0) r.written = sum / sumW;
+        }
         r.squash = nd.p.squash;
         r.axis = nd.p.axis;
         r.cost = std::min(nd.costA, nd.costB);
@@ -1840,6 +1881,9 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     sp[size_t(i)] = {rc.centre, rc.theta, rc.squash, rc.axis};
                 }
             }
+            // Every part is placed: the centres written take over from the chosen poses (softPick).
+            for (auto& part : perPart)
+                for (Reconciled& rc : part) rc.centre = rc.written;
             // The centres written are aligned last: the limbs hung from the unaligned poses (aligning before
             // placing the children was measured: the children's tracks changed, for the worse on three kinds).
             if (params.alignShift > 0) {

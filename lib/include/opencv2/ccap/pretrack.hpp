@@ -197,6 +197,11 @@ struct PretrackParams {
     bool fuseKeys = true;
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
+    /** Reconciliation: the centre written is the mean of the chosen pose's centre and those of the candidates
+    within softPickRadius of it, each weighted by exp(-(cost of the best path through it - the best path's) / this);
+    0: the chosen pose's alone. The children still hang from the chosen pose. */
+    double softPick = 0.03;
+    double softPickRadius = 0.02;   //!< fraction of the plate height
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
     double doubtWeight = 0.0;       //!< template weight of pixels another part covers on the key (coveredOnKey: their colour is that part's); 1: off
