@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/pretrack.hpp>
@@ -434,39 +435,52 @@ TEST(Pretrack, FillDoubtedTakesTheOtherKeysColourWhereOnlyItSeesThePart) {
     EXPECT_EQ(fillDoubted(again, affineColour(keyA, barPolygon({20, 20}), target, 0, 1.0, doubtA, 0.0)), 0);
 }
 
-/** How many of @p part's pretracked centres on frames [@p first, @p last] of ccap-synth's @p preset shot
-(seed @p seed, plates in memory) lie within 5 px of the truth with parameters @p params. */
-int synthCentresWithin5(const std::string& preset, int seed, const std::string& part, int first, int last,
-                        const PretrackParams& params) {
-    cv::ccap::SynthParams sp = cv::ccap::synthPreset(preset);
-    sp.seed = seed;
-    const cv::ccap::SynthShot synth = cv::ccap::generateShot(sp);
-    const Shot shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
-    const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
-    int j = -1;
-    for (int k = 0; k < shot.rig.numParts(); ++k)
-        if (shot.rig.parts()[size_t(k)].name == part) j = k;
-    if (j < 0) {
-        ADD_FAILURE() << "no part " << part;
-        return -1;
+/** A ccap-synth preset shot (plates in memory) and how many of its pretracked centres lie within 5 px of
+the truth. Generated once; each count runs the pretrack with the parameters given. */
+struct SynthCase {
+    cv::ccap::SynthShot synth;
+    Shot shot;
+
+    SynthCase(const std::string& preset, int seed) {
+        cv::ccap::SynthParams sp = cv::ccap::synthPreset(preset);
+        sp.seed = seed;
+        synth = cv::ccap::generateShot(sp);
+        shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
     }
-    const Centers c = pretrackShot(shot, loader, params);
-    int good = 0;
-    for (const auto& [f, centres] : c.frames)
-        if (f >= first && f <= last)
-            good += dist(centres[size_t(j)].xy, synth.truth.frames[size_t(f - synth.firstFrame())].centres[size_t(j)]) < 5.0;
-    return good;
-}
+
+    //! Centres within 5 px on frames [@p first, @p last]: of part @p part, or of every part when it is empty.
+    int within5(const PretrackParams& params, const std::string& part = "", int first = 0,
+                int last = std::numeric_limits<int>::max()) const {
+        int only = -1;
+        for (int k = 0; k < shot.rig.numParts(); ++k)
+            if (shot.rig.parts()[size_t(k)].name == part) only = k;
+        if (!part.empty() && only < 0) {
+            ADD_FAILURE() << "no part " << part;
+            return -1;
+        }
+        const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
+        const Centers c = pretrackShot(shot, loader, params);
+        int good = 0;
+        for (const auto& [f, centres] : c.frames) {
+            if (f < first || f > last) continue;
+            const auto& truth = synth.truth.frames[size_t(f - synth.firstFrame())].centres;
+            for (size_t j = 0; j < centres.size(); ++j)
+                if (only < 0 || int(j) == only) good += dist(centres[j].xy, truth[j]) < 5.0;
+        }
+        return good;
+    }
+};
 
 TEST(Pretrack, ChildrenPlaceALimbWhoseKeyColouringIsTheTorsos) {
     // The jump of ccap-synth's "fast" preset, seed 1: the right arm swings up ~90 degrees and back, and on
     // both keys its sleeve overlaps the torso, so the upper arm's key colouring is torso colour and no
     // pose of it matches out in the air. Its forearm (a mitten of skin colour) does: hung from the right
     // upper-arm pose, it places the upper arm.
+    const SynthCase jump("fast", 1);
     PretrackParams noChildren;
     noChildren.childWeight = 0;
-    EXPECT_LE(synthCentresWithin5("fast", 1, "r_upper_arm", 1002, 1011, noChildren), 4);  // lost while the arm is up (1004-1010)
-    EXPECT_GE(synthCentresWithin5("fast", 1, "r_upper_arm", 1002, 1011, PretrackParams{}), 9);  // of 10
+    EXPECT_LE(jump.within5(noChildren, "r_upper_arm", 1002, 1011), 4);         // lost while the arm is up (1004-1010)
+    EXPECT_GE(jump.within5(PretrackParams{}, "r_upper_arm", 1002, 1011), 9);  // of 10
 }
 
 TEST(Pretrack, AFarCandidateFindsALimbSwungFarFromItsPredictedTurn) {
@@ -474,32 +488,21 @@ TEST(Pretrack, AFarCandidateFindsALimbSwungFarFromItsPredictedTurn) {
     // ~65 degrees from the turn either track predicts, while its dark sleeve matches the shirt about as
     // well where the tracks crowd their candidates. The elsewhere candidate offers the reconciliation
     // the arm out in the air.
+    const SynthCase walk("noisy", 5);
     PretrackParams none;
     none.elsewhereCandidates = 0;
-    EXPECT_LE(synthCentresWithin5("noisy", 5, "l_forearm", 1005, 1008, none), 1);               // 44-111 px off
-    EXPECT_GE(synthCentresWithin5("noisy", 5, "l_forearm", 1005, 1008, PretrackParams{}), 4);  // of 4
+    EXPECT_LE(walk.within5(none, "l_forearm", 1005, 1008), 1);               // 44-111 px off
+    EXPECT_GE(walk.within5(PretrackParams{}, "l_forearm", 1005, 1008), 4);  // of 4
 }
 
 TEST(Pretrack, TheMeanOfNearTiesMissesLessThanTheChosenPose) {
     // The walk of ccap-synth's "easy" preset, seed 2: on a few frames the reconciliation's best path and a
     // rival a few pixels away cost about the same (the far thigh and the near upper arm, 5-7 px off).
     // Writing their weighted mean brings more centres within 5 px of the truth over the whole shot.
-    cv::ccap::SynthParams sp = cv::ccap::synthPreset("easy");
-    sp.seed = 2;
-    const cv::ccap::SynthShot synth = cv::ccap::generateShot(sp);
-    const Shot shot = makeShot(synth.labels(), "/nonexistent/plates.####.png", synth.plates.front().size());
-    const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
-    auto within5 = [&](const PretrackParams& params) {
-        const Centers c = pretrackShot(shot, loader, params);
-        int good = 0;
-        for (const auto& [f, centres] : c.frames)
-            for (size_t j = 0; j < centres.size(); ++j)
-                good += dist(centres[j].xy, synth.truth.frames[size_t(f - synth.firstFrame())].centres[j]) < 5.0;
-        return good;
-    };
+    const SynthCase walk("easy", 2);
     PretrackParams chosenOnly;
     chosenOnly.softPick = 0;
-    const int hard = within5(chosenOnly), soft = within5(PretrackParams{});
+    const int hard = walk.within5(chosenOnly), soft = walk.within5(PretrackParams{});
     EXPECT_GE(soft, hard + 2) << "chosen pose " << hard << ", mean of near ties " << soft << " of 100";
 }
 

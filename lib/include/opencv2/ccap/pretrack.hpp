@@ -198,7 +198,7 @@ struct PretrackParams {
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     /** Reconciliation: the centre written is the mean of the chosen pose's centre and those of the candidates
-    within softPickRadius of it, each weighted by exp(-(cost of the best path through it - the best path's) / this);
+    within softPickRadius of it (of the same squash), each weighted by exp(-(cost of the best path through it - the best path's) / this);
     0: the chosen pose's alone. The children still hang from the chosen pose. */
     double softPick = 0.03;
     double softPickRadius = 0.02;   //!< fraction of the plate height
