@@ -62,6 +62,29 @@ TEST(Files, ShotRoundTripIsByteIdentical) {
     EXPECT_EQ(doc["rig"], "rig.json");
 }
 
+TEST(Files, LayersRoundTripThroughRigAndShot) {
+    ScratchDir dir("files_layers");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 5, {1, 3, 5});
+    Json doc = Json::parse(ccap_test::readFile(rig));
+    const size_t parts = doc["parts"].size();
+    std::vector<int> backToFront(parts), frontToBack(parts);
+    for (size_t i = 0; i < parts; ++i) backToFront[i] = int(i), frontToBack[i] = int(parts - 1 - i);
+    doc["layers"] = {{"1", backToFront}, {"5", frontToBack}};
+    ccap_test::writeFile(dir / "layered.json", doc.dump());
+    const RigLabels labels = readRigFile(dir / "layered.json");
+    EXPECT_EQ(labels.layers.size(), 2u);
+    EXPECT_EQ(rigToJson(labels)["layers"], doc["layers"]);
+    const Shot shot = makeShot(labels, resolveRelativeTo(rig, labels.plates), {160, 120});
+    EXPECT_EQ(shot.keyLayers.at(3), backToFront);
+    writeShotFile(dir / "shot.json", shot);
+    const Shot back = readShotFile(dir / "shot.json");
+    EXPECT_EQ(back.keyLayers, shot.keyLayers);
+    // Not an integer: refused by the schema, naming the field.
+    doc["layers"]["1"][0] = 0.5;
+    ccap_test::writeFile(dir / "bad.json", doc.dump());
+    EXPECT_NE(inputErrorOf([&] { readRigFile(dir / "bad.json"); }).find("/layers/1/0"), std::string::npos);
+}
+
 TEST(Files, RefusesWrongKindNewerVersionAndSchemaViolations) {
     ScratchDir dir("files_bad");
     const Shot shot = tinyShot(dir);

@@ -506,6 +506,22 @@ TEST(Pretrack, TheMeanOfNearTiesMissesLessThanTheChosenPose) {
     EXPECT_GE(soft, hard + 2) << "chosen pose " << hard << ", mean of near ties " << soft << " of 100";
 }
 
+TEST(Pretrack, LayersKeepAFarForearmOffThePartsInFrontOfIt) {
+    // The jump of ccap-synth's "fast" preset, seed 3: the far forearm swings behind the torso on frames
+    // 1005-1008, its hand poking out. Without layers nothing on the keys says the torso is in front of
+    // it, and a pose whose template lies on other parts' outlines costs less than the half-hidden truth
+    // (19-37 px off). With the keys' layers (the order ccap-synth draws the parts in) the pixels the
+    // parts in front hide count as hidden, and the reconciliation takes the hand (2-5 px).
+    const SynthCase layered("fast", 3);
+    ASSERT_FALSE(layered.shot.keyLayers.empty());
+    SynthCase unlayered = layered;
+    unlayered.shot.keyLayers.clear();
+    const int with = layered.within5(PretrackParams{}, "l_forearm");
+    const int without = unlayered.within5(PretrackParams{}, "l_forearm");
+    EXPECT_GE(with, without + 2) << "far forearm within 5 px on 10 frames: " << without << " without layers, " << with
+                                 << " with";
+}
+
 TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {
     // Paper background, a green torso drawn over a red arm where they overlap, ink outlines, and a
     // blue hand entirely behind the torso (no pixel of its own colour on the key).

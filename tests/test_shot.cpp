@@ -78,3 +78,29 @@ TEST(Shot, RefusesBadKeys) {
     wrongCount.positions[9] = Positions(3, cv::Point2d(1, 1));
     EXPECT_NE(errorOf(wrongCount).find("has 3 positions"), std::string::npos);
 }
+
+TEST(Shot, LayersAreOptionalAndAKeyLeftOutTakesTheKeyBefore) {
+    EXPECT_TRUE(makeShot(labels({1, 4, 9}), "/abs/p.####.png", {100, 100}).keyLayers.empty());
+    RigLabels l = labels({1, 4, 9});
+    l.layers[1] = {0, 1};
+    l.layers[9] = {1, 0};
+    const Shot shot = makeShot(l, "/abs/p.####.png", {100, 100});
+    ASSERT_EQ(shot.keyLayers.size(), 3u);
+    EXPECT_EQ(shot.keyLayers.at(4), (std::vector<int>{0, 1}));
+    EXPECT_EQ(shot.keyLayers.at(9), (std::vector<int>{1, 0}));
+}
+
+TEST(Shot, RefusesBadLayers) {
+    RigLabels wrongCount = labels({1, 9});
+    wrongCount.layers[1] = {0, 1, 2};
+    const std::string count = errorOf(wrongCount);
+    EXPECT_NE(count.find("/layers/1"), std::string::npos) << count;
+    EXPECT_NE(count.find("has 3 layers; the rig has 2 parts"), std::string::npos) << count;
+    RigLabels notKey = labels({1, 9});
+    notKey.layers[1] = {0, 1};
+    notKey.layers[5] = {0, 1};
+    EXPECT_NE(errorOf(notKey).find("/layers/5"), std::string::npos);
+    RigLabels noFirst = labels({1, 9});
+    noFirst.layers[9] = {0, 1};
+    EXPECT_NE(errorOf(noFirst).find("first key frame 1 has no layers"), std::string::npos);
+}

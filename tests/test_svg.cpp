@@ -148,6 +148,21 @@ TEST(Svg, KeyFrameLabelsMergeSharedVertices) {
     fs::remove_all(dir);
 }
 
+TEST(Svg, KeyFrameLayersAreTheShapesDocumentOrderWhenAsked) {
+    const fs::path dir = tempDir("layers");
+    const std::string a = "<polygon id=\"arm\" points=\"0,0 10,0 10,10\"/>";
+    const std::string b = "<polygon id=\"body\" points=\"50,0 60,0 60,10\"/>";
+    writeText(dir / "k1.svg", svgWrap(a + "\n" + b));
+    writeText(dir / "k2.svg", svgWrap(b + "\n<g>" + a + "</g>"));  // the arm drawn over the body now
+    const std::vector<std::pair<int, std::string>> keys{{1, (dir / "k1.svg").string()}, {9, (dir / "k2.svg").string()}};
+    EXPECT_TRUE(rigFromSvg(keys, 1.0).layers.empty());
+    const RigLabels labels = rigFromSvg(keys, 1.0, true);
+    ASSERT_EQ(labels.rig.parts()[0].name, "arm");
+    EXPECT_EQ(labels.layers.at(1), (std::vector<int>{0, 1}));
+    EXPECT_EQ(labels.layers.at(9), (std::vector<int>{1, 0}));
+    fs::remove_all(dir);
+}
+
 TEST(Svg, KeyFrameLabelsRefuseMismatches) {
     const fs::path dir = tempDir("rigbad");
     writeText(dir / "k1.svg", svgWrap("<polygon id=\"a\" points=\"0,0 10,0 10,10 0,10\"/>"

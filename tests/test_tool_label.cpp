@@ -105,4 +105,16 @@ TEST(ToolLabel, ImportsKeyFrameLabelsFromSvg) {
     ASSERT_GE(arm, 0);
     EXPECT_NEAR(shot.keyPositions.at(4)[shot.rig.parts()[arm].points[1]].x, 118, 1e-6);
     EXPECT_NO_THROW(readRigFile(dir / "merged.json"));
+    EXPECT_TRUE(shot.keyLayers.empty());
+    EXPECT_NE(run.err.find("no layers"), std::string::npos) << run.err;
+
+    // --svg-layers: the shapes' order is the depth order (the arm, drawn last, is in front).
+    const auto layered = ccap_test::runTool("ccap-label", {rig, "--from-svg", "1=" + (dir / "k1.svg"), "--from-svg",
+                                                           "4=" + (dir / "k4.svg"), "--svg-layers", "-o", dir / "layered.json",
+                                                           "--write-rig", dir / "layered_rig.json"});
+    ASSERT_EQ(layered.status, 0) << layered.err;
+    const Shot withLayers = readShotFile(dir / "layered.json");
+    ASSERT_EQ(withLayers.keyLayers.size(), 2u);
+    EXPECT_GT(withLayers.keyLayers.at(1)[size_t(arm)], withLayers.keyLayers.at(1)[size_t(shot.rig.partIndex("body"))]);
+    EXPECT_EQ(readRigFile(dir / "layered_rig.json").layers, withLayers.keyLayers);
 }

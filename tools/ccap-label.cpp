@@ -13,8 +13,9 @@ using namespace cv::ccap;
 
 namespace {
 // The SVGs give topology and key positions; the RIG.json header gives plates, frames and keys.
-RigLabels labelsFromSvg(const RigLabels& header, const std::vector<std::pair<int, std::string>>& svgs, double tolerance) {
-    RigLabels labels = rigFromSvg(svgs, tolerance);
+RigLabels labelsFromSvg(const RigLabels& header, const std::vector<std::pair<int, std::string>>& svgs, double tolerance,
+                        bool layers) {
+    RigLabels labels = rigFromSvg(svgs, tolerance, layers);
     labels.plates = header.plates;
     labels.firstFrame = header.firstFrame;
     labels.lastFrame = header.lastFrame;
@@ -30,6 +31,7 @@ int main(int argc, char** argv) {
     std::string rigPath, shotPath, overlayDir, colorSpace = "auto", writeRig;
     std::vector<std::string> svgArgs;
     double mergeTolerance = 2.0;
+    bool svgLayers = false;
     app.add_option("rig", rigPath, "RIG.json: the key-frame labels")->required();
     app.add_option("-o,--output", shotPath, "SHOT.json to write")->required();
     app.add_option("--overlay", overlayDir, "Write one PNG per key frame with the labels drawn on the plate");
@@ -42,6 +44,8 @@ int main(int argc, char** argv) {
     app.add_option("--merge-tolerance", mergeTolerance, "SVG import: vertices of different parts closer than this (px) are one point")
         ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--write-rig", writeRig, "SVG import: also write the merged labels as a RIG.json");
+    app.add_flag("--svg-layers", svgLayers,
+                 "SVG import: each key's shape order is the parts' depth order (later shapes nearer; SHOT.json \"layers\")");
 
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         RigLabels labels;
@@ -60,7 +64,7 @@ int main(int argc, char** argv) {
                 }
                 svgs.emplace_back(frame, resolveRelativeTo("./", arg.substr(eq + 1)));
             }
-            labels = labelsFromSvg(readRigHeader(rigPath), svgs, mergeTolerance);
+            labels = labelsFromSvg(readRigHeader(rigPath), svgs, mergeTolerance, svgLayers);
         }
         const std::string platesAbs = resolveRelativeTo(rigPath, labels.plates);
         require(hasFrameToken(platesAbs), rigPath, "/plates",
@@ -77,7 +81,8 @@ int main(int argc, char** argv) {
         summary << shot.rig.numParts() << " parts, " << shot.rig.numPoints() << " points, " << shot.rig.segments().size()
                 << " segments; frames " << shot.firstFrame << ".." << shot.lastFrame << " (" << shot.numFrames()
                 << "), " << shot.keys.size() << " keys, " << shot.subsequences().size() << " subsequences; plates "
-                << shot.imageSize.width << "x" << shot.imageSize.height;
+                << shot.imageSize.width << "x" << shot.imageSize.height
+                << (shot.keyLayers.empty() ? "; no layers" : "; layers on every key");
         ccap_tool::info(common, summary.str());
         for (const auto& s : shot.subsequences())
             ccap_tool::info(common, "  subsequence " + std::to_string(s.index) + ": " + std::to_string(s.firstKey) +

@@ -194,7 +194,8 @@ int main(int argc, char** argv) {
             }
         ccap_tool::info(common, std::to_string(total) + " centres on " + std::to_string(centers.frames.size()) +
                                     " intermediate frames (" + centers.mode + "), " + std::to_string(flagged) +
-                                    " flagged for review; fields in " + fieldsDir);
+                                    " flagged for review; fields in " + fieldsDir +
+                                    (centers.mode == "robust" ? (shot.keyLayers.empty() ? "; no layers in the shot" : "; layers from the shot") : ""));
         if (havePrevious)
             ccap_tool::info(common, "kept " + std::to_string(kept) + " edited centre" + (kept == 1 ? "" : "s") +
                                         " from " + outPath + (dropped ? "; dropped " + std::to_string(dropped) +

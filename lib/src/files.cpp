@@ -298,6 +298,9 @@ RigLabels labelsFromJson(const Json& doc, const std::string& path, bool withLabe
     labels.rig = rigFromJson(doc, path);
     for (const auto& kv : doc.at("positions").items())
         labels.positions[parseFrameKey(kv.key(), path, "/positions/" + kv.key())] = positionsFromJson(kv.value());
+    if (doc.contains("layers"))
+        for (const auto& kv : doc.at("layers").items())
+            labels.layers[parseFrameKey(kv.key(), path, "/layers/" + kv.key())] = kv.value().get<std::vector<int>>();
     return labels;
 }
 }  // namespace
@@ -324,6 +327,11 @@ Json rigToJson(const RigLabels& labels) {
     Json positions = Json::object();
     for (const auto& kv : labels.positions) positions[std::to_string(kv.first)] = positionsToJson(kv.second);
     doc["positions"] = positions;
+    if (!labels.layers.empty()) {
+        Json layers = Json::object();
+        for (const auto& kv : labels.layers) layers[std::to_string(kv.first)] = kv.second;
+        doc["layers"] = layers;
+    }
     return doc;
 }
 
@@ -349,6 +357,11 @@ Json shotToJson(const Shot& shot, const std::string& shotPath) {
     Json positions = Json::object();
     for (const auto& kv : shot.keyPositions) positions[std::to_string(kv.first)] = positionsToJson(kv.second);
     doc["positions"] = positions;
+    if (!shot.keyLayers.empty()) {
+        Json layers = Json::object();
+        for (const auto& kv : shot.keyLayers) layers[std::to_string(kv.first)] = kv.second;
+        doc["layers"] = layers;
+    }
     return doc;
 }
 

@@ -762,6 +762,7 @@ const std::vector<ParamField>& robustFields() {
         {"parent_doubt", &P::parentDoubt},
         {"doubt_weight", &P::doubtWeight},
         {"hidden_diff", &P::hiddenDiff},
+        {"layered_hidden_diff", &P::layeredHiddenDiff},
         {"align_shift", &P::alignShift},
         {"align_size_fraction", &P::alignSizeFraction},
         {"truncate", &P::truncate},
@@ -944,6 +945,7 @@ struct SubseqData {
     std::array<std::vector<std::vector<cv::Mat>>, 2> doubt;
     // Robust mode: [0 first / 1 last key][part j][part k] is true when k is in front of j (frontOfParts).
     std::array<std::vector<std::vector<bool>>, 2> front;
+    bool layered = false;  // both keys have layers (Shot::keyLayers)
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
@@ -1549,7 +1551,8 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             for (const auto& c : x->steps[size_t(fi)].candidates) add(c.pose);
         }
         const Polygon& target = d.interp[size_t(fi)][size_t(j)];
-        const double hiddenCost = hiddenCostOf(params);
+        const double hiddenDiff = params.hiddenDiff > 0 ? params.hiddenDiff : d.layered ? params.layeredHiddenDiff : 0.0;
+        const double hiddenCost = 3.0 * hiddenDiff * hiddenDiff;
         std::array<cv::Mat, 2> hidden;
         if (hiddenCost > 0)
             for (int side = 0; side < 2; ++side) hidden[size_t(side)] = hiddenMask(d, settled, j, fi, side, 0);
@@ -1808,6 +1811,10 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
 
         if (params.mode == SearchMode::Robust) {
             std::array<std::vector<std::vector<int>>, 2> depth;
+            // The layers a person gave order the parts; where they say nothing (equal), the keys are measured.
+            const auto layersA = shot.keyLayers.find(d.sub.firstKey), layersB = shot.keyLayers.find(d.sub.lastKey);
+            d.layered = layersA != shot.keyLayers.end() && layersB != shot.keyLayers.end();
+            const bool usesDepth = params.hiddenDiff > 0 || (d.layered && params.layeredHiddenDiff > 0);
             for (int k = 0; k < 2; ++k) {
                 const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
                 const std::vector<cv::Mat> covered = coveredOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
@@ -1818,10 +1825,17 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                         if (l == 0) dk[size_t(j)][l] = covered[size_t(j)];
                         else cv::resize(covered[size_t(j)], dk[size_t(j)][l], pyr[l].size(), 0, 0, cv::INTER_NEAREST);
                     }
-                if (params.hiddenDiff > 0) depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
+                if (usesDepth) depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
             }
-            if (params.hiddenDiff > 0) d.front = frontOfParts(depth, rig);
-            if (params.hiddenDiff > 0 && std::getenv("CCAP_PRETRACK_DEBUG"))
+            if (usesDepth && d.layered)
+                for (int k = 0; k < 2; ++k) {
+                    const std::vector<int>& layer = (k == 0 ? layersA : layersB)->second;
+                    for (size_t a = 0; a < size_t(np); ++a)
+                        for (size_t b = 0; b < size_t(np); ++b)
+                            if (layer[a] != layer[b]) depth[size_t(k)][a][b] = layer[b] > layer[a] ? 1 : -1;
+                }
+            if (usesDepth) d.front = frontOfParts(depth, rig);
+            if (usesDepth && std::getenv("CCAP_PRETRACK_DEBUG"))
                 for (int k = 0; k < 2; ++k)
                     for (int j = 0; j < np; ++j) {
                         std::fprintf(stderr, "front key %d part %d:", k, j);

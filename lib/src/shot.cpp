@@ -59,6 +59,16 @@ Shot makeShot(const RigLabels& labels, const std::string& platesAbsolute, cv::Si
                 "/positions/" + std::to_string(kv.first), "frame " + std::to_string(kv.first) + " is not a key frame");
     require(labels.positions.count(labels.keys.front()) == 1, file, "/positions",
             "the first key frame " + std::to_string(labels.keys.front()) + " has no positions");
+    for (const auto& kv : labels.layers) {
+        const std::string w = "/layers/" + std::to_string(kv.first);
+        require(std::binary_search(labels.keys.begin(), labels.keys.end(), kv.first), file, w,
+                "frame " + std::to_string(kv.first) + " is not a key frame");
+        require(kv.second.size() == labels.rig.parts().size(), file, w,
+                "has " + std::to_string(kv.second.size()) + " layers; the rig has " + std::to_string(labels.rig.parts().size()) +
+                    " parts");
+    }
+    require(labels.layers.empty() || labels.layers.count(labels.keys.front()) == 1, file, "/layers",
+            "the first key frame " + std::to_string(labels.keys.front()) + " has no layers (needed when any key has them)");
     require(imageSize.width > 0 && imageSize.height > 0, file, "/plates", "plates have an empty display window");
 
     Shot shot;
@@ -77,6 +87,14 @@ Shot makeShot(const RigLabels& labels, const std::string& platesAbsolute, cv::Si
         labels.rig.validatePositions(xy, file, "/positions/" + std::to_string(k));
         shot.keyPositions[k] = xy;
         previous = &shot.keyPositions[k];
+    }
+    if (!labels.layers.empty()) {
+        const std::vector<int>* before = nullptr;
+        for (int k : labels.keys) {
+            auto it = labels.layers.find(k);
+            shot.keyLayers[k] = it != labels.layers.end() ? it->second : *before;
+            before = &shot.keyLayers[k];
+        }
     }
     return shot;
 }

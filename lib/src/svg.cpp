@@ -585,7 +585,8 @@ std::vector<SvgShape> parseSvgShapes(const std::string& text, const std::string&
 
 std::vector<SvgShape> readSvgShapes(const std::string& path) { return parseSvgShapes(readWhole(path), path); }
 
-RigLabels rigFromSvg(const std::vector<std::pair<int, std::string>>& keyFrameSvgs, double mergeTolerance) {
+RigLabels rigFromSvg(const std::vector<std::pair<int, std::string>>& keyFrameSvgs, double mergeTolerance,
+                     bool layersFromOrder) {
     require(!keyFrameSvgs.empty(), "", "--from-svg", "no SVG key frames given");
     require(mergeTolerance >= 0, "", "merge tolerance", "must not be negative");
     for (size_t i = 1; i < keyFrameSvgs.size(); ++i)
@@ -686,6 +687,14 @@ RigLabels rigFromSvg(const std::vector<std::pair<int, std::string>>& keyFrameSvg
         }
         labels.rig.validatePositions(xy, file, "key frame " + std::to_string(frame));
         labels.positions[frame] = xy;
+        if (layersFromOrder) {
+            std::map<std::string, int> rank;
+            for (const auto& sh : shapes)
+                if (!sh.id.empty()) rank.emplace(sh.id, int(rank.size()));
+            std::vector<int> layer;
+            for (const auto& part : parts) layer.push_back(rank.at(part.name));
+            labels.layers[frame] = layer;
+        }
         labels.keys.push_back(frame);
     }
     labels.firstFrame = labels.keys.front();

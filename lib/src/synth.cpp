@@ -1409,7 +1409,14 @@ RigLabels SynthShot::labels() const {
     l.firstFrame = truth.firstFrame;
     l.lastFrame = truth.lastFrame;
     l.keys = truth.keys;
-    for (int key : truth.keys) l.positions[key] = truth.at(key).points;
+    for (int key : truth.keys) {
+        l.positions[key] = truth.at(key).points;
+        // The layers an artist sees on the key: the parts' drawing order.
+        const std::vector<int>& order = truth.at(key).drawOrder;
+        std::vector<int> layer(order.size());
+        for (size_t i = 0; i < order.size(); ++i) layer[size_t(order[i])] = int(i);
+        l.layers[key] = layer;
+    }
     return l;
 }
 

@@ -205,10 +205,16 @@ struct PretrackParams {
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
     double doubtWeight = 0.0;       //!< template weight of pixels another part covers on the key (coveredOnKey: their colour is that part's); 1: off
-    /** Where a part already placed on the frame is in front of this one (depthOnKey on either key; a limb takes
-    its parent's order where it does not overlap on the keys), a template pixel counts as this per-channel
+    /** Where a part already placed on the frame is in front of this one (the shot's layers where they order the
+    two, else depthOnKey on either key; a limb takes its parent's order where it does not overlap on the keys),
+    in the tracks and the reconciliation a template pixel counts as this per-channel
     colour difference (8-bit units) instead of its own. 0: off, the default (measured no better, docs/pretrack.md). */
     double hiddenDiff = 0.0;
+    /** When the shot gives layers (SHOT.json "layers": the depth order a person knows), the reconciliation's
+    colour cost counts a template pixel under a part in front of this one (by those layers) as this per-channel
+    difference (the truncation is 60: hidden costs less than a full mismatch); 0: off. Ignored when hiddenDiff is
+    on. No effect on shots without layers. */
+    double layeredHiddenDiff = 45.0;
     /** Each chosen centre is finally aligned to the frame by a full affine map of its template
     (cv::findTransformECC), moving it at most this fraction of the plate height; 0: off. */
     double alignShift = 0.02;

@@ -28,6 +28,9 @@ struct RigLabels {
     int firstFrame = 0, lastFrame = 0;
     std::vector<int> keys;
     std::map<int, Positions> positions; //!< only the keys the file gives
+    /** Optional depth order: per key frame (only the keys the file gives), one layer per part, larger
+    nearer the viewer, equal saying nothing (e.g. the parts' order in the key's SVG). */
+    std::map<int, std::vector<int>> layers;
     std::string path;                   //!< the file it was read from
 };
 
@@ -42,6 +45,8 @@ struct Shot {
     int firstFrame = 0, lastFrame = 0;
     std::vector<int> keys;
     std::map<int, Positions> keyPositions;
+    //! Empty, or the layers (RigLabels::layers) of every key frame: a key left out takes the key before's.
+    std::map<int, std::vector<int>> keyLayers;
     cv::Size imageSize;                 //!< display window size of the plates
     std::string rigPath;                //!< absolute path of the RIG.json it came from
     std::string path;                   //!< the SHOT.json it was read from (absolute), if any
