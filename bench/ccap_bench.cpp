@@ -683,6 +683,14 @@ ScalePoint scaleRun(const std::string& axis, int frames, int copies, const std::
             for (int c = 0; c < copies; ++c) all.insert(all.end(), xy.begin(), xy.end());
             keyPos[k] = all;
         }
+        // Each copy keeps its parts' layers, copy c in front of copy c - 1.
+        const int layerSpan = lab.rig.numParts();
+        for (auto& [k, layer] : lab.layers) {
+            std::vector<int> all;
+            for (int c = 0; c < copies; ++c)
+                for (int l : layer) all.push_back(l + c * layerSpan);
+            layer = all;
+        }
         lab.rig = Rig(names, parts, lab.path);
         lab.positions = keyPos;
         writeJsonAtomic(lab.path, rigToJson(lab));
