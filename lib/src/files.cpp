@@ -262,6 +262,13 @@ Positions positionsFromJson(const Json& j) {
 
 namespace {
 
+//! RIG.json / SHOT.json "layers": {"frame": [layer per part]}.
+Json layersToJson(const std::map<int, std::vector<int>>& layers) {
+    Json out = Json::object();
+    for (const auto& kv : layers) out[std::to_string(kv.first)] = kv.second;
+    return out;
+}
+
 Rig rigFromJson(const Json& doc, const std::string& file) {
     std::vector<std::string> names;
     for (const auto& p : doc.at("points")) names.push_back(p.value("name", std::string()));
@@ -327,11 +334,7 @@ Json rigToJson(const RigLabels& labels) {
     Json positions = Json::object();
     for (const auto& kv : labels.positions) positions[std::to_string(kv.first)] = positionsToJson(kv.second);
     doc["positions"] = positions;
-    if (!labels.layers.empty()) {
-        Json layers = Json::object();
-        for (const auto& kv : labels.layers) layers[std::to_string(kv.first)] = kv.second;
-        doc["layers"] = layers;
-    }
+    if (!labels.layers.empty()) doc["layers"] = layersToJson(labels.layers);
     return doc;
 }
 
@@ -357,11 +360,7 @@ Json shotToJson(const Shot& shot, const std::string& shotPath) {
     Json positions = Json::object();
     for (const auto& kv : shot.keyPositions) positions[std::to_string(kv.first)] = positionsToJson(kv.second);
     doc["positions"] = positions;
-    if (!shot.keyLayers.empty()) {
-        Json layers = Json::object();
-        for (const auto& kv : shot.keyLayers) layers[std::to_string(kv.first)] = kv.second;
-        doc["layers"] = layers;
-    }
+    if (!shot.keyLayers.empty()) doc["layers"] = layersToJson(shot.keyLayers);
     return doc;
 }
 

@@ -945,7 +945,9 @@ struct SubseqData {
     std::array<std::vector<std::vector<cv::Mat>>, 2> doubt;
     // Robust mode: [0 first / 1 last key][part j][part k] is true when k is in front of j (frontOfParts).
     std::array<std::vector<std::vector<bool>>, 2> front;
-    bool layered = false;  // both keys have layers (Shot::keyLayers)
+    // Per-channel difference a hidden template pixel costs in the reconciliation: hiddenDiff, else
+    // layeredHiddenDiff when both keys have layers (Shot::keyLayers); 0: hidden pixels cost their own.
+    double reconcileHiddenDiff = 0;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
@@ -1156,7 +1158,7 @@ cv::Mat hiddenMask(const SubseqData& d, const std::vector<std::vector<Pose>>& se
 }
 
 //! What a template pixel on a part in front costs (squared difference summed over B, G, R); 0: the option is off.
-double hiddenCostOf(const PretrackParams& p) { return 3.0 * p.hiddenDiff * p.hiddenDiff; }
+double hiddenCostOf(double hiddenDiff) { return 3.0 * hiddenDiff * hiddenDiff; }
 
 //! A part's typical mismatch: the median of a wide cost map (most offsets miss), at least 25.
 double typicalMismatch(const cv::Mat& cost) {
@@ -1393,7 +1395,7 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
             // Templates from one key. (Trying both keys' within one track was measured: fast unchanged,
             // occlusion 87.0 -> 83.5 %, 1.5x slower; crossTracks runs separate tracks instead.)
             // Pixels hidden by parts already placed in front of this one (by the track's key's depth order).
-            const double hiddenCost = hiddenCostOf(params);
+            const double hiddenCost = hiddenCostOf(params.hiddenDiff);
             const cv::Mat hiddenL = hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, level) : cv::Mat();
             const cv::Mat hidden0 = level == 0 ? hiddenL : hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, 0) : cv::Mat();
 
@@ -1551,8 +1553,7 @@ std::vector<Reconciled> reconcile(const SubseqData& d, int j, const PartTrack& f
             for (const auto& c : x->steps[size_t(fi)].candidates) add(c.pose);
         }
         const Polygon& target = d.interp[size_t(fi)][size_t(j)];
-        const double hiddenDiff = params.hiddenDiff > 0 ? params.hiddenDiff : d.layered ? params.layeredHiddenDiff : 0.0;
-        const double hiddenCost = 3.0 * hiddenDiff * hiddenDiff;
+        const double hiddenCost = hiddenCostOf(d.reconcileHiddenDiff);
         std::array<cv::Mat, 2> hidden;
         if (hiddenCost > 0)
             for (int side = 0; side < 2; ++side) hidden[size_t(side)] = hiddenMask(d, settled, j, fi, side, 0);
@@ -1813,8 +1814,9 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             std::array<std::vector<std::vector<int>>, 2> depth;
             // The layers a person gave order the parts; where they say nothing (equal), the keys are measured.
             const auto layersA = shot.keyLayers.find(d.sub.firstKey), layersB = shot.keyLayers.find(d.sub.lastKey);
-            d.layered = layersA != shot.keyLayers.end() && layersB != shot.keyLayers.end();
-            const bool usesDepth = params.hiddenDiff > 0 || (d.layered && params.layeredHiddenDiff > 0);
+            const bool layered = layersA != shot.keyLayers.end() && layersB != shot.keyLayers.end();
+            d.reconcileHiddenDiff = params.hiddenDiff > 0 ? params.hiddenDiff : layered ? params.layeredHiddenDiff : 0.0;
+            const bool usesDepth = d.reconcileHiddenDiff > 0;
             for (int k = 0; k < 2; ++k) {
                 const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
                 const std::vector<cv::Mat> covered = coveredOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
@@ -1827,7 +1829,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                     }
                 if (usesDepth) depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
             }
-            if (usesDepth && d.layered)
+            if (usesDepth && layered)
                 for (int k = 0; k < 2; ++k) {
                     const std::vector<int>& layer = (k == 0 ? layersA : layersB)->second;
                     for (size_t a = 0; a < size_t(np); ++a)

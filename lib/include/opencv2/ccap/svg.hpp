@@ -46,8 +46,9 @@ control point (its position the mean of the vertices). Later SVGs must hold the 
 same vertex counts (same start vertex and direction); in every SVG each copy of a shared point
 must lie within @p mergeTolerance of its first copy. Points are named "<part>.<vertex>" after
 their first occurrence. The result's plates is empty and its frame range spans the given keys:
-the caller fills them in. Throws InputError naming the file and the id. With @p layersFromOrder, each key's layers (RigLabels::layers) are the parts' document order in its SVG
-(SVG paints later shapes over earlier ones: later is nearer). */
+the caller fills them in. Throws InputError naming the file and the id. With @p layersFromOrder,
+each key's layers (RigLabels::layers) are the parts' document order in its SVG (SVG paints later
+shapes over earlier ones: later is nearer). */
 RigLabels rigFromSvg(const std::vector<std::pair<int, std::string>>& keyFrameSvgs, double mergeTolerance = 2.0,
                      bool layersFromOrder = false);
 
