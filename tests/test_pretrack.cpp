@@ -496,13 +496,14 @@ TEST(Pretrack, AFarCandidateFindsALimbSwungFarFromItsPredictedTurn) {
 }
 
 TEST(Pretrack, TheMeanOfNearTiesMissesLessThanTheChosenPose) {
-    // The walk of ccap-synth's "easy" preset, seed 2: on a few frames the reconciliation's best path and a
-    // rival a few pixels away cost about the same (the far thigh and the near upper arm, 5-7 px off).
-    // Writing their weighted mean brings more centres within 5 px of the truth over the whole shot.
-    const SynthCase walk("easy", 2);
+    // The jump of ccap-synth's "fast" preset, seed 5: on a few frames the reconciliation's best path and a
+    // rival a few pixels away cost about the same (the torso on frame 1005 and the far shin on 1004, 5.7-5.8 px
+    // off). Writing their weighted mean brings more centres within 5 px of the truth over the whole shot (82 -> 84
+    // of 100 when measured; on the tuning seeds 1-5 127 -> 116 misses of 3550, docs/pretrack.md).
+    const SynthCase jump("fast", 5);
     PretrackParams chosenOnly;
     chosenOnly.softPick = 0;
-    const int hard = walk.within5(chosenOnly), soft = walk.within5(PretrackParams{});
+    const int hard = jump.within5(chosenOnly), soft = jump.within5(PretrackParams{});
     EXPECT_GE(soft, hard + 2) << "chosen pose " << hard << ", mean of near ties " << soft << " of 100";
 }
 
@@ -520,6 +521,22 @@ TEST(Pretrack, LayersKeepAFarForearmOffThePartsInFrontOfIt) {
     const int without = unlayered.within5(PretrackParams{}, "l_forearm");
     EXPECT_GE(with, without + 2) << "far forearm within 5 px on 10 frames: " << without << " without layers, " << with
                                  << " with";
+}
+
+TEST(Pretrack, LayersPlaceTheNearForearmBeforeTheThighItCovers) {
+    // The clutter walk of ccap-synth, seed 1: on frames 1007-1008 the near forearm covers 35 % and 61 % of the
+    // near thigh. In the rig's order the thigh (a child of the torso) is placed before the forearm (a
+    // grandchild), so nothing marks the skin over it as hidden and poses 10-16 px off match better. Placed
+    // nearest first, the forearm is settled over it, and the tracks, too, count the pixels it covers as hidden.
+    const SynthCase walk("clutter", 1);
+    ASSERT_FALSE(walk.shot.keyLayers.empty());
+    PretrackParams rigOrder;
+    rigOrder.frontFirst = false;
+    rigOrder.layeredTracks = false;
+    const int nearestFirst = walk.within5(PretrackParams{}, "r_thigh");
+    const int inRigOrder = walk.within5(rigOrder, "r_thigh");
+    EXPECT_GE(nearestFirst, inRigOrder + 2) << "near thigh within 5 px on 10 frames: " << inRigOrder << " in the rig's order, "
+                                            << nearestFirst << " nearest first";
 }
 
 TEST(Pretrack, CoveredOnKeyTellsWhichOfTwoOverlappingPartsIsInFront) {

@@ -763,6 +763,8 @@ const std::vector<ParamField>& robustFields() {
         {"doubt_weight", &P::doubtWeight},
         {"hidden_diff", &P::hiddenDiff},
         {"layered_hidden_diff", &P::layeredHiddenDiff},
+        {"layered_tracks", nullptr, nullptr, &P::layeredTracks},
+        {"front_first", nullptr, nullptr, &P::frontFirst},
         {"align_shift", &P::alignShift},
         {"align_size_fraction", &P::alignSizeFraction},
         {"truncate", &P::truncate},
@@ -948,6 +950,8 @@ struct SubseqData {
     // Per-channel difference a hidden template pixel costs in the reconciliation: hiddenDiff, else
     // layeredHiddenDiff when both keys have layers (Shot::keyLayers); 0: hidden pixels cost their own.
     double reconcileHiddenDiff = 0;
+    // Robust mode: the order parts are tracked and settled in (a parent always before its limbs).
+    std::vector<int> placeOrder;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
@@ -1137,6 +1141,26 @@ std::array<std::vector<std::vector<bool>>, 2> frontOfParts(std::array<std::vecto
         out[size_t(side)].assign(np, std::vector<bool>(np, false));
         for (size_t j = 0; j < np; ++j)
             for (size_t k = 0; k < np; ++k) out[size_t(side)][j][k] = r[j][k] > 0;
+    }
+    return out;
+}
+
+/** The rig's parts, parents before their limbs, and among the parts whose parent is placed the nearest first
+(largest sum of the two keys' layers; ties keep the rig's order): a part behind another is then tracked with
+that one already settled over it (the near arm over the near thigh, both before the far leg). */
+std::vector<int> frontFirstOrder(const RigInfo& rig, const std::vector<int>& layersA, const std::vector<int>& layersB) {
+    const size_t np = rig.order.size();
+    std::vector<int> out;
+    std::vector<bool> placed(np, false);
+    while (out.size() < np) {
+        int pick = -1;
+        for (int j : rig.order) {
+            const int p = rig.parent[size_t(j)];
+            if (placed[size_t(j)] || (p >= 0 && !placed[size_t(p)])) continue;
+            if (pick < 0 || layersA[size_t(j)] + layersB[size_t(j)] > layersA[size_t(pick)] + layersB[size_t(pick)]) pick = j;
+        }
+        placed[size_t(pick)] = true;
+        out.push_back(pick);
     }
     return out;
 }
@@ -1395,7 +1419,8 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
             // Templates from one key. (Trying both keys' within one track was measured: fast unchanged,
             // occlusion 87.0 -> 83.5 %, 1.5x slower; crossTracks runs separate tracks instead.)
             // Pixels hidden by parts already placed in front of this one (by the track's key's depth order).
-            const double hiddenCost = hiddenCostOf(params.hiddenDiff);
+            const double hiddenCost =
+                hiddenCostOf(params.hiddenDiff > 0 ? params.hiddenDiff : params.layeredTracks ? d.reconcileHiddenDiff : 0.0);
             const cv::Mat hiddenL = hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, level) : cv::Mat();
             const cv::Mat hidden0 = level == 0 ? hiddenL : hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, 0) : cv::Mat();
 
@@ -1837,6 +1862,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                             if (layer[a] != layer[b]) depth[size_t(k)][a][b] = layer[b] > layer[a] ? 1 : -1;
                 }
             if (usesDepth) d.front = frontOfParts(depth, rig);
+            d.placeOrder = usesDepth && layered && params.frontFirst ? frontFirstOrder(rig, layersA->second, layersB->second) : rig.order;
             if (usesDepth && std::getenv("CCAP_PRETRACK_DEBUG"))
                 for (int k = 0; k < 2; ++k)
                     for (int j = 0; j < np; ++j) {
@@ -1872,11 +1898,11 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
                 }
             }
         } else {
-            // Parts in rig order; each is tracked from both keys and reconciled before its children,
-            // which then hang from where it settled.
+            // Parts in placeOrder (the rig's, or nearest first with layers); each is tracked from both keys and
+            // reconciled before its children, which then hang from where it settled.
             std::vector<std::vector<Reconciled>> perPart(static_cast<size_t>(np));
             std::vector<std::vector<Pose>> settled(static_cast<size_t>(np));
-            for (int j : rig.order) {
+            for (int j : d.placeOrder) {
                 // Forward and backward, each with its own key's templates; with crossTracks also each with the
                 // other key's (a part seen differently on the two keys is often recognised only by the far one).
                 std::array<std::vector<PartTrack>, 4> tracks;

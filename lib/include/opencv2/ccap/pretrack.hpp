@@ -212,9 +212,15 @@ struct PretrackParams {
     double hiddenDiff = 0.0;
     /** When the shot gives layers (SHOT.json "layers": the depth order a person knows), the reconciliation's
     colour cost counts a template pixel under a part in front of this one (by those layers) as this per-channel
-    difference (the truncation is 60: hidden costs less than a full mismatch); 0: off. Ignored when hiddenDiff is
-    on. No effect on shots without layers. */
+    difference (the truncation is 60: hidden costs less than a full mismatch), and with layeredTracks so do the
+    tracks; 0: off. Ignored when hiddenDiff is on. No effect on shots without layers. */
     double layeredHiddenDiff = 45.0;
+    //! With layers, the forward and backward tracks count hidden pixels as layeredHiddenDiff too (false: only the reconciliation).
+    bool layeredTracks = true;
+    /** With layers, parts are placed (tracked and reconciled) nearest first, a parent still before its limbs, so a
+    part is searched with the parts in front of it already settled (the near forearm before the thigh it covers);
+    false: the rig's breadth-first order, as without layers. */
+    bool frontFirst = true;
     /** Each chosen centre is finally aligned to the frame by a full affine map of its template
     (cv::findTransformECC), moving it at most this fraction of the plate height; 0: off. */
     double alignShift = 0.02;
