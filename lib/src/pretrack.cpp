@@ -950,6 +950,8 @@ struct SubseqData {
     // Per-channel difference a hidden template pixel costs in the reconciliation: hiddenDiff, else
     // layeredHiddenDiff when both keys have layers (Shot::keyLayers); 0: hidden pixels cost their own.
     double reconcileHiddenDiff = 0;
+    // The same for the tracks: hiddenDiff, else the reconciliation's with layeredTracks, else 0.
+    double trackHiddenDiff = 0;
     // Robust mode: the order parts are tracked and settled in (a parent always before its limbs).
     std::vector<int> placeOrder;
 };
@@ -1419,8 +1421,7 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
             // Templates from one key. (Trying both keys' within one track was measured: fast unchanged,
             // occlusion 87.0 -> 83.5 %, 1.5x slower; crossTracks runs separate tracks instead.)
             // Pixels hidden by parts already placed in front of this one (by the track's key's depth order).
-            const double hiddenCost =
-                hiddenCostOf(params.hiddenDiff > 0 ? params.hiddenDiff : params.layeredTracks ? d.reconcileHiddenDiff : 0.0);
+            const double hiddenCost = hiddenCostOf(d.trackHiddenDiff);
             const cv::Mat hiddenL = hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, level) : cv::Mat();
             const cv::Mat hidden0 = level == 0 ? hiddenL : hiddenCost > 0 ? hiddenMask(d, settled, j, fi, side, 0) : cv::Mat();
 
@@ -1841,6 +1842,7 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             const auto layersA = shot.keyLayers.find(d.sub.firstKey), layersB = shot.keyLayers.find(d.sub.lastKey);
             const bool layered = layersA != shot.keyLayers.end() && layersB != shot.keyLayers.end();
             d.reconcileHiddenDiff = params.hiddenDiff > 0 ? params.hiddenDiff : layered ? params.layeredHiddenDiff : 0.0;
+            d.trackHiddenDiff = params.hiddenDiff > 0 || params.layeredTracks ? d.reconcileHiddenDiff : 0.0;
             const bool usesDepth = d.reconcileHiddenDiff > 0;
             for (int k = 0; k < 2; ++k) {
                 const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
