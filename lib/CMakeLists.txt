@@ -1,6 +1,6 @@
 set(CCAP_MODULES
   error rig shot files sequence render svg synth
-  edges pretrack energy solver snap)
+  edges pretrack energy flow solver snap)
 
 set(sources "")
 set(headers "")

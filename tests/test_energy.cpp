@@ -386,3 +386,90 @@ TEST(EnergyAppearance, GradientMatchesNumericDifferencesAndPointsTowardsTheMotio
     EXPECT_LT(gx, 0);  // descent direction -g has +x
     EXPECT_GT(gy, 0);  // and -y
 }
+
+TEST(EnergyKeyLine, WeightsFallFromOnTheLineToOffIt) {
+    // One horizontal edge line at y = 20; D is the distance to it.
+    cv::Mat edges = cv::Mat::zeros(48, 64, CV_8U);
+    cv::line(edges, {0, 20}, {63, 20}, cv::Scalar(255));
+    const DistanceSampler key(ccap_test::l1Field(edges), FieldInterpolation::Paper);
+    // On the line: every sample counts.
+    for (double w : keyLineWeights(key, {5, 20}, {55, 20}, 5, 2, 5)) EXPECT_DOUBLE_EQ(w, 1.0);
+    // A chord from the line (y 20) to 8 px off it (y 28): D along it is 0, 2, 4, 6, 8.
+    const std::vector<double> w = keyLineWeights(key, {10, 20}, {10, 28}, 5, 2, 5);
+    ASSERT_EQ(w.size(), 5u);
+    EXPECT_DOUBLE_EQ(w[0], 1.0);
+    EXPECT_DOUBLE_EQ(w[1], 1.0);              // D = 2 = near
+    EXPECT_NEAR(w[2], (5.0 - 4.0) / 3.0, 1e-12);  // linear between near and far
+    EXPECT_DOUBLE_EQ(w[3], 0.0);
+    EXPECT_DOUBLE_EQ(w[4], 0.0);
+}
+
+TEST(EnergyKeyLine, ZeroWeightSamplesAddNothingToTheEdgeResidual) {
+    const cv::Mat d = polygonField();
+    const DistanceSampler s(d, FieldInterpolation::Bilinear);
+    const std::vector<double> a = {12.3, 20.1}, b = {40.2, 31.7};
+    std::unique_ptr<ceres::CostFunction> all(createEdgeCost(s, 5, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> some(
+        createEdgeCost(s, 5, EdgeResidualKind::PerSample, 4, {1.0, 0.0, 0.5, 0.0, 1.0}));
+    EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 0), evalResidual(all.get(), {a, b}, 0));
+    EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 1), 0.0);
+    EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 2), 0.5 * evalResidual(all.get(), {a, b}, 2));
+    expectGradientsMatch(some.get(), {a, b}, 1e-5);
+}
+
+TEST(EnergyFlow, SamplerReadsTheFieldAndItsDerivatives) {
+    // u = 0.5 x + 2, v = -0.25 y + 1: bicubic interpolation is exact on a linear field away from the border.
+    cv::Mat flow(40, 50, CV_32FC2);
+    for (int y = 0; y < flow.rows; ++y)
+        for (int x = 0; x < flow.cols; ++x) flow.at<cv::Vec2f>(y, x) = {static_cast<float>(0.5 * x + 2), static_cast<float>(-0.25 * y + 1)};
+    const FlowSampler s(flow);
+    double j[4];
+    const cv::Vec2d u = s(20.3, 17.6, j);
+    EXPECT_NEAR(u[0], 0.5 * 20.3 + 2, 1e-5);
+    EXPECT_NEAR(u[1], -0.25 * 17.6 + 1, 1e-5);
+    EXPECT_NEAR(j[0], 0.5, 1e-5);
+    EXPECT_NEAR(j[1], 0.0, 1e-5);
+    EXPECT_NEAR(j[2], 0.0, 1e-5);
+    EXPECT_NEAR(j[3], -0.25, 1e-5);
+}
+
+TEST(EnergyFlow, ResidualIsTheMissAfterTheFlowAndItsGradientIsRight) {
+    cv::Mat flow(40, 50, CV_32FC2);
+    for (int y = 0; y < flow.rows; ++y)
+        for (int x = 0; x < flow.cols; ++x)
+            flow.at<cv::Vec2f>(y, x) = {static_cast<float>(3 + std::sin(0.2 * x)), static_cast<float>(-2 + std::cos(0.15 * y))};
+    const FlowSampler s(flow);
+    std::unique_ptr<ceres::CostFunction> cost(createFlowCost(s, 9));
+    const double x = 21.4, y = 13.2;
+    const cv::Vec2d u = s(x, y);
+    // Landing exactly where the flow says costs nothing; 1 px off in x costs sqrt(9) * 1.
+    EXPECT_NEAR(evalResidual(cost.get(), {{x, y}, {x + u[0], y + u[1]}}, 0), 0.0, 1e-12);
+    EXPECT_NEAR(evalResidual(cost.get(), {{x, y}, {x + u[0] + 1, y + u[1]}}, 0), 3.0, 1e-12);
+    cv::RNG rng(3);
+    for (int trial = 0; trial < 10; ++trial)
+        expectGradientsMatch(cost.get(), {{rng.uniform(5.0, 45.0), rng.uniform(5.0, 35.0)},
+                                          {rng.uniform(5.0, 45.0), rng.uniform(5.0, 35.0)}},
+                             1e-5);
+}
+
+TEST(EnergyFlow, DenseFlowFindsAFlatColourDrawingsShift) {
+    // A flat-colour cel with an ink outline, moved by (4, -3) px.
+    auto draw = [](cv::Point2i offset) {
+        cv::Mat img(120, 160, CV_8UC3, cv::Scalar(235, 240, 245));
+        const std::vector<cv::Point> poly = {{50, 40}, {100, 35}, {110, 80}, {60, 90}};
+        std::vector<cv::Point> moved;
+        for (const auto& p : poly) moved.push_back(p + offset);
+        cv::fillPoly(img, std::vector<std::vector<cv::Point>>{moved}, cv::Scalar(40, 160, 230));
+        cv::polylines(img, std::vector<std::vector<cv::Point>>{moved}, true, cv::Scalar(20, 20, 20), 2);
+        cv::circle(img, cv::Point(80, 60) + offset, 8, cv::Scalar(200, 60, 60), -1);
+        return img;
+    };
+    const cv::Mat flow = denseFlow(draw({0, 0}), draw({4, -3}));
+    ASSERT_EQ(flow.type(), CV_32FC2);
+    const FlowSampler s(flow);
+    for (const cv::Point2d p : {cv::Point2d(50, 40), cv::Point2d(100, 35), cv::Point2d(80, 60), cv::Point2d(60, 90)}) {
+        const cv::Vec2d u = s(p.x, p.y);
+        EXPECT_NEAR(u[0], 4.0, 1.0) << p;
+        EXPECT_NEAR(u[1], -3.0, 1.0) << p;
+    }
+}

@@ -101,6 +101,21 @@ int main(int argc, char** argv) {
     app.add_option("--shape-weight", shapeWeight, "Improved mode: weight of each point's distance to the affine copy "
                                                   "of its key part (default 20; 0 for parts drawn freely)")
         ->check(ccap_tool::nonNegativeNumber());
+    double flowWeight = -1;
+    app.add_option("--flow-weight", flowWeight, "Improved mode: weight of the flow term (dense optical flow between "
+                                                "neighbouring plates, per point and direction; default 50; 0: off)")
+        ->check(ccap_tool::nonNegativeNumber());
+    double flowCheck = -1;
+    app.add_option("--flow-check", flowCheck, "Improved mode: a pretracked centre more than this many px (at 540 "
+                                              "lines) from where the flow puts its part loses region weight "
+                                              "(default 8; 0: off)")
+        ->check(ccap_tool::nonNegativeNumber());
+    std::vector<double> keyLine;
+    app.add_option("--key-line", keyLine, "Improved mode: edge samples count fully within NEAR px of a line on the "
+                                          "keys and not beyond FAR (px at 540 lines; default 2,5; 0,0: every sample)")
+        ->delimiter(',')
+        ->expected(2)
+        ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--max-iterations", maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
         ->check(ccap_tool::positiveNumber());
     app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
@@ -116,6 +131,20 @@ int main(int argc, char** argv) {
         if (maxIterations > 0) opt.maxIterations = maxIterations;
         if (!blurSigmas.empty() && opt.mode == EnergyMode::Improved) opt.blurSigmas = blurSigmas;
         if (shapeWeight >= 0) opt.shapeWeight = opt.mode == EnergyMode::Improved ? shapeWeight : 0.0;
+        if (flowWeight >= 0 && opt.mode == EnergyMode::Improved) opt.flowWeight = flowWeight;
+        if (flowCheck >= 0 && opt.mode == EnergyMode::Improved) {
+            opt.flowCheckCentres = flowCheck > 0;
+            if (flowCheck > 0) opt.flowCheckTolerance = flowCheck;
+        }
+        if (!keyLine.empty() && opt.mode == EnergyMode::Improved) {
+            opt.edgeFromKeys = keyLine[1] > 0;
+            if (opt.edgeFromKeys) {
+                if (keyLine[1] <= keyLine[0])
+                    throw InputError("option", "--key-line", "FAR must be larger than NEAR (or both 0)");
+                opt.keyLineNear = keyLine[0];
+                opt.keyLineFar = keyLine[1];
+            }
+        }
         opt.backend = backend == "suitesparse" ? SparseBackend::SuiteSparse : SparseBackend::EigenSparse;
         if (!weights.empty()) {
             const std::vector<double>& w = weights;
@@ -147,7 +176,7 @@ int main(int argc, char** argv) {
         }
         in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
         PlateSequence plateSeq(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
-        if (opt.mode == EnergyMode::Improved && opt.appearanceWeight > 0) {
+        if (opt.mode == EnergyMode::Improved && (opt.appearanceWeight > 0 || opt.flowWeight > 0)) {
             plateSeq.checkAll();
             in.plates = [&](int frame) { return plateSeq.readWorking(frame); };
         }

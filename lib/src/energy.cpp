@@ -9,6 +9,7 @@
 #include <ceres/cost_function.h>
 #include <ceres/cubic_interpolation.h>
 #include <ceres/dynamic_autodiff_cost_function.h>
+#include <ceres/sized_cost_function.h>
 
 #include <opencv2/imgproc.hpp>
 
@@ -131,13 +132,26 @@ double segmentDistance(const DistanceSampler& field, cv::Point2d a, cv::Point2d 
     return sum;
 }
 
+std::vector<double> keyLineWeights(const DistanceSampler& keyField, cv::Point2d a, cv::Point2d b, int samples,
+                                   double near, double far) {
+    CV_Assert(samples >= 2 && far > near);
+    std::vector<double> w(static_cast<size_t>(samples));
+    for (int k = 0; k < samples; ++k) {
+        const double s = segmentSampleParameter(k, samples);
+        const cv::Point2d p = a * (1 - s) + b * s;
+        w[static_cast<size_t>(k)] = std::clamp((far - keyField(p.x, p.y)) / (far - near), 0.0, 1.0);
+    }
+    return w;
+}
+
 namespace {
 
 class EdgeCost final : public ceres::CostFunction {
 public:
-    EdgeCost(DistanceSampler field, int samples, EdgeResidualKind kind, double scale)
-        : field_(std::move(field)), t_(samples), kind_(kind), scale_(scale) {
+    EdgeCost(DistanceSampler field, int samples, EdgeResidualKind kind, double scale, std::vector<double> sampleWeights)
+        : field_(std::move(field)), t_(samples), kind_(kind), scale_(scale), sampleWeights_(std::move(sampleWeights)) {
         CV_Assert(samples >= 2);
+        CV_Assert(sampleWeights_.empty() || static_cast<int>(sampleWeights_.size()) == samples);
         set_num_residuals(kind == EdgeResidualKind::SegmentSum ? 1 : samples);
         mutable_parameter_block_sizes()->push_back(2);
         mutable_parameter_block_sizes()->push_back(2);
@@ -154,13 +168,15 @@ public:
                 if (J[i]) std::fill(J[i], J[i] + 2 * nr, 0.0);
         }
         for (int k = 0; k < t_; ++k) {
+            const double scale = sampleWeights_.empty() ? scale_ : scale_ * sampleWeights_[static_cast<size_t>(k)];
+            if (scale == 0) continue;
             const double s = segmentSampleParameter(k, t_);
             double gx = 0, gy = 0;
             const double d = field_((1 - s) * a[0] + s * b[0], (1 - s) * a[1] + s * b[1], &gx, &gy);
             const int row = sum ? 0 : k;
-            r[row] += scale_ * d;
+            r[row] += scale * d;
             if (J) {
-                const double wa = scale_ * (1 - s), wb = scale_ * s;
+                const double wa = scale * (1 - s), wb = scale * s;
                 if (J[0]) {
                     J[0][2 * row] += wa * gx;
                     J[0][2 * row + 1] += wa * gy;
@@ -179,6 +195,7 @@ private:
     int t_;
     EdgeResidualKind kind_;
     double scale_;
+    std::vector<double> sampleWeights_;  // per sample multiplier of scale_; empty: all 1
 };
 
 }  // namespace
@@ -330,7 +347,45 @@ private:
     std::vector<double> weights_, colours_;
     double scale_, robust_;
 };
+
+class FlowCost final : public ceres::SizedCostFunction<2, 2, 2> {
+public:
+    FlowCost(FlowSampler flow, double scale) : flow_(std::move(flow)), scale_(scale) {}
+
+    bool Evaluate(double const* const* p, double* r, double** J) const override {
+        const double* from = p[0];
+        const double* to = p[1];
+        double d[4];
+        const cv::Vec2d u = flow_(from[0], from[1], d);
+        r[0] = scale_ * (to[0] - from[0] - u[0]);
+        r[1] = scale_ * (to[1] - from[1] - u[1]);
+        if (J) {
+            if (J[0]) {
+                J[0][0] = -scale_ * (1 + d[0]);
+                J[0][1] = -scale_ * d[1];
+                J[0][2] = -scale_ * d[2];
+                J[0][3] = -scale_ * (1 + d[3]);
+            }
+            if (J[1]) {
+                J[1][0] = scale_;
+                J[1][1] = 0;
+                J[1][2] = 0;
+                J[1][3] = scale_;
+            }
+        }
+        return true;
+    }
+
+private:
+    FlowSampler flow_;
+    double scale_;
+};
 }  // namespace
+
+ceres::CostFunction* createFlowCost(const FlowSampler& flow, double weight) {
+    CV_Assert(!flow.empty());
+    return new FlowCost(flow, std::sqrt(weight));
+}
 
 ceres::CostFunction* createAppearanceCost(const ImageSampler& image, const AppearanceSamples& samples,
                                           double robustScale, double weight) {
@@ -378,9 +433,10 @@ ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight) {
         new ShapeResidual{std::sqrt(weight), keyNormalised.x, keyNormalised.y});
 }
 
-ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind, double weight) {
+ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind, double weight,
+                                    std::vector<double> sampleWeights) {
     CV_Assert(!field.empty());
-    return new EdgeCost(field, samples, kind, std::sqrt(weight));
+    return new EdgeCost(field, samples, kind, std::sqrt(weight), std::move(sampleWeights));
 }
 
 }  // namespace ccap

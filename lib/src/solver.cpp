@@ -65,6 +65,20 @@ Json SolveOptions::toJson() const {
         j["appearanceSamples"] = appearanceSamples;
         j["shapeWeight"] = shapeWeight;
         j["shapeLossScale"] = shapeLossScale;
+        j["flowWeight"] = flowWeight;
+        if (flowWeight > 0) {
+            j["flowLossScale"] = flowLossScale;
+            j["flowLoopTolerance"] = flowLoopTolerance;
+        }
+        if (flowWeight > 0) {
+            j["flowCheckCentres"] = flowCheckCentres;
+            if (flowCheckCentres) j["flowCheckTolerance"] = flowCheckTolerance;
+        }
+        j["edgeFromKeys"] = edgeFromKeys;
+        if (edgeFromKeys) {
+            j["keyLineNear"] = keyLineNear;
+            j["keyLineFar"] = keyLineFar;
+        }
     }
     if (subsequence >= 0) j["subsequence"] = subsequence;
     return j;
@@ -84,6 +98,8 @@ SolveOptions paperOptions() {
     o.sequentialStart = false;
     o.appearanceWeight = 0;
     o.shapeWeight = 0;
+    o.edgeFromKeys = false;
+    o.flowWeight = 0;
     return o;
 }
 
@@ -150,6 +166,15 @@ struct TermConfig {
     bool localCurvature = false;
     AppearanceRefs appearance;
     ShapeRefs shape;
+    //! Per segment, the edge-sample weights on the first and the last key (keyLineWeights); empty: all 1.
+    const std::vector<std::vector<double>>* keyLine[2] = {nullptr, nullptr};
+    //! Dense flow by frame f: from f to f + 1 (forward) and from f + 1 to f (backward); null: no flow term.
+    const std::map<int, FlowSampler>* flowForward = nullptr;
+    const std::map<int, FlowSampler>* flowBackward = nullptr;
+    double flowWeight = 0, flowLoss = 0;
+    const std::vector<double>* flowTrust = nullptr;  //!< per point, factor on flowWeight (flowLoopTrust); null: 1
+    //! Per intermediate frame, a factor per part on the region weight (flowCheckedTrust); null: 1.
+    const std::map<int, std::vector<double>>* regionTrust = nullptr;
 };
 
 struct BuiltProblem {
@@ -219,6 +244,21 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
         auto velocityLoss = [&]() -> ceres::LossFunction* {
             return cfg.velocityLoss > 0 ? new ceres::HuberLoss(std::sqrt(w.velocity) * cfg.velocityLoss) : nullptr;
         };
+        // Flow between neighbouring frames, both directions; a pair with no variable adds nothing.
+        if (cfg.flowWeight > 0 && cfg.flowForward && cfg.flowBackward)
+            for (int f = win.lo; f < win.hi; ++f) {
+                if (!variable(f) && !variable(f + 1)) continue;
+                ceres::LossFunction* loss =
+                    cfg.flowLoss > 0 ? new ceres::CauchyLoss(std::sqrt(cfg.flowWeight) * cfg.flowLoss) : nullptr;
+                const FlowSampler& fwd = cfg.flowForward->at(f);
+                const FlowSampler& bwd = cfg.flowBackward->at(f);
+                for (int p = 0; p < rig.numPoints(); ++p) {
+                    const double weight = cfg.flowWeight * (cfg.flowTrust ? (*cfg.flowTrust)[static_cast<size_t>(p)] : 1.0);
+                    if (weight < 1e-3 * cfg.flowWeight) continue;
+                    pr.AddResidualBlock(createFlowCost(fwd, weight), loss, blocks.at(f, p), blocks.at(f + 1, p));
+                    pr.AddResidualBlock(createFlowCost(bwd, weight), loss, blocks.at(f + 1, p), blocks.at(f, p));
+                }
+            }
         if (w.velocity > 0)
             for (int f = win.lo; f + 2 <= win.hi; ++f)
                 for (int p = 0; p < rig.numPoints(); ++p)
@@ -235,9 +275,24 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
             const double weight = perSample ? w.edge * cfg.samples : w.edge;
             ceres::LossFunction* loss =
                 cfg.edgeLoss > 0 ? new ceres::HuberLoss(std::sqrt(weight) * cfg.edgeLoss) : nullptr;
-            for (const Segment& s : segs)
-                bp.ids[kEdge].push_back(pr.AddResidualBlock(createEdgeCost(field, cfg.samples, cfg.edgeKind, weight),
-                                                            loss, blocks.at(f, s.a), blocks.at(f, s.b)));
+            // Samples off the keys' lines are left out, blended in time between the two keys.
+            const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
+            for (size_t i = 0; i < segs.size(); ++i) {
+                std::vector<double> sampleWeights;
+                if (cfg.keyLine[0] && cfg.keyLine[1]) {
+                    const std::vector<double>& w0 = (*cfg.keyLine[0])[i];
+                    const std::vector<double>& w1 = (*cfg.keyLine[1])[i];
+                    double total = 0;
+                    for (size_t k = 0; k < w0.size(); ++k) {
+                        sampleWeights.push_back((1 - s) * w0[k] + s * w1[k]);
+                        total += sampleWeights.back();
+                    }
+                    if (total <= 0) continue;
+                }
+                bp.ids[kEdge].push_back(
+                    pr.AddResidualBlock(createEdgeCost(field, cfg.samples, cfg.edgeKind, weight, std::move(sampleWeights)),
+                                        loss, blocks.at(f, segs[i].a), blocks.at(f, segs[i].b)));
+            }
         }
         if (cfg.region && w.region > 0 && centers) {
             auto it = centers->frames.find(f);
@@ -247,7 +302,8 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     // A centre a person edited is trusted fully: full weight and no robust loss (it is
                     // the person's answer, not an outlier to discount however far the part must move).
                     const bool edited = isEdited(c);
-                    const double trust = cfg.confidence && !edited ? std::clamp(c.confidence, 0.0, 1.0) : 1.0;
+                    double trust = cfg.confidence && !edited ? std::clamp(c.confidence, 0.0, 1.0) : 1.0;
+                    if (cfg.regionTrust && !edited) trust *= cfg.regionTrust->at(f)[static_cast<size_t>(j)];
                     const double weight = w.region * trust;
                     if (weight <= 0) continue;
                     const Part& part = rig.parts()[static_cast<size_t>(j)];
@@ -367,6 +423,80 @@ std::string sigmaName(double s) {
     return buf;
 }
 
+/** Every point carried frame to frame by the dense flow from the first key forwards (dir 0) and from
+the last key backwards (dir 1), as a flow tracker would; keys exactly as labelled. */
+std::map<int, Positions> flowTrack(const Shot& shot, const Subsequence& sub, const std::map<int, FlowSampler>& flow,
+                                   int dir) {
+    std::map<int, Positions> out;
+    const int from = dir == 0 ? sub.firstKey : sub.lastKey, step = dir == 0 ? 1 : -1;
+    out[from] = shot.keyPositions.at(from);
+    for (int f = from + step; f >= sub.firstKey && f <= sub.lastKey; f += step) {
+        const Positions& prev = out[f - step];
+        const FlowSampler& u = flow.at(dir == 0 ? f - 1 : f);  // forward: f-1 -> f; backward: f+1 -> f
+        Positions now;
+        for (const cv::Point2d& p : prev) {
+            const cv::Vec2d d = u(p.x, p.y);
+            now.emplace_back(p.x + d[0], p.y + d[1]);
+        }
+        out[f] = std::move(now);
+    }
+    return out;
+}
+
+/** Region-term trust from the flow (improved mode): where the two flow tracks of a part agree and
+the flow carries the part from key to key (its points' loop trust), a pretracked centre far from the
+tracks' time-blended centre is more likely a look-alike than the part, so its weight falls as
+(tolerance / distance)^2 beyond the tolerance, which grows with the tracks' disagreement; a flow that
+lost the part cannot overrule the pretrack. */
+std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subsequence& sub, const Centers& centers,
+                                                    const std::map<int, Positions> track[2],
+                                                    const std::vector<double>& loopTrust, double minTolerance,
+                                                    double spreadFactor) {
+    std::map<int, std::vector<double>> out;
+    const Rig& rig = shot.rig;
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+        const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
+        std::vector<double>& trust = out[f];
+        trust.assign(static_cast<size_t>(rig.numParts()), 1.0);
+        auto it = centers.frames.find(f);
+        if (it == centers.frames.end()) continue;
+        for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
+            const Part& part = rig.parts()[static_cast<size_t>(j)];
+            cv::Point2d centre(0, 0);
+            double spread = 0;
+            for (int p : part.points) {
+                const cv::Point2d a = track[0].at(f)[static_cast<size_t>(p)], b = track[1].at(f)[static_cast<size_t>(p)];
+                centre += a * (1 - s) + b * s;
+                spread += cv::norm(a - b);
+            }
+            const double n = static_cast<double>(part.points.size());
+            centre *= 1.0 / n;
+            const double tolerance = std::max(minTolerance, spreadFactor * spread / n);
+            double verified = 0;  // the flow's own trust over the part (flowLoopTrust)
+            for (int p : part.points) verified += loopTrust[static_cast<size_t>(p)] / n;
+            const double d = cv::norm(it->second[static_cast<size_t>(j)].xy - centre);
+            if (d > tolerance) trust[static_cast<size_t>(j)] = 1 - verified * (1 - (tolerance / d) * (tolerance / d));
+        }
+    }
+    return out;
+}
+
+/** How far the flow can be trusted per point: carried by the flow from one key to the other, a point
+should land on its label there. Trust 1 / (1 + (e / tolerance)^2) with e the larger miss of the two
+directions; where the flow loses a point (large motion, occlusion, clutter) it gets no say. */
+std::vector<double> flowLoopTrust(const Shot& shot, const Subsequence& sub, const std::map<int, Positions> track[2],
+                                  double tolerance) {
+    const Positions& first = shot.keyPositions.at(sub.firstKey);
+    const Positions& last = shot.keyPositions.at(sub.lastKey);
+    std::vector<double> trust;
+    for (size_t p = 0; p < first.size(); ++p) {
+        const double miss = std::max(cv::norm(track[0].at(sub.lastKey)[p] - last[p]),
+                                     cv::norm(track[1].at(sub.firstKey)[p] - first[p]));
+        trust.push_back(1.0 / (1.0 + (miss / tolerance) * (miss / tolerance)));
+    }
+    return trust;
+}
+
 struct SubResult {
     SubsequenceReport report;
     std::map<int, SolvedFrame> frames;
@@ -454,7 +584,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
     for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) raw[f] = in.fields(f);
     const bool improved = o.mode == EnergyMode::Improved;
     const bool useAppearance = improved && in.plates && o.appearanceWeight > 0;
-    if (useAppearance)
+    const bool useFlow = improved && in.plates && o.flowWeight > 0;
+    if (useAppearance || useFlow)
         for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = in.plates(f);
     StageData data(raw, plates, o.outsidePenalty);
 
@@ -486,6 +617,41 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         base.weights.region = o.improvedRegionWeight;
         base.shape.weight = o.shapeWeight;
         base.shape.loss = o.shapeLossScale * scale;
+        std::map<int, FlowSampler> flowForward, flowBackward;
+        if (useFlow) {
+            for (int f = sub.firstKey; f < sub.lastKey; ++f) {
+                flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
+                flowBackward[f] = FlowSampler(denseFlow(plates.at(f + 1), plates.at(f)));
+            }
+            base.flowForward = &flowForward;
+            base.flowBackward = &flowBackward;
+            base.flowWeight = o.flowWeight;
+            base.flowLoss = o.flowLossScale * scale;
+        }
+        std::map<int, std::vector<double>> regionTrust;
+        std::vector<double> flowTrust;
+        std::map<int, Positions> track[2];
+        if (useFlow) {
+            track[0] = flowTrack(shot, sub, flowForward, 0);
+            track[1] = flowTrack(shot, sub, flowBackward, 1);
+            flowTrust = flowLoopTrust(shot, sub, track, o.flowLoopTolerance * scale);
+            base.flowTrust = &flowTrust;
+        }
+        if (useFlow && in.centers && o.flowCheckCentres) {
+            regionTrust = flowCheckedTrust(shot, sub, *in.centers, track, flowTrust, o.flowCheckTolerance * scale, 2.0);
+            base.regionTrust = &regionTrust;
+        }
+        std::vector<std::vector<double>> keyLine[2];
+        if (o.edgeFromKeys)
+            for (int k = 0; k < 2; ++k) {
+                const int key = k == 0 ? sub.firstKey : sub.lastKey;
+                const DistanceSampler keyField(in.fields(key), FieldInterpolation::Paper, o.outsidePenalty);
+                const Positions& xy = shot.keyPositions.at(key);
+                for (const Segment& seg : rig.segments())
+                    keyLine[k].push_back(keyLineWeights(keyField, xy[static_cast<size_t>(seg.a)], xy[static_cast<size_t>(seg.b)],
+                                                        o.edgeSamples, o.keyLineNear * scale, o.keyLineFar * scale));
+                base.keyLine[k] = &keyLine[k];
+            }
 
         // Appearance samples of every part on both keys (colours re-read per blur level).
         std::vector<AppearanceSamples> keySamples[2];

@@ -8,6 +8,8 @@
 
 #include <opencv2/core.hpp>
 
+#include <opencv2/ccap/flow.hpp>
+
 #include <opencv2/ccap/rig.hpp>
 
 // Ceres stays out of the public include graph: the factories below return Ceres objects that only
@@ -263,9 +265,25 @@ ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, doubl
 //! ShapeResidual of the key vertex at normalised coordinates @p keyNormalised.
 ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight);
 /** @brief Edge term of one segment (Eqs. 7, 8) with analytic derivatives: the field lookup has no
-closed form autodiff could see through. Blocks: a, b (2 each). Residuals: 1 (SegmentSum) or t. */
+closed form autodiff could see through. Blocks: a, b (2 each). Residuals: 1 (SegmentSum) or t.
+@p sampleWeights (empty, or one per sample) multiplies each sample's residual: 0 leaves a sample
+out (the improved mode's samples that lie off every line on the keys, see keyLineWeights). */
 ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind,
-                                    double weight);
+                                    double weight, std::vector<double> sampleWeights = {});
+
+/** @brief How much each of the @p samples edge samples of the chord a-b lies on a drawn line of a key
+frame, from that key's distance field: 1 within @p near px of an edge, 0 beyond @p far, linear
+between. Why: the edge term pulls every chord sample onto an edge, but a drawn outline may bulge far
+from the chord between two control points (a bumpy bezier, a part whose chord crosses its own fill);
+a sample that sits off the line on the keys has no edge to find on the frames between either. */
+std::vector<double> keyLineWeights(const DistanceSampler& keyField, cv::Point2d a, cv::Point2d b, int samples,
+                                   double near, double far);
+/** @brief Flow term of one point from frame f to its neighbour g (improved mode, not in the paper):
+r = sqrt(w) (c_g - c_f - u(c_f)), u the dense flow from f to g read where the point is on f. It ties
+consecutive frames, not a point to a tracked position, so flow errors do not accumulate: the keys
+anchor both ends. Blocks: c_f, c_g (2 each). Residuals: 2. */
+ceres::CostFunction* createFlowCost(const FlowSampler& flow, double weight);
+
 /** @brief Appearance term of one part on one frame (improved mode): for every sample, the colour of
 @p image at sum_i m_i c_i minus the key colour, per channel, passed through a*tanh(r/a) with a =
 @p robustScale so that occluded or changed pixels cost at most a bounded amount. Blocks: the part's

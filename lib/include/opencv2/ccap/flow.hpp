@@ -1,0 +1,39 @@
+// Dense optical flow between neighbouring plates: evidence for the solve's flow term (not in the paper).
+#ifndef OPENCV_CCAP_FLOW_HPP
+#define OPENCV_CCAP_FLOW_HPP
+
+#include <memory>
+
+#include <opencv2/core.hpp>
+
+namespace cv {
+namespace ccap {
+
+/** @brief Dense flow from @p from to @p to (CV_8UC3 BGR or CV_8UC1, same size): CV_32FC2, per pixel
+the displacement in px that carries it onto @p to. cv::DISOpticalFlow (PRESET_MEDIUM, grey) without
+spatial propagation: its propagation runs inside stripes whose number follows the thread count, and
+ccap's results must not depend on -j. */
+cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to);
+
+/** @brief A flow field read at real coordinates (pixel centres at integers) with Catmull-Rom bicubic
+interpolation and its derivatives (ceres::BiCubicInterpolator); outside, the border is repeated.
+Copies share the field. */
+class FlowSampler {
+public:
+    FlowSampler() = default;
+    //! @param flow CV_32FC2.
+    explicit FlowSampler(const cv::Mat& flow);
+    /** @brief The displacement at (x, y); with @p jacobian, also d(u, v)/d(x, y) row-major
+    (du/dx, du/dy, dv/dx, dv/dy). */
+    cv::Vec2d operator()(double x, double y, double* jacobian = nullptr) const;
+    bool empty() const { return !impl_; }
+    struct Impl;
+
+private:
+    std::shared_ptr<const Impl> impl_;
+};
+
+}  // namespace ccap
+}  // namespace cv
+
+#endif

@@ -1,0 +1,56 @@
+// Dense flow between plates (OpenCV's DIS) and its sampler for the solve's flow term.
+#include <opencv2/ccap/flow.hpp>
+
+#include <ceres/cubic_interpolation.h>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+namespace cv {
+namespace ccap {
+
+cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to) {
+    CV_Assert(!from.empty() && from.size() == to.size() && from.type() == to.type());
+    auto grey = [](const cv::Mat& m) {
+        if (m.channels() == 1) return m;
+        cv::Mat g;
+        cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
+        return g;
+    };
+    cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+    dis->setUseSpatialPropagation(false);
+    cv::Mat flow;
+    dis->calc(grey(from), grey(to), flow);
+    return flow;
+}
+
+struct FlowSampler::Impl {
+    cv::Mat flow;  // CV_32FC2, continuous
+    std::unique_ptr<ceres::Grid2D<float, 2>> grid;
+    std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>> cubic;
+};
+
+FlowSampler::FlowSampler(const cv::Mat& flow) {
+    CV_Assert(flow.type() == CV_32FC2 && flow.cols >= 2 && flow.rows >= 2);
+    auto impl = std::make_shared<Impl>();
+    impl->flow = flow.isContinuous() ? flow : flow.clone();
+    impl->grid = std::make_unique<ceres::Grid2D<float, 2>>(impl->flow.ptr<float>(), 0, impl->flow.rows, 0,
+                                                          impl->flow.cols);
+    impl->cubic = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>>(*impl->grid);
+    impl_ = impl;
+}
+
+cv::Vec2d FlowSampler::operator()(double x, double y, double* jacobian) const {
+    CV_Assert(impl_);
+    double f[2], dr[2], dc[2];
+    impl_->cubic->Evaluate(y, x, f, dr, dc);
+    if (jacobian) {
+        jacobian[0] = dc[0];
+        jacobian[1] = dr[0];
+        jacobian[2] = dc[1];
+        jacobian[3] = dr[1];
+    }
+    return {f[0], f[1]};
+}
+
+}  // namespace ccap
+}  // namespace cv
