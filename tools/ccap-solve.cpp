@@ -105,6 +105,11 @@ int main(int argc, char** argv) {
     app.add_option("--flow-weight", flowWeight, "Improved mode: weight of the flow term (dense optical flow between "
                                                 "neighbouring plates, per point and direction; default 50; 0: off)")
         ->check(ccap_tool::nonNegativeNumber());
+    double flowLoop = -1;
+    app.add_option("--flow-loop", flowLoop, "Improved mode: a point's flow weight is exp(-(miss / this)^2), miss: how "
+                                            "far the flow carries it off its label on the other key (px at 540 lines, "
+                                            "default 5)")
+        ->check(ccap_tool::positiveNumber());
     double flowCheck = -1;
     app.add_option("--flow-check", flowCheck, "Improved mode: a pretracked centre more than this many px (at 540 "
                                               "lines) from where the flow puts its part loses region weight "
@@ -132,6 +137,7 @@ int main(int argc, char** argv) {
         if (!blurSigmas.empty() && opt.mode == EnergyMode::Improved) opt.blurSigmas = blurSigmas;
         if (shapeWeight >= 0) opt.shapeWeight = opt.mode == EnergyMode::Improved ? shapeWeight : 0.0;
         if (flowWeight >= 0 && opt.mode == EnergyMode::Improved) opt.flowWeight = flowWeight;
+        if (flowLoop > 0) opt.flowLoopTolerance = flowLoop;
         if (flowCheck >= 0 && opt.mode == EnergyMode::Improved) {
             opt.flowCheckCentres = flowCheck > 0;
             if (flowCheck > 0) opt.flowCheckTolerance = flowCheck;

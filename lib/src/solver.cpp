@@ -482,8 +482,8 @@ std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subs
 }
 
 /** How far the flow can be trusted per point: carried by the flow from one key to the other, a point
-should land on its label there. Trust 1 / (1 + (e / tolerance)^2) with e the larger miss of the two
-directions; where the flow loses a point (large motion, occlusion, clutter) it gets no say. */
+should land on its label there. Trust exp(-(e / tolerance)^2) with e the larger miss of the two
+directions: where the flow loses a point (large motion, occlusion, clutter, grain) it gets no say. */
 std::vector<double> flowLoopTrust(const Shot& shot, const Subsequence& sub, const std::map<int, Positions> track[2],
                                   double tolerance) {
     const Positions& first = shot.keyPositions.at(sub.firstKey);
@@ -492,7 +492,7 @@ std::vector<double> flowLoopTrust(const Shot& shot, const Subsequence& sub, cons
     for (size_t p = 0; p < first.size(); ++p) {
         const double miss = std::max(cv::norm(track[0].at(sub.lastKey)[p] - last[p]),
                                      cv::norm(track[1].at(sub.firstKey)[p] - first[p]));
-        trust.push_back(1.0 / (1.0 + (miss / tolerance) * (miss / tolerance)));
+        trust.push_back(std::exp(-(miss / tolerance) * (miss / tolerance)));
     }
     return trust;
 }

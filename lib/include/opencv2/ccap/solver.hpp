@@ -109,7 +109,7 @@ struct SolveOptions {
     double shapeLossScale = 2.0;     //!< Huber scale of the shape term (px); 0: none
     double flowWeight = 50.0;        //!< flow term per point and frame pair, each direction (dense flow between plates); 0: off
     double flowLossScale = 2.0;      //!< Cauchy scale of the flow term (px); 0: none
-    double flowLoopTolerance = 5.0;  //!< a point's flow weight halves where flow carries it this far off the other key (px)
+    double flowLoopTolerance = 5.0;  //!< a point's flow weight is exp(-(miss / this)^2), miss: how far the flow carries it off the other key (px)
     bool flowCheckCentres = true;    //!< with the flow term: discount a centre far from where both flow tracks put its part
     double flowCheckTolerance = 8.0; //!< ... at least this far (px; more where the two tracks disagree)
     bool edgeFromKeys = true;        //!< edge samples weighted by how much they lie on a line on the keys
