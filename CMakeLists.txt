@@ -59,3 +59,25 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ccapConfigVersion.c
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ccapConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/ccapConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccap)
 install(DIRECTORY data/schema DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap)
+
+# Host plug-ins under PREFIX/share/ccap/plugins: the Blender add-on (folder and an installable zip),
+# the Nuke module and the Make fragment (which finds the installed tools in PREFIX/bin by itself).
+set(ccap_blender_zip ${CMAKE_CURRENT_BINARY_DIR}/ccap_blender.zip)
+file(GLOB ccap_blender_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugins/blender/ccap_blender/*.py)
+set(ccap_blender_stage ${CMAKE_CURRENT_BINARY_DIR}/blender-zip)
+file(MAKE_DIRECTORY ${ccap_blender_stage})
+# Zipped from a copy of the sources only (no __pycache__ from tests that import the add-on).
+add_custom_command(OUTPUT ${ccap_blender_zip}
+  COMMAND ${CMAKE_COMMAND} -E rm -rf ${ccap_blender_stage}/ccap_blender
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${ccap_blender_stage}/ccap_blender
+  COMMAND ${CMAKE_COMMAND} -E copy ${ccap_blender_files} ${ccap_blender_stage}/ccap_blender/
+  COMMAND ${CMAKE_COMMAND} -E tar cf ${ccap_blender_zip} --format=zip --mtime=2000-01-01 -- ccap_blender
+  WORKING_DIRECTORY ${ccap_blender_stage}
+  DEPENDS ${ccap_blender_files}
+  COMMENT "Zipping the Blender add-on")
+add_custom_target(ccap_blender_zip ALL DEPENDS ${ccap_blender_zip})
+install(FILES ${ccap_blender_files} DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/blender/ccap_blender)
+install(FILES ${ccap_blender_zip} DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/blender)
+install(FILES plugins/nuke/ccap_nuke.py DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/nuke)
+install(FILES plugins/make/ccap.mk DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/make)
+install(FILES plugins/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins)

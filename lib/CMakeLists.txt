@@ -1,6 +1,6 @@
 set(CCAP_MODULES
   error rig shot files sequence render svg synth
-  edges pretrack energy solver snap)
+  edges pretrack energy solver snap mattes)
 
 set(sources "")
 set(headers "")

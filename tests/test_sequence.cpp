@@ -34,7 +34,6 @@ void writeWindowedExr(const std::string& path, cv::Size display, cv::Rect data, 
 
 TEST(Sequence, FramePatterns) {
     EXPECT_EQ(expandFramePattern("a/shot.####.png", 7), "a/shot.0007.png");
-    EXPECT_EQ(expandFramePattern("shot.#.png", 7), "shot.7.png");
     EXPECT_EQ(expandFramePattern("shot.######.exr", 1001), "shot.001001.exr");
     EXPECT_EQ(expandFramePattern("shot.%04d.png", 12), "shot.0012.png");
     EXPECT_EQ(expandFramePattern("shot.%d.png", 12), "shot.12.png");
@@ -42,6 +41,62 @@ TEST(Sequence, FramePatterns) {
     EXPECT_EQ(expandFramePattern("still.png", 3), "still.png");
     EXPECT_TRUE(hasFrameToken("x.%03d.tif"));
     EXPECT_FALSE(hasFrameToken("x.tif"));
+    EXPECT_FALSE(hasFrameToken("x.$HOME.tif"));
+}
+
+// oiiotool's wildcards (its documentation, "Frame sequences"): '#' 4 digits, '@' one, combined;
+// printf; Houdini's $F; a range before the wildcard. Runs of '#' alone keep the contract's meaning.
+TEST(Sequence, FramePatternsAsOiiotoolReadsThem) {
+    EXPECT_EQ(expandFramePattern("plate.#.exr", 7), "plate.0007.exr");
+    EXPECT_EQ(expandFramePattern("plate.@.exr", 7), "plate.7.exr");
+    EXPECT_EQ(expandFramePattern("plate.@@@.exr", 7), "plate.007.exr");
+    EXPECT_EQ(expandFramePattern("plate.#@@.exr", 7), "plate.000007.exr");
+    EXPECT_EQ(expandFramePattern("plate.@#.exr", 7), "plate.00007.exr");
+    EXPECT_EQ(expandFramePattern("plate.##.exr", 7), "plate.07.exr");
+    EXPECT_EQ(expandFramePattern("plate.%03d.exr", 7), "plate.007.exr");
+    EXPECT_EQ(expandFramePattern("plate.$F4.exr", 7), "plate.0007.exr");
+    EXPECT_EQ(expandFramePattern("plate.$F.exr", 7), "plate.7.exr");
+    EXPECT_EQ(expandFramePattern("plate_$F3_v2.exr", 12), "plate_012_v2.exr");
+    EXPECT_EQ(expandFramePattern("plate.$FF.exr", 7), "plate.$FF.exr") << "$FF is Houdini's float frame, not a token";
+    EXPECT_EQ(expandFramePattern("plate.#.exr", 12345), "plate.12345.exr");
+    // Only the first token is a frame number.
+    EXPECT_EQ(expandFramePattern("v#/plate.#.exr", 3), "v0003/plate.#.exr");
+
+    EXPECT_EQ(expandFramePattern("plate.1001-1012#.exr", 1005), "plate.1005.exr");
+    EXPECT_EQ(expandFramePattern("plate.1-12%04d.exr", 5), "plate.0005.exr");
+    EXPECT_EQ(expandFramePattern("shot-3/plate.1-12@@.exr", 5), "shot-3/plate.05.exr");
+    int first = 0, last = 0;
+    ASSERT_TRUE(patternFrameRange("plate.1001-1012#.exr", &first, &last));
+    EXPECT_EQ(first, 1001);
+    EXPECT_EQ(last, 1012);
+    ASSERT_TRUE(patternFrameRange("plate.12-1#.exr", &first, &last)) << "backward ranges are reordered";
+    EXPECT_EQ(first, 1);
+    EXPECT_EQ(last, 12);
+    EXPECT_FALSE(patternFrameRange("plate.#.exr", &first, &last));
+    EXPECT_FALSE(patternFrameRange("shot-1001.#.exr", &first, &last)) << "no digits before the '-': not a range";
+    EXPECT_EQ(expandFramePattern("shot-1001.#.exr", 2), "shot-1001.0002.exr");
+}
+
+TEST(Sequence, RangePatternReadsItsFramesAndRefusesOthers) {
+    ScratchDir dir("seq_range");
+    for (int f = 1; f <= 3; ++f) writeImageAtomic(dir / cv::format("p.%04d.png", f), cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(f)));
+    PlateSequence seq(dir / "p.1-3#.png", 1, 3);
+    EXPECT_NO_THROW(seq.checkAll());
+    EXPECT_EQ(seq.readWorking(2).at<cv::Vec3b>(0, 0), cv::Vec3b(2, 2, 2));
+    const std::string err = inputErrorOf([&] { PlateSequence(dir / "p.1-3#.png", 1, 4).checkAll(); });
+    EXPECT_NE(err.find("frames 1..4: outside the pattern's frame range 1-3"), std::string::npos) << err;
+}
+
+TEST(Sequence, ColourSpacesAreCheckedBeforeAnyRead) {
+    ScratchDir dir("seq_colour");
+    writeImageAtomic(dir / "p.0001.png", cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(9)));
+    EXPECT_NO_THROW(PlateSequence(dir / "p.####.png", 1, 1, "linear").checkColorSpace());
+    EXPECT_NO_THROW(PlateSequence(dir / "p.####.png", 1, 1, "auto").checkColorSpace());
+    const std::string bogus = inputErrorOf([&] { PlateSequence(dir / "p.####.png", 1, 1, "bogus").checkAll(); });
+    EXPECT_NE(bogus.find("--plate-colorspace: bogus: unknown colour space"), std::string::npos) << bogus;
+    const std::string config = inputErrorOf(
+        [&] { PlateSequence(dir / "p.####.png", 1, 1, "linear", dir / "none.ocio").checkColorSpace(); });
+    EXPECT_NE(config.find("none.ocio: missing (--colorconfig)"), std::string::npos) << config;
     EXPECT_EQ(resolveColorSpace("auto", "a.EXR"), "linear");
     EXPECT_EQ(resolveColorSpace("auto", "a.png"), "sRGB");
     EXPECT_EQ(resolveColorSpace("ACEScg", "a.png"), "ACEScg");

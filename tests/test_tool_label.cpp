@@ -54,6 +54,25 @@ TEST(ToolLabel, BadInputExitsTwoWithOneLineAndWritesNothing) {
     plates["plates"] = "plates/other.####.png";
     check(plates, "frame 1: missing plate", "other.0001.png");
 
+    // A colour space OpenImageIO cannot convert is refused before anything is written, with or
+    // without overlays (which are the first to convert a plate).
+    for (const std::vector<std::string>& extra : {std::vector<std::string>{}, {"--overlay", dir / "ov"}})
+        for (const char* space : {"ACEScg", "bogus"}) {
+            std::vector<std::string> args{rig, "-o", dir / "out.json", "--plate-colorspace", space, "--depfile", dir / "out.d"};
+            args.insert(args.end(), extra.begin(), extra.end());
+            const auto run = ccap_test::runTool("ccap-label", args);
+            EXPECT_EQ(run.status, 2) << space;
+            EXPECT_NE(run.err.find(std::string("--plate-colorspace: ") + space + ": unknown colour space"), std::string::npos) << run.err;
+            EXPECT_FALSE(ccap_test::fileExists(dir / "out.json")) << space;
+            EXPECT_FALSE(ccap_test::fileExists(dir / "out.d")) << space;
+            EXPECT_FALSE(ccap_test::fileExists(dir / "ov")) << space;
+        }
+    const auto noConfig = ccap_test::runTool("ccap-label", {rig, "-o", dir / "out.json", "--plate-colorspace", "linear",
+                                                            "--colorconfig", dir / "missing.ocio"});
+    EXPECT_EQ(noConfig.status, 2);
+    EXPECT_NE(noConfig.err.find("missing.ocio: missing (--colorconfig)"), std::string::npos) << noConfig.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "out.json"));
+
     // A pre-existing output is left untouched on bad input.
     ccap_test::writeFile(dir / "out.json", "precious");
     ccap_test::writeFile(dir / "bad.json", keys.dump());

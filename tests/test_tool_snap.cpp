@@ -90,7 +90,11 @@ TEST(ToolSnap, WritesSnappedJsonMattesSvgAndOverlays) {
         std::vector<std::string> names;
         const cv::Mat m = readImageFloat(dir / cv::format("mattes/matte.%04d.exr", f), &names);
         std::sort(names.begin(), names.end());
-        EXPECT_EQ(names, (std::vector<std::string>{"A", "arm.A", "body.A"}));
+        EXPECT_EQ(names, (std::vector<std::string>{"A", "CryptoObject00.A", "CryptoObject00.B", "CryptoObject00.G",
+                                                   "CryptoObject00.R", "CryptoObject01.A", "CryptoObject01.B",
+                                                   "CryptoObject01.G", "CryptoObject01.R", "CryptoObject02.A",
+                                                   "CryptoObject02.B", "CryptoObject02.G", "CryptoObject02.R",
+                                                   "arm.A", "body.A"}));
         EXPECT_EQ(m.size(), cv::Size(480, 300));
         // SVG: the outlines again, ids after the parts.
         const auto shapes = readSvgShapes(dir / cv::format("svg/snapped.%04d.svg", f));
@@ -132,6 +136,15 @@ TEST(ToolSnap, BadInputExitsTwoAndWritesNothing) {
     auto run = ccap_test::runTool("ccap-snap", {dir / "solve/BAD.json", "-o", dir / "SNAPPED.json", "--mattes", dir / "m"});
     EXPECT_EQ(run.status, 2);
     EXPECT_NE(run.err.find("/frames/2"), std::string::npos) << run.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "SNAPPED.json"));
+    EXPECT_FALSE(ccap_test::fileExists(dir / "m"));
+    // A frame missing inside the solve's range: a hole in the mattes, so refused, naming the frame.
+    j = readJsonFile(fx.solved, "solved", kSolvedVersion);
+    j["frames"].erase("2");
+    writeJsonAtomic(dir / "solve/HOLE.json", j);
+    run = ccap_test::runTool("ccap-snap", {dir / "solve/HOLE.json", "-o", dir / "SNAPPED.json", "--mattes", dir / "m"});
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find("HOLE.json: /frames/2: missing: the solve covers frames 1..3"), std::string::npos) << run.err;
     EXPECT_FALSE(ccap_test::fileExists(dir / "SNAPPED.json"));
     EXPECT_FALSE(ccap_test::fileExists(dir / "m"));
     // A missing plate.

@@ -119,12 +119,17 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
         {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1005, "point": 0, "xy": [10, 10]}]})", "1005"},  // key
         {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 99, "xy": [10, 10]}]})", "99"},
         {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1200, "point": 0, "xy": [10, 10]}]})", "1200"},
+        // 4 plate sizes off a 320x180 plate: x beyond 5 * 320 or below -4 * 320.
+        {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 0, "xy": [1e9, 10]}]})",
+         "/pins/0/xy: [1e+09, 10] is more than 4 plate sizes off the 320x180 plate"},
+        {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 0, "xy": [10, -721]}]})", "/pins/0/xy"},
     };
     for (const Case& c : cases) {
         writeFile(dir / "PINS.json", c.pins);
         ToolRun r = runTool("ccap-solve", plus(d.args(out), {"--pins", dir / "PINS.json", "--overlay", dir / "ov"}));
         EXPECT_EQ(r.status, 2) << r.err;
         EXPECT_NE(r.err.find("PINS.json"), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(c.mustName), std::string::npos) << r.err;
         EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
         EXPECT_FALSE(fileExists(out));
         EXPECT_FALSE(fileExists(dir / "ov"));
@@ -139,6 +144,24 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
         EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
         EXPECT_LT(r.err.size(), 120u) << r.err;  // says what is wrong, not DBL_MAX in full
         EXPECT_FALSE(fileExists(out));
+    }
+    // Neither is a centre far off the plate; one just inside the bound is taken.
+    {
+        Centers c = readCentersFile(d.centers);
+        const int frame = c.frames.begin()->first;
+        c.frames.begin()->second[1].xy = {1e9, 20};
+        writeCentersFile(dir / "FAR.json", c);
+        ToolRun far = runTool("ccap-solve", {d.shot, "--centers", dir / "FAR.json", "--fields", d.fields, "-o", out, "-q"});
+        EXPECT_EQ(far.status, 2) << far.err;
+        EXPECT_NE(far.err.find("FAR.json: /frames/" + std::to_string(frame) + "/1/xy: [1e+09, 20] is more than 4 plate sizes"),
+                  std::string::npos)
+            << far.err;
+        EXPECT_FALSE(fileExists(out));
+        c.frames.begin()->second[1].xy = {-1279, 899};
+        writeCentersFile(dir / "NEAR.json", c);
+        ToolRun near = runTool("ccap-solve", {d.shot, "--centers", dir / "NEAR.json", "--fields", d.fields, "-o", out, "-q"});
+        EXPECT_EQ(near.status, 0) << near.err;
+        std::remove(out.c_str());
     }
     // A missing distance field names the file.
     std::remove(distanceFieldPath(d.fields, 1006).c_str());

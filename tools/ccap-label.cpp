@@ -1,8 +1,10 @@
 // ccap-label RIG.json -o SHOT.json [--overlay DIR]: validates the user's key-frame labels and
 // normalises them into SHOT.json (paper section 2.1).
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <sstream>
+#include <unistd.h>
 
 #include <opencv2/ccap.hpp>
 
@@ -23,12 +25,51 @@ RigLabels labelsFromSvg(const RigLabels& header, const std::vector<std::pair<int
     labels.path = header.path;
     return labels;
 }
+// A path as a Make word: spaces, '#', ':' escaped, '$' doubled.
+std::string makeWord(const std::string& path) {
+    std::string out;
+    for (char c : path) {
+        if (c == '$')
+            out += "$$";
+        else {
+            if (c == ' ' || c == '#' || c == ':') out += '\\';
+            out += c;
+        }
+    }
+    return out;
+}
+
+// Make fragment for plugins/make/ccap.mk: the files SHOT.json was made from, and the shot's frames
+// spelled as the tools number their per-frame outputs (%04d). Written atomically.
+void writeMakeDepfile(const std::string& path, const std::string& target, const std::vector<std::string>& inputs,
+                      int firstFrame, int lastFrame) {
+    std::ostringstream text;
+    text << "# written by ccap-label --depfile\n" << makeWord(target) << ":";
+    for (const auto& in : inputs) text << " \\\n  " << makeWord(in);
+    text << "\nCCAP_FRAMES :=";
+    for (int f = firstFrame; f <= lastFrame; ++f) text << ' ' << cv::format("%04d", f);
+    text << "\n";
+    const fs::path target_(path);
+    if (target_.has_parent_path()) ensureDirectory(target_.parent_path().string());
+    const std::string temp = path + ".ccaptmp" + std::to_string(::getpid());
+    {
+        std::ofstream out(temp, std::ios::binary);
+        out << text.str();
+        if (!out.flush()) throw std::runtime_error("cannot write " + path);
+    }
+    std::error_code ec;
+    fs::rename(temp, path, ec);
+    if (ec) {
+        fs::remove(temp, ec);
+        throw std::runtime_error("cannot rename into " + path + ": " + ec.message());
+    }
+}
 }  // namespace
 
 int main(int argc, char** argv) {
     CLI::App app("Validate key-frame labels (RIG.json) and write the normalised SHOT.json.", "ccap-label");
     ccap_tool::CommonOptions common;
-    std::string rigPath, shotPath, overlayDir, colorSpace = "auto", writeRig;
+    std::string rigPath, shotPath, overlayDir, colorSpace = "auto", colorConfig, writeRig, depfile;
     std::vector<std::string> svgArgs;
     double mergeTolerance = 2.0;
     bool svgLayers = false;
@@ -37,6 +78,11 @@ int main(int argc, char** argv) {
     app.add_option("--overlay", overlayDir, "Write one PNG per key frame with the labels drawn on the plate");
     app.add_option("--plate-colorspace", colorSpace,
                    "Colour space of the plates: auto (EXR/HDR linear, others sRGB), sRGB, linear, or an OCIO name");
+    app.add_option("--colorconfig", colorConfig, "OCIO config file for --plate-colorspace names (default: $OCIO, else "
+                                                 "OpenImageIO's built-in spaces); recorded in SHOT.json for the later stages");
+    app.add_option("--depfile", depfile,
+                   "Also write FILE: a Make rule making SHOT.json depend on RIG.json (and the key SVGs) and every plate, "
+                   "and CCAP_FRAMES := the shot's frames as the tools number their outputs (plugins/make/ccap.mk uses it)");
     app.add_option("--from-svg", svgArgs,
                    "FRAME=FILE.svg: take the key-frame labels of FRAME from an SVG (one closed path or polygon per part, "
                    "id = part name); repeat per key frame. RIG.json then needs only plates, frames and keys")
@@ -69,13 +115,22 @@ int main(int argc, char** argv) {
         const std::string platesAbs = resolveRelativeTo(rigPath, labels.plates);
         require(hasFrameToken(platesAbs), rigPath, "/plates",
                 "pattern '" + labels.plates + "' has no frame token (#### or %04d)");
-        PlateSequence plates(platesAbs, labels.firstFrame, labels.lastFrame, colorSpace);
-        plates.checkAll();
+        const std::string configAbs = colorConfig.empty() ? "" : fs::absolute(colorConfig).lexically_normal().string();
+        PlateSequence plates(platesAbs, labels.firstFrame, labels.lastFrame, colorSpace, configAbs);
+        plates.checkAll();  // the colour space too: refused before anything is written, overlays or not
         Shot shot = makeShot(labels, platesAbs, plates.size(), colorSpace);
+        shot.colorConfig = configAbs;
 
         // Everything is validated; only now is anything written.
         if (!writeRig.empty()) writeJsonAtomic(writeRig, rigToJson(labels));
         writeShotFile(shotPath, shot);
+        if (!depfile.empty()) {
+            std::vector<std::string> inputs{rigPath};
+            for (const auto& arg : svgArgs) inputs.push_back(arg.substr(arg.find('=') + 1));
+            if (!configAbs.empty()) inputs.push_back(colorConfig);
+            for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back(plates.framePath(f));
+            writeMakeDepfile(depfile, shotPath, inputs, shot.firstFrame, shot.lastFrame);
+        }
 
         std::ostringstream summary;
         summary << shot.rig.numParts() << " parts, " << shot.rig.numPoints() << " points, " << shot.rig.segments().size()

@@ -120,7 +120,7 @@ int main(int argc, char** argv) {
         }
         ep.prefilter = parsePrefilter(prefilter);
         const Shot shot = readShotFile(shotPath);
-        PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+        PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace, shot.colorConfig);
         plates.checkAll();
         require(plates.size() == shot.imageSize, shotPath, "/image",
                 "plates are " + std::to_string(plates.size().width) + "x" + std::to_string(plates.size().height) +

@@ -32,7 +32,12 @@ int main(int argc, char** argv) {
     int supersample = 4;
     app.add_option("solved", solvedPath, "SOLVED.json from ccap-solve")->required();
     app.add_option("-o,--output", outPath, "SNAPPED.json to write")->required();
-    app.add_option("--mattes", mattesDir, "Write DIR/matte.FRAME.exr: alpha 'A' (all parts) and '<part>.A' per part");
+    app.add_option("--mattes", mattesDir,
+                   "Write DIR/matte.FRAME.exr: alpha 'A' (all parts), '<layer>.A' per part (name sanitised) and a Cryptomatte");
+    bool noHoldout = false, noCryptomatte = false;
+    app.add_flag("--no-holdout", noHoldout,
+                 "Part mattes overlap (each part's own coverage) instead of being held out by the parts in front");
+    app.add_flag("--no-cryptomatte", noCryptomatte, "Leave the Cryptomatte (CryptoObject00..02) out of the mattes");
     app.add_option("--overlay", overlayDir, "Write DIR/snap.FRAME.png: snapped curves on the plate");
     app.add_option("--svg", svgDir, "Write DIR/snapped.FRAME.svg: one closed path per part, id = part name");
     app.add_option("--weights", weights, "Eq. 13 weights: paper (wZ=wG=.43, wD=.14) or mb (wZ=wD=.43, wG=.14)")->capture_default_str();
@@ -78,6 +83,11 @@ int main(int argc, char** argv) {
         const Rig& rig = shot.rig;
         require(!solved.frames.empty(), solvedPath, "/frames", "no solved frames");
         std::map<int, Positions> positions;
+        // A frame missing inside the solve's range would be a hole in every output.
+        for (int f = solved.frames.begin()->first; f <= solved.frames.rbegin()->first; ++f)
+            require(solved.frames.count(f) == 1, solvedPath, "/frames/" + std::to_string(f),
+                    "missing: the solve covers frames " + std::to_string(solved.frames.begin()->first) + ".." +
+                        std::to_string(solved.frames.rbegin()->first));
         for (const auto& [frame, sf] : solved.frames) {
             const std::string where = "/frames/" + std::to_string(frame);
             require(frame >= shot.firstFrame && frame <= shot.lastFrame, solvedPath, where,
@@ -90,15 +100,13 @@ int main(int argc, char** argv) {
             positions[frame] = sf.xy;
         }
         const PlateSequence plates(shot.plates, solved.frames.begin()->first, solved.frames.rbegin()->first,
-                                   shot.colorSpace);
+                                   shot.colorSpace, shot.colorConfig);
         plates.checkAll();
         const cv::Size size = plates.size();
         require(size == shot.imageSize, shot.plates, "", "plates are " + std::to_string(size.width) + "x" +
                                                             std::to_string(size.height) + ", SHOT.json says " +
                                                             std::to_string(shot.imageSize.width) + "x" +
                                                             std::to_string(shot.imageSize.height));
-        if (rig.numParts() + 1 > 16)
-            require(mattesDir.empty(), "--mattes", "", "mattes hold at most 15 parts per EXR in this version");
 
         for (const auto* dir : {&mattesDir, &overlayDir, &svgDir})
             if (!dir->empty()) ensureDirectory(*dir);
@@ -108,11 +116,21 @@ int main(int argc, char** argv) {
         std::vector<std::string> partNames;
         for (const auto& p : rig.parts()) partNames.push_back(p.name);
         const std::vector<std::string> channels = matteChannelNames(rig);
+        Json channelOf = Json::object();
+        for (int p = 0; p < rig.numParts(); ++p) channelOf[partNames[size_t(p)]] = channels[size_t(p) + 1];
+        MatteFileOptions matteOptions;
+        matteOptions.cryptomatteRanks = noCryptomatte ? 0 : 6;
+        matteOptions.metadata = {{"ccap:source", absolute(outPath)},
+                                 {"ccap:holdout", noHoldout ? "none" : "layers"},
+                                 {"ccap:channels", channelOf.dump()}};
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
             if (!mattesDir.empty()) {
-                writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), renderMattes(f, rig, size, supersample, CV_16F),
-                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}},
-                                 channels);
+                const std::vector<int> order = partsBackToFront(shot, frame);
+                const FrameMattes heldOut = computeMattes(f.outlines, size, supersample, &order);
+                MatteFileOptions o = matteOptions;
+                o.metadata["ccap:frame"] = std::to_string(frame);
+                writeMatteFile(framePath(mattesDir, "matte", frame, "exr"), rig,
+                               noHoldout ? computeMattes(f.outlines, size, supersample) : heldOut, heldOut, size, o);
             }
             if (!svgDir.empty()) {
                 const std::string svgPath = framePath(svgDir, "snapped", frame, "svg");
@@ -137,6 +155,8 @@ int main(int argc, char** argv) {
         out.options = snapParamsToJson(params);
         out.options["outline"] = outlineSideName(outlineSide);
         out.options["supersample"] = supersample;
+        out.options["holdout"] = !noHoldout;
+        out.options["cryptomatte"] = !noCryptomatte;
         out.partNames = partNames;
         for (const auto& s : rig.segments()) out.segments.push_back({s.a, s.b});
         if (!mattesDir.empty()) out.mattes = absolute((fs::path(mattesDir) / "matte.####.exr").string());

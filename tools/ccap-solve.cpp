@@ -60,6 +60,19 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
 
 }  // namespace
 
+namespace {
+// Within kPlateSizes plate widths (heights) of the plate on every side.
+constexpr double kPlateSizes = 4;
+void requireNearPlate(cv::Point2d xy, cv::Size plate, const std::string& file, const std::string& where) {
+    const double w = plate.width, h = plate.height;
+    require(xy.x >= -kPlateSizes * w && xy.x <= (1 + kPlateSizes) * w && xy.y >= -kPlateSizes * h &&
+                xy.y <= (1 + kPlateSizes) * h,
+            file, where,
+            cv::format("[%g, %g] is more than %g plate sizes off the %dx%d plate", xy.x, xy.y, kPlateSizes, plate.width,
+                       plate.height));
+}
+}  // namespace
+
 int main(int argc, char** argv) {
     CLI::App app("Tracks the control points on every intermediate frame by minimising the paper's space-time energy "
                  "(Levenberg-Marquardt, keys and pins fixed) and writes SOLVED.json.",
@@ -131,6 +144,13 @@ int main(int argc, char** argv) {
         in.shot = &shot;
         in.centers = &centers;
         if (!pinsPath.empty()) in.pins = readPinsFile(pinsPath, shot);
+        // A centre or pin far off the plate is a typo or a broken script, never a position.
+        for (const auto& [frame, parts] : centers.frames)
+            for (size_t j = 0; j < parts.size(); ++j)
+                requireNearPlate(parts[j].xy, shot.imageSize, centersPath,
+                                 "/frames/" + std::to_string(frame) + "/" + std::to_string(j) + "/xy");
+        for (size_t i = 0; i < in.pins.size(); ++i)
+            requireNearPlate(in.pins[i].xy, shot.imageSize, pinsPath, "/pins/" + std::to_string(i) + "/xy");
         Solved init;
         if (!initPath.empty()) {
             init = readSolvedFile(initPath);
@@ -146,7 +166,7 @@ int main(int argc, char** argv) {
             in.initFile = initPath;
         }
         in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
-        PlateSequence plateSeq(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+        PlateSequence plateSeq(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace, shot.colorConfig);
         if (opt.mode == EnergyMode::Improved && opt.appearanceWeight > 0) {
             plateSeq.checkAll();
             in.plates = [&](int frame) { return plateSeq.readWorking(frame); };
@@ -165,7 +185,7 @@ int main(int argc, char** argv) {
 
         std::unique_ptr<PlateSequence> plates;
         if (!overlayDir.empty()) {
-            plates = std::make_unique<PlateSequence>(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
+            plates = std::make_unique<PlateSequence>(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace, shot.colorConfig);
             plates->checkAll();
             ensureDirectory(overlayDir);
         }

@@ -343,6 +343,7 @@ Json shotToJson(const Shot& shot, const std::string& shotPath) {
     doc["rig"] = relativeTo(shotPath, shot.rigPath);
     doc["plates"] = relativeTo(shotPath, shot.plates);
     doc["colorspace"] = shot.colorSpace;
+    if (!shot.colorConfig.empty()) doc["colorconfig"] = relativeTo(shotPath, shot.colorConfig);
     doc["image"] = {{"width", shot.imageSize.width}, {"height", shot.imageSize.height}};
     doc["frames"] = {shot.firstFrame, shot.lastFrame};
     doc["keys"] = shot.keys;
@@ -375,6 +376,7 @@ Shot readShotFile(const std::string& path) {
     const cv::Size size(doc.at("image").at("width").get<int>(), doc.at("image").at("height").get<int>());
     Shot shot = makeShot(labels, resolveRelativeTo(path, labels.plates), size, doc.at("colorspace").get<std::string>());
     shot.rigPath = resolveRelativeTo(path, doc.at("rig").get<std::string>());
+    if (doc.contains("colorconfig")) shot.colorConfig = resolveRelativeTo(path, doc.at("colorconfig").get<std::string>());
     shot.path = fs::absolute(path).lexically_normal().string();
     // The derived fields are there for scripts; a mismatch means a hand edit of the topology.
     const Json derived = shotToJson(shot, path);

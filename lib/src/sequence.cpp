@@ -4,10 +4,14 @@
 #include <atomic>
 #include <cctype>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include <unistd.h>
 
+#include <mutex>
+
+#include <OpenImageIO/color.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
@@ -23,33 +27,74 @@ namespace ccap {
 
 namespace {
 
-// OpenImageIO's own pattern parser reads '#' as four digits (the oiiotool convention); the ccap
-// contract reads '#' as one digit each, so the expansion is done here.
+// The frame token of a pattern, oiiotool's rules (docs/formats.md, "Frame patterns"): a run of '#'
+// and '@' (a lone '#' is 4 digits, '@' one digit each, '#' in a mixed run 4; a run of two or more
+// '#' alone is one digit per '#', the ccap contract's '####'), printf '%0Nd' / '%d', Houdini '$FN' /
+// '$F', each optionally preceded by a frame range 'FIRST-LAST' (oiiotool's 'plate.1-12#.exr').
 struct FrameToken {
-    size_t begin = std::string::npos, length = 0;
+    size_t begin = std::string::npos, length = 0;  //!< the token, range included
     int padding = 0;
+    bool hasRange = false;
+    int rangeFirst = 0, rangeLast = 0;
 };
+
+bool isDigit(char c) { return std::isdigit(static_cast<unsigned char>(c)) != 0; }
+
+// Length of the wildcard starting at i (0 if none) and its padding.
+size_t wildcardAt(const std::string& p, size_t i, int* padding) {
+    if (p[i] == '#' || p[i] == '@') {
+        size_t j = i;
+        int hashes = 0, ats = 0;
+        for (; j < p.size() && (p[j] == '#' || p[j] == '@'); ++j) (p[j] == '#' ? hashes : ats)++;
+        *padding = ats == 0 && hashes >= 2 ? hashes : 4 * hashes + ats;
+        return j - i;
+    }
+    if (p[i] == '%') {
+        size_t j = i + 1;
+        while (j < p.size() && isDigit(p[j])) ++j;
+        if (j < p.size() && p[j] == 'd') {
+            *padding = j > i + 1 ? std::stoi(p.substr(i + 1, j - i - 1)) : 0;
+            return j + 1 - i;
+        }
+        return 0;
+    }
+    if (p[i] == '$' && i + 1 < p.size() && p[i + 1] == 'F' && !(i + 2 < p.size() && p[i + 2] == 'F')) {
+        size_t j = i + 2;
+        while (j < p.size() && isDigit(p[j])) ++j;
+        *padding = j > i + 2 ? std::stoi(p.substr(i + 2, j - i - 2)) : 0;
+        return j - i;
+    }
+    return 0;
+}
 
 FrameToken findFrameToken(const std::string& pattern) {
     FrameToken tok;
     for (size_t i = 0; i < pattern.size(); ++i) {
-        if (pattern[i] == '#') {
-            size_t j = i;
-            while (j < pattern.size() && pattern[j] == '#') ++j;
-            tok.begin = i;
-            tok.length = j - i;
-            tok.padding = static_cast<int>(j - i);
-        } else if (pattern[i] == '%') {
-            size_t j = i + 1;
-            std::string digits;
-            while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j]))) digits += pattern[j++];
-            if (j < pattern.size() && pattern[j] == 'd') {
-                tok.begin = i;
-                tok.length = j + 1 - i;
-                tok.padding = digits.empty() ? 0 : std::stoi(digits);
+        int padding = 0;
+        const size_t length = wildcardAt(pattern, i, &padding);
+        if (length == 0) continue;
+        tok.begin = i;
+        tok.length = length;
+        tok.padding = std::min(padding, 18);
+        // A range 'FIRST-LAST' right before the wildcard (digits, '-', digits; no negative frames).
+        size_t b = i;
+        while (b > 0 && isDigit(pattern[b - 1])) --b;
+        if (b < i && b > 0 && pattern[b - 1] == '-') {
+            size_t a = b - 1;
+            while (a > 0 && isDigit(pattern[a - 1])) --a;
+            if (a < b - 1) {
+                try {
+                    tok.rangeFirst = std::stoi(pattern.substr(a, b - 1 - a));
+                    tok.rangeLast = std::stoi(pattern.substr(b, i - b));
+                    tok.hasRange = true;
+                    tok.begin = a;
+                    tok.length = i + length - a;
+                } catch (const std::exception&) {
+                    // out of int range: not a frame range, the digits are part of the name
+                }
             }
         }
-        if (tok.begin != std::string::npos) break;
+        break;
     }
     return tok;
 }
@@ -128,6 +173,14 @@ std::atomic<unsigned> g_imageTempCounter{0};
 
 bool hasFrameToken(const std::string& pattern) { return findFrameToken(pattern).begin != std::string::npos; }
 
+bool patternFrameRange(const std::string& pattern, int* first, int* last) {
+    const FrameToken tok = findFrameToken(pattern);
+    if (!tok.hasRange) return false;
+    if (first) *first = std::min(tok.rangeFirst, tok.rangeLast);
+    if (last) *last = std::max(tok.rangeFirst, tok.rangeLast);
+    return true;
+}
+
 std::string expandFramePattern(const std::string& pattern, int frame) {
     const FrameToken tok = findFrameToken(pattern);
     if (tok.begin == std::string::npos) return pattern;
@@ -141,8 +194,59 @@ std::string resolveColorSpace(const std::string& requested, const std::string& p
     return requested;
 }
 
-PlateSequence::PlateSequence(std::string pattern, int firstFrame, int lastFrame, std::string colorSpace)
-    : pattern_(std::move(pattern)), first_(firstFrame), last_(lastFrame), colorSpace_(std::move(colorSpace)) {}
+struct PlateSequence::ColorState {
+    std::mutex mutex;
+    std::unique_ptr<OIIO::ColorConfig> config;
+    std::map<std::string, OIIO::ColorProcessorHandle> processors;  // source space -> to sRGB
+};
+
+PlateSequence::PlateSequence(std::string pattern, int firstFrame, int lastFrame, std::string colorSpace,
+                             std::string colorConfig)
+    : pattern_(std::move(pattern)),
+      first_(firstFrame),
+      last_(lastFrame),
+      colorSpace_(std::move(colorSpace)),
+      colorConfig_(std::move(colorConfig)),
+      color_(std::make_shared<ColorState>()) {}
+
+// The processor converting @p space to sRGB (a ColorProcessor*), made once per space; InputError
+// when the config is unreadable or does not know the name.
+const void* PlateSequence::processorFor(const std::string& space, const std::string& option) const {
+    std::lock_guard<std::mutex> lock(color_->mutex);
+    if (!color_->config) {
+        std::error_code ec;
+        if (!colorConfig_.empty() && !fs::exists(colorConfig_, ec))
+            throw InputError(colorConfig_, "", "missing (--colorconfig)");
+        auto config = std::make_unique<OIIO::ColorConfig>(colorConfig_);
+        // Without a file and without $OCIO the error only says so; the built-in spaces still work.
+        const char* env = std::getenv("OCIO");
+        const bool named = !colorConfig_.empty() || (env && *env);
+        std::string err = config->error() ? config->geterror() : std::string();
+        if (named && !err.empty()) {
+            std::replace(err.begin(), err.end(), '\n', ' ');
+            throw InputError(colorConfig_.empty() ? "$OCIO" : colorConfig_, "", "unreadable colour config: " + err);
+        }
+        color_->config = std::move(config);
+    }
+    auto it = color_->processors.find(space);
+    if (it == color_->processors.end()) {
+        OIIO::ColorProcessorHandle p = color_->config->createColorProcessor(space, "sRGB");
+        color_->config->geterror();  // clear: the refusal below says it
+        if (!p)
+            throw InputError(option, space,
+                             "unknown colour space (not convertible to sRGB with " +
+                                 (colorConfig_.empty() ? std::string("$OCIO or OpenImageIO's built-in spaces")
+                                                       : "the colour config " + colorConfig_) +
+                                 ")");
+        it = color_->processors.emplace(space, p).first;
+    }
+    return it->second.get();
+}
+
+void PlateSequence::checkColorSpace(const std::string& option) const {
+    const std::string space = resolveColorSpace(colorSpace_, framePath(first_));
+    if (space != "sRGB" && space != "srgb") processorFor(space, option);
+}
 
 cv::Size PlateSequence::size() const {
     if (size_.area() > 0) return size_;
@@ -162,6 +266,11 @@ cv::Size PlateSequence::size() const {
 }
 
 void PlateSequence::checkAll() const {
+    int lo = 0, hi = 0;
+    if (patternFrameRange(pattern_, &lo, &hi))
+        require(first_ >= lo && last_ <= hi, pattern_, "frames " + std::to_string(first_) + ".." + std::to_string(last_),
+                "outside the pattern's frame range " + std::to_string(lo) + "-" + std::to_string(hi));
+    checkColorSpace();
     const cv::Size expected = size();
     for (int f = first_; f <= last_; ++f) {
         const std::string path = framePath(f);
@@ -212,7 +321,8 @@ cv::Mat PlateSequence::readWorking(int frame) const {
         OIIO::ImageSpec spec(rgb.cols, rgb.rows, 3, OIIO::TypeDesc::FLOAT);
         OIIO::ImageBuf src(spec, rgb.data);
         OIIO::ImageBuf dst;
-        if (!OIIO::ImageBufAlgo::colorconvert(dst, src, space, "sRGB"))
+        const auto* processor = static_cast<const OIIO::ColorProcessor*>(processorFor(space, "--plate-colorspace"));
+        if (!OIIO::ImageBufAlgo::colorconvert(dst, src, processor, true))
             throw InputError(path, displayLabel(frame), "cannot convert colour space '" + space + "' to sRGB: " + dst.geterror());
         cv::Mat converted(rgb.rows, rgb.cols, CV_32FC3);
         dst.get_pixels(dst.roi(), OIIO::TypeDesc::FLOAT, converted.data);

@@ -31,6 +31,14 @@ if(Python3_Interpreter_FOUND)
   # The add-on's bpy-free part (files, mapping, PINS), so it is checked where Blender is missing too.
   add_test(NAME plugins_blender_logic COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_blender_logic.py)
   set_tests_properties(plugins_blender_logic PROPERTIES TIMEOUT 60)
+  # plugins/make/ccap.mk: which stages each change of an input re-runs (its own tiny shot).
+  find_program(MAKE_PROGRAM NAMES make gmake)
+  if(MAKE_PROGRAM)
+    add_test(NAME plugins_make
+      COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_make.py $<TARGET_FILE_DIR:ccap-label>
+              ${CMAKE_CURRENT_BINARY_DIR}/make-work)
+    set_tests_properties(plugins_make PROPERTIES TIMEOUT 600)
+  endif()
 else()
   message(STATUS "python3 not found: the plug-in logic tests (plugins_nuke_logic, plugins_blender_logic) are skipped")
 endif()

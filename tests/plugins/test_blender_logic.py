@@ -54,6 +54,15 @@ class Mapping(unittest.TestCase):
         self.assertEqual(cf.frame_path("shot.%04d.png", 12), "shot.0012.png")
         self.assertEqual(cf.frame_path("shot.%d.png", 12), "shot.12.png")
         self.assertEqual(cf.frame_path("shot.##.png", 1001), "shot.1001.png")   # longer than the padding: in full
+        # oiiotool's wildcards, as the tools read them (tests/test_sequence.cpp has the same cases).
+        self.assertEqual(cf.frame_path("plate.#.exr", 7), "plate.0007.exr")
+        self.assertEqual(cf.frame_path("plate.@@@.exr", 7), "plate.007.exr")
+        self.assertEqual(cf.frame_path("plate.#@@.exr", 7), "plate.000007.exr")
+        self.assertEqual(cf.frame_path("plate.$F4.exr", 7), "plate.0007.exr")
+        self.assertEqual(cf.frame_path("plate.$F.exr", 7), "plate.7.exr")
+        self.assertEqual(cf.frame_path("plate.$FF.exr", 7), "plate.$FF.exr")
+        self.assertEqual(cf.frame_path("plate.1001-1012#.exr", 1005), "plate.1005.exr")
+        self.assertEqual(cf.frame_path("shot-1001.#.exr", 2), "shot-1001.0002.exr")
 
 
 class Pins(unittest.TestCase):

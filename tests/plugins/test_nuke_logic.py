@@ -93,6 +93,11 @@ class Mapping(unittest.TestCase):
         self.assertEqual(cn.nuke_pattern("plates/shot.####.png"), "plates/shot.%04d.png")
         self.assertEqual(cn.nuke_pattern("a.######.exr"), "a.%06d.exr")
         self.assertEqual(cn.nuke_pattern("a.%04d.exr"), "a.%04d.exr")
+        self.assertEqual(cn.nuke_pattern("a.#.exr"), "a.%04d.exr")
+        self.assertEqual(cn.nuke_pattern("a.@@.exr"), "a.%02d.exr")
+        self.assertEqual(cn.nuke_pattern("a.$F3.exr"), "a.%03d.exr")
+        self.assertEqual(cn.nuke_pattern("a.1-12#.exr"), "a.%04d.exr")
+        self.assertEqual(cn.nuke_pattern("a.%d.exr"), "a.%d.exr")
         self.assertEqual(cn.resolve("/a/b/x.json", "../p/q.png"), "/a/p/q.png")
 
 

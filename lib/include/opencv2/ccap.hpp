@@ -14,6 +14,7 @@
 #include <opencv2/ccap/energy.hpp>
 #include <opencv2/ccap/solver.hpp>
 #include <opencv2/ccap/snap.hpp>
+#include <opencv2/ccap/mattes.hpp>
 #include <opencv2/ccap/render.hpp>
 #include <opencv2/ccap/svg.hpp>
 #include <opencv2/ccap/synth.hpp>

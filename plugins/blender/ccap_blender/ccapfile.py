@@ -191,17 +191,32 @@ def resolve(json_path, rel):
     return os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(json_path)), rel))
 
 
+# A frame token as oiiotool reads it (docs/formats.md, "Frame patterns"): a run of '#'/'@' ('#' 4
+# digits, '@' one, a run of 2+ '#' alone one digit per '#'), '%0Nd' / '%d', '$FN' / '$F', each
+# optionally after a frame range 'FIRST-LAST' (dropped). Same rules as cv::ccap::expandFramePattern.
+_FRAME_TOKEN = re.compile(r"(\d+-\d+)?([#@]+|%(\d*)d|\$F(?!F)(\d*))")
+
+
+def _frame_token(pattern):
+    """(match, padding) of the first frame token, or (None, 0)."""
+    m = _FRAME_TOKEN.search(pattern)
+    if not m:
+        return None, 0
+    tok = m.group(2)
+    if tok[0] in "#@":
+        hashes, ats = tok.count("#"), tok.count("@")
+        return m, hashes if ats == 0 and hashes >= 2 else 4 * hashes + ats
+    digits = m.group(3) if tok[0] == "%" else m.group(4)
+    return m, int(digits) if digits else 0
+
+
 def frame_path(pattern, frame):
-    """Expands a ccap frame pattern: '####' (one '#' per digit), '%04d' or '%d'."""
-    m = re.search(r"#+", pattern)
-    if m:
-        width = len(m.group(0))
-        num = ("-" if frame < 0 else "") + str(abs(frame)).zfill(width)
-        return pattern[:m.start()] + num + pattern[m.end():]
-    m = re.search(r"%0?(\d*)d", pattern)
-    if m:
-        return pattern[:m.start()] + (m.group(0) % frame) + pattern[m.end():]
-    return pattern
+    """Expands a ccap frame pattern ('####', '#', '@@@', '%04d', '$F4', 'plate.1-12#.exr', ...)."""
+    m, width = _frame_token(pattern)
+    if not m:
+        return pattern
+    num = ("-" if frame < 0 else "") + str(abs(frame)).zfill(width)
+    return pattern[:m.start()] + num + pattern[m.end():]
 
 
 def sorted_frames(frames_obj):

@@ -3,6 +3,7 @@
 #define OPENCV_CCAP_SEQUENCE_HPP
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -11,11 +12,17 @@
 namespace cv {
 namespace ccap {
 
-/** @brief Expands a frame pattern: `####` (one digit per #, zero padded), `#` runs of any length,
-or printf style `%04d` / `%d`. A pattern without a frame token is returned unchanged. */
+/** @brief Expands a frame pattern as oiiotool reads it (docs/formats.md, "Frame patterns"): `#` is
+4 digits, `@` one digit (`#@@`: 6), a run of two or more `#` alone one digit per `#` (`####`: 4, the
+ccap contract), printf `%04d` / `%d`, Houdini `$F4` / `$F`, zero padded; a frame range before the
+wildcard (`plate.1001-1012#.exr`) is dropped. Only the first token is expanded; a pattern without
+one is returned unchanged. */
 std::string expandFramePattern(const std::string& pattern, int frame);
 //! True when the pattern holds a frame token.
 bool hasFrameToken(const std::string& pattern);
+/** @brief The frame range of a pattern in oiiotool's range form (`plate.1001-1012#.exr`: 1001, 1012;
+a backward range is reordered). False when the pattern has none. */
+bool patternFrameRange(const std::string& pattern, int* first, int* last);
 
 //! What the plate's pixel values mean. "auto": EXR, HDR and float TIFF are scene-linear, everything else sRGB.
 std::string resolveColorSpace(const std::string& requested, const std::string& path);
@@ -28,7 +35,10 @@ taken as premultiplied, i.e. over black), grey is replicated to three channels, 
 plates are converted to sRGB with OpenImageIO's colour conversion. */
 class PlateSequence {
 public:
-    PlateSequence(std::string pattern, int firstFrame, int lastFrame, std::string colorSpace = "auto");
+    /** @param colorConfig an OCIO config file for the colour space names ("": `$OCIO`, else
+    OpenImageIO's built-in spaces). */
+    PlateSequence(std::string pattern, int firstFrame, int lastFrame, std::string colorSpace = "auto",
+                  std::string colorConfig = "");
 
     const std::string& pattern() const { return pattern_; }
     int firstFrame() const { return first_; }
@@ -38,7 +48,12 @@ public:
     /** @brief Display window size, read from the first frame. Throws InputError naming the frame
     when it is missing or unreadable. */
     cv::Size size() const;
-    //! Checks every frame exists, is readable and has the first frame's display window size.
+    /** @brief Checks the colour space can be converted to sRGB (with the colour config, if given):
+    InputError naming @p option (the flag or file that gave the name) otherwise. Cheap; the tools
+    call it before writing anything. */
+    void checkColorSpace(const std::string& option = "--plate-colorspace") const;
+    /** Checks every frame exists, is readable and has the first frame's display window size, and
+    that the frames lie in the pattern's own range if it gives one, and checkColorSpace (InputError). */
     void checkAll() const;
     //! The working image of a frame (CV_8UC3). InputError names the frame on a missing,
     //! unreadable or wrongly sized file.
@@ -49,8 +64,11 @@ public:
 private:
     std::string pattern_;
     int first_, last_;
-    std::string colorSpace_;
+    std::string colorSpace_, colorConfig_;
     mutable cv::Size size_;
+    struct ColorState;  // the OCIO config and its processors, made on first use
+    std::shared_ptr<ColorState> color_;
+    const void* processorFor(const std::string& space, const std::string& option) const;
 };
 
 //! Attributes written into an image header (string values).

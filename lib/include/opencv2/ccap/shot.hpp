@@ -42,6 +42,7 @@ struct Shot {
     Rig rig;
     std::string plates;                 //!< plate pattern, absolute (resolved on read)
     std::string colorSpace = "auto";    //!< plate colour space, see sequence.hpp
+    std::string colorConfig;            //!< OCIO config file for colorSpace (absolute); empty: $OCIO or built-in
     int firstFrame = 0, lastFrame = 0;
     std::vector<int> keys;
     std::map<int, Positions> keyPositions;

@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include <opencv2/ccap/files.hpp>
+#include <opencv2/ccap/mattes.hpp>
 #include <opencv2/ccap/progress.hpp>
 #include <opencv2/ccap/rig.hpp>
 
@@ -120,15 +121,6 @@ std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector
 SnappedFrame snapFrame(const Snapper& snapper, const cv::Mat& grey, const Rig& rig, const Positions& xy,
                        OutlineSide side = OutlineSide::Centre);
 
-/** @brief Anti-aliased coverage (CV_32F, 0..1) of a closed polygon, by @p supersample^2 samples
-per pixel (pixel centres at integer coordinates). */
-cv::Mat renderCoverage(const std::vector<cv::Point2d>& polygon, cv::Size size, int supersample = 4);
-/** @brief The matte of a frame: channel 0 is the union of all parts ("A"), then one channel per
-part in rig order ("<part>.A", the OpenEXR layer convention that Nuke reads as layer <part>,
-channel alpha). CV_32FC(1 + parts), or half float with @p depth = CV_16F (what the EXR stores). */
-cv::Mat renderMattes(const SnappedFrame& frame, const Rig& rig, cv::Size size, int supersample = 4,
-                     int depth = CV_32F);
-std::vector<std::string> matteChannelNames(const Rig& rig);
 
 /** @brief The overlay of a frame: on the plate (BGR 8-bit), the solved polygon thin and grey, each
 snapped segment in its part's colour, fallbacks red with a cross, control points, a title. */
