@@ -159,3 +159,88 @@ TEST(ToolSnap, BadInputExitsTwoAndWritesNothing) {
     EXPECT_EQ(run.status, 2);
     EXPECT_NE(run.err.find("--weights"), std::string::npos) << run.err;
 }
+
+// More parts than the 15 of earlier versions, with dots and spaces in their names: ccap-snap writes
+// them all in one matte file, channels sanitised, held out so they add up to the alpha.
+TEST(ToolSnap, MattesHoldAnyNumberOfPartsHeldOut) {
+    ccap_test::ScratchDir dir("tool_snap_many");
+    const int n = 20;
+    const cv::Size size(200, 120);
+    std::vector<std::string> pointNames;
+    std::vector<Part> parts;
+    Positions xy;
+    for (int i = 0; i < n; ++i) {
+        const double x = 10.0 + (i % 5) * 36.0, y = 10.0 + (i / 5) * 26.0;  // 40x30 quads overlapping their neighbours
+        for (const auto& p : {cv::Point2d(x, y), cv::Point2d(x + 40, y), cv::Point2d(x + 40, y + 30), cv::Point2d(x, y + 30)}) {
+            pointNames.push_back("p" + std::to_string(xy.size()));
+            xy.push_back(p);
+        }
+        parts.push_back({i == 0 ? "head.main" : i == 1 ? "r upper arm" : "part" + std::to_string(i), {4 * i, 4 * i + 1, 4 * i + 2, 4 * i + 3}});
+    }
+    fs::create_directories(dir / "plates");
+    for (int f = 1; f <= 3; ++f) {
+        cv::Mat plate(size, CV_8UC3, cv::Scalar::all(255));
+        for (int i = 0; i < n; ++i)
+            cv::rectangle(plate, cv::Point(int(xy[4 * i].x), int(xy[4 * i].y)), cv::Point(int(xy[4 * i + 2].x), int(xy[4 * i + 2].y)),
+                          cv::Scalar::all(0), 1);
+        writeImageAtomic(expandFramePattern(dir / "plates/shot.####.png", f), plate);
+    }
+    RigLabels labels;
+    labels.rig = Rig(pointNames, parts);
+    labels.plates = "plates/shot.####.png";
+    labels.firstFrame = 1;
+    labels.lastFrame = 3;
+    labels.keys = {1, 3};
+    labels.positions[1] = xy;
+    labels.positions[3] = xy;
+    labels.path = dir / "rig.json";
+    writeShotFile(dir / "SHOT.json", makeShot(labels, dir / "plates/shot.####.png", size));
+    Solved solved;
+    solved.shotPath = dir / "SHOT.json";
+    for (int f = 1; f <= 3; ++f) {
+        SolvedFrame sf;
+        sf.xy = xy;
+        sf.state.assign(xy.size(), f == 2 ? PointState::Solved : PointState::Key);
+        solved.frames[f] = sf;
+    }
+    SubsequenceReport rep;
+    rep.firstKey = 1;
+    rep.lastKey = 3;
+    rep.termination = "test";
+    solved.subsequences.push_back(rep);
+    writeSolvedFile(dir / "SOLVED.json", solved);
+
+    const auto run = ccap_test::runTool("ccap-snap", {"-q", dir / "SOLVED.json", "-o", dir / "SNAPPED.json", "--mattes", dir / "m"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    std::vector<std::string> names;
+    const cv::Mat m = readImageFloat(dir / "m/matte.0002.exr", &names);
+    ASSERT_EQ(m.channels(), 1 + n + 12);
+    std::vector<cv::Mat> ch;
+    cv::split(m, ch);
+    cv::Mat sum(size, CV_32F, cv::Scalar(0)), overlapSum(size, CV_32F, cv::Scalar(0));
+    int partChannels = 0;
+    for (size_t c = 0; c < names.size(); ++c)
+        if (names[c] != "A" && names[c].rfind("CryptoObject", 0) != 0) {
+            sum += ch[c];
+            ++partChannels;
+        }
+    EXPECT_EQ(partChannels, n);
+    EXPECT_NE(std::find(names.begin(), names.end(), "head_main.A"), names.end());
+    EXPECT_NE(std::find(names.begin(), names.end(), "r_upper_arm.A"), names.end());
+    const cv::Mat alpha = ch[size_t(std::find(names.begin(), names.end(), "A") - names.begin())];
+    EXPECT_EQ(cv::norm(sum, alpha, cv::NORM_INF), 0.0) << "held-out parts add up to the alpha";
+
+    // --no-holdout: the overlaps count twice.
+    ASSERT_EQ(ccap_test::runTool("ccap-snap", {"-q", dir / "SOLVED.json", "-o", dir / "SNAPPED2.json", "--mattes", dir / "m2",
+                                               "--no-holdout", "--no-cryptomatte"})
+                  .status,
+              0);
+    std::vector<std::string> names2;
+    const cv::Mat m2 = readImageFloat(dir / "m2/matte.0002.exr", &names2);
+    ASSERT_EQ(m2.channels(), 1 + n);
+    cv::Mat total;
+    cv::reduce(m2.reshape(1, m2.rows * m2.cols), total, 1, cv::REDUCE_SUM);
+    double most = 0;
+    cv::minMaxLoc(total, nullptr, &most);
+    EXPECT_GT(most, 2.5) << "alpha + two overlapping parts";
+}
