@@ -137,3 +137,28 @@ TEST(ToolLabel, ImportsKeyFrameLabelsFromSvg) {
     EXPECT_GT(withLayers.keyLayers.at(1)[size_t(arm)], withLayers.keyLayers.at(1)[size_t(shot.rig.partIndex("body"))]);
     EXPECT_EQ(readRigFile(dir / "layered_rig.json").layers, withLayers.keyLayers);
 }
+
+// oiiotool's patterns in RIG.json reach the same plates (docs/formats.md, "Frame patterns"), and
+// --depfile lists them for Make.
+TEST(ToolLabel, TakesOiiotoolPatternsAndWritesTheDepfile) {
+    ScratchDir dir("tool_label_patterns");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 4, {1, 4});  // plates/shot.####.png
+    Json doc = Json::parse(ccap_test::readFile(rig));
+    for (const char* pattern : {"plates/shot.#.png", "plates/shot.@@@@.png", "plates/shot.$F4.png", "plates/shot.1-4#.png"}) {
+        doc["plates"] = pattern;
+        ccap_test::writeFile(dir / "p.json", doc.dump());
+        const auto run = ccap_test::runTool("ccap-label", {"-q", dir / "p.json", "-o", dir / "p_shot.json", "--depfile", dir / "p.d"});
+        EXPECT_EQ(run.status, 0) << pattern << ": " << run.err;
+        const std::string dep = ccap_test::readFile(dir / "p.d");
+        EXPECT_NE(dep.find("p_shot.json:"), std::string::npos) << dep;
+        EXPECT_NE(dep.find("plates/shot.0004.png"), std::string::npos) << dep;
+        EXPECT_NE(dep.find("CCAP_FRAMES := 0001 0002 0003 0004"), std::string::npos) << dep;
+    }
+    doc["plates"] = "plates/shot.1-3#.png";
+    ccap_test::writeFile(dir / "p.json", doc.dump());
+    std::remove((dir / "p_shot.json").c_str());
+    const auto run = ccap_test::runTool("ccap-label", {dir / "p.json", "-o", dir / "p_shot.json"});
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find("frames 1..4: outside the pattern's frame range 1-3"), std::string::npos) << run.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "p_shot.json"));
+}

@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
         }
         const std::string platesAbs = resolveRelativeTo(rigPath, labels.plates);
         require(hasFrameToken(platesAbs), rigPath, "/plates",
-                "pattern '" + labels.plates + "' has no frame token (#### or %04d)");
+                "pattern '" + labels.plates + "' has no frame token (#, ####, @, %04d, $F4; docs/formats.md)");
         const std::string configAbs = colorConfig.empty() ? "" : fs::absolute(colorConfig).lexically_normal().string();
         PlateSequence plates(platesAbs, labels.firstFrame, labels.lastFrame, colorSpace, configAbs);
         plates.checkAll();  // the colour space too: refused before anything is written, overlays or not
