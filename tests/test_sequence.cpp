@@ -99,25 +99,9 @@ TEST(Sequence, ColourSpacesAreCheckedBeforeAnyRead) {
     EXPECT_NE(config.find("none.ocio: missing (--colorconfig)"), std::string::npos) << config;
 
     // A studio's own OCIO config: a space only it knows (scene-linear at half brightness).
-    ccap_test::writeFile(dir / "studio.ocio", R"(ocio_profile_version: 2
-roles:
-  default: scene-linear
-  scene_linear: scene-linear
-displays:
-  sRGB:
-    - !<View> {name: Raw, colorspace: sRGB}
-colorspaces:
-  - !<ColorSpace>
-    name: scene-linear
-  - !<ColorSpace>
-    name: sRGB
-    from_scene_reference: !<ExponentWithLinearTransform> {gamma: 2.4, offset: 0.055, direction: inverse}
-  - !<ColorSpace>
-    name: half-bright
-    to_scene_reference: !<MatrixTransform> {matrix: [2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1]}
-)");
+    const std::string studioConfig = std::string(CCAP_SOURCE_DIR) + "/tests/data/studio.ocio";
     writeWindowedExr(dir / "hb.0001.exr", {8, 8}, {0, 0, 8, 8}, 0.09f, OIIO::TypeDesc::FLOAT, "zip");
-    const PlateSequence studio(dir / "hb.####.exr", 1, 1, "half-bright", dir / "studio.ocio");
+    const PlateSequence studio(dir / "hb.####.exr", 1, 1, "half-bright", studioConfig);
     EXPECT_NO_THROW(studio.checkAll());
     EXPECT_NEAR(studio.readWorking(1).at<cv::Vec3b>(4, 4)[1], 118, 1) << "0.09 x 2 = 0.18 linear is 118/255 in sRGB";
     const std::string unknown = inputErrorOf([&] { PlateSequence(dir / "hb.####.exr", 1, 1, "half-bright").checkAll(); });

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "support.hpp"
 
 using namespace cv::ccap;
@@ -161,4 +163,23 @@ TEST(ToolLabel, TakesOiiotoolPatternsAndWritesTheDepfile) {
     EXPECT_EQ(run.status, 2);
     EXPECT_NE(run.err.find("frames 1..4: outside the pattern's frame range 1-3"), std::string::npos) << run.err;
     EXPECT_FALSE(ccap_test::fileExists(dir / "p_shot.json"));
+}
+
+// --colorconfig: the name is looked up in the studio's config, and SHOT.json records the config
+// (relative) for the later stages.
+TEST(ToolLabel, ColourConfigIsUsedAndRecorded) {
+    ScratchDir dir("tool_label_ocio");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 4, {1, 4});
+    const std::string config = std::string(CCAP_SOURCE_DIR) + "/tests/data/studio.ocio";
+    const auto without = ccap_test::runTool("ccap-label", {rig, "-o", dir / "shot.json", "--plate-colorspace", "half-bright"});
+    EXPECT_EQ(without.status, 2) << without.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "shot.json"));
+    const auto with = ccap_test::runTool("ccap-label", {"-q", rig, "-o", dir / "shot.json", "--plate-colorspace", "half-bright",
+                                                        "--colorconfig", config, "--overlay", dir / "ov"});
+    ASSERT_EQ(with.status, 0) << with.err;
+    const Json doc = Json::parse(ccap_test::readFile(dir / "shot.json"));
+    EXPECT_EQ(doc["colorconfig"], std::filesystem::relative(config, dir.path()).string());
+    const Shot shot = readShotFile(dir / "shot.json");
+    EXPECT_EQ(shot.colorConfig, std::filesystem::absolute(config).lexically_normal().string());
+    EXPECT_NO_THROW(PlateSequence(shot.plates, 1, 4, shot.colorSpace, shot.colorConfig).checkAll());
 }

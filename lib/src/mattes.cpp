@@ -317,6 +317,7 @@ void writeMatteFile(const std::string& path, const Rig& rig, const FrameMattes& 
                     cv::Size size, const MatteFileOptions& options) {
     const int parts = rig.numParts();
     CV_Assert(static_cast<int>(mattes.parts.size()) == parts && static_cast<int>(heldOut.parts.size()) == parts);
+    CV_Assert(heldOut.box == mattes.box);  // both from the same outlines
     CV_Assert(options.cryptomatteRanks >= 0 && options.cryptomatteRanks % 2 == 0);
     std::vector<std::string> names = matteChannelNames(rig);
     std::vector<OIIO::TypeDesc> formats(names.size(), OIIO::TypeDesc::HALF);
