@@ -56,8 +56,11 @@ TEST(Sequence, FramePatternsAsOiiotoolReadsThem) {
     EXPECT_EQ(expandFramePattern("plate.%03d.exr", 7), "plate.007.exr");
     EXPECT_EQ(expandFramePattern("plate.$F4.exr", 7), "plate.0007.exr");
     EXPECT_EQ(expandFramePattern("plate.$F.exr", 7), "plate.7.exr");
-    EXPECT_EQ(expandFramePattern("plate_$F3_v2.exr", 12), "plate_012_v2.exr");
+    EXPECT_EQ(expandFramePattern("plate_${F3}_v2.exr", 12), "plate_012_v2.exr");
+    EXPECT_EQ(expandFramePattern("plate.${F}.exr", 12), "plate.12.exr");
     EXPECT_EQ(expandFramePattern("plate.$FF.exr", 7), "plate.$FF.exr") << "$FF is Houdini's float frame, not a token";
+    EXPECT_EQ(expandFramePattern("plate_$F3_v2.exr", 7), "plate_$F3_v2.exr") << "Houdini reads the variable F3_v2";
+    EXPECT_EQ(expandFramePattern("/mnt/$Foo/p.#.exr", 7), "/mnt/$Foo/p.0007.exr");
     EXPECT_EQ(expandFramePattern("plate.#.exr", 12345), "plate.12345.exr");
     // Only the first token is a frame number.
     EXPECT_EQ(expandFramePattern("v#/plate.#.exr", 3), "v0003/plate.#.exr");

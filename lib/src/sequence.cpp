@@ -30,7 +30,7 @@ namespace {
 // The frame token of a pattern, oiiotool's rules (docs/formats.md, "Frame patterns"): a run of '#'
 // and '@' (a lone '#' is 4 digits, '@' one digit each, '#' in a mixed run 4; a run of two or more
 // '#' alone is one digit per '#', the ccap contract's '####'), printf '%0Nd' / '%d', Houdini '$FN' /
-// '$F', each optionally preceded by a frame range 'FIRST-LAST' (oiiotool's 'plate.1-12#.exr').
+// '$F' / '${FN}', each optionally preceded by a frame range 'FIRST-LAST' (oiiotool's 'plate.1-12#.exr').
 struct FrameToken {
     size_t begin = std::string::npos, length = 0;  //!< the token, range included
     int padding = 0;
@@ -58,11 +58,17 @@ size_t wildcardAt(const std::string& p, size_t i, int* padding) {
         }
         return 0;
     }
-    if (p[i] == '$' && i + 1 < p.size() && p[i + 1] == 'F' && !(i + 2 < p.size() && p[i + 2] == 'F')) {
-        size_t j = i + 2;
+    // Houdini: $F / $F4 end where the variable name ends ($FF, $F4_v2, $Foo are other variables);
+    // ${F} / ${F4} can be followed by anything.
+    const bool braced = p.compare(i, 3, "${F") == 0;
+    if (braced || p.compare(i, 2, "$F") == 0) {
+        size_t j = i + (braced ? 3 : 2);
+        const size_t digits = j;
         while (j < p.size() && isDigit(p[j])) ++j;
-        *padding = j > i + 2 ? std::stoi(p.substr(i + 2, j - i - 2)) : 0;
-        return j - i;
+        *padding = j > digits ? std::stoi(p.substr(digits, j - digits)) : 0;
+        if (braced) return j < p.size() && p[j] == '}' ? j + 1 - i : 0;
+        const bool nameGoesOn = j < p.size() && (std::isalnum(static_cast<unsigned char>(p[j])) || p[j] == '_');
+        return nameGoesOn ? 0 : j - i;
     }
     return 0;
 }

@@ -61,6 +61,9 @@ class Mapping(unittest.TestCase):
         self.assertEqual(cf.frame_path("plate.$F4.exr", 7), "plate.0007.exr")
         self.assertEqual(cf.frame_path("plate.$F.exr", 7), "plate.7.exr")
         self.assertEqual(cf.frame_path("plate.$FF.exr", 7), "plate.$FF.exr")
+        self.assertEqual(cf.frame_path("plate_${F3}_v2.exr", 12), "plate_012_v2.exr")
+        self.assertEqual(cf.frame_path("plate_$F3_v2.exr", 7), "plate_$F3_v2.exr")
+        self.assertEqual(cf.frame_path("/mnt/$Foo/p.#.exr", 7), "/mnt/$Foo/p.0007.exr")
         self.assertEqual(cf.frame_path("plate.1001-1012#.exr", 1005), "plate.1005.exr")
         self.assertEqual(cf.frame_path("shot-1001.#.exr", 2), "shot-1001.0002.exr")
 

@@ -192,9 +192,9 @@ def resolve(json_path, rel):
 
 
 # A frame token as oiiotool reads it (docs/formats.md, "Frame patterns"): a run of '#'/'@' ('#' 4
-# digits, '@' one, a run of 2+ '#' alone one digit per '#'), '%0Nd' / '%d', '$FN' / '$F', each
+# digits, '@' one, a run of 2+ '#' alone one digit per '#'), '%0Nd' / '%d', '$FN' / '$F' / '${FN}', each
 # optionally after a frame range 'FIRST-LAST' (dropped). Same rules as cv::ccap::expandFramePattern.
-_FRAME_TOKEN = re.compile(r"(\d+-\d+)?([#@]+|%(\d*)d|\$F(?!F)(\d*))")
+_FRAME_TOKEN = re.compile(r"(\d+-\d+)?([#@]+|%(\d*)d|\$F(\d*)(?![A-Za-z0-9_])|\$\{F(\d*)\})")
 
 
 def _frame_token(pattern):
@@ -206,7 +206,7 @@ def _frame_token(pattern):
     if tok[0] in "#@":
         hashes, ats = tok.count("#"), tok.count("@")
         return m, hashes if ats == 0 and hashes >= 2 else 4 * hashes + ats
-    digits = m.group(3) if tok[0] == "%" else m.group(4)
+    digits = m.group(3) if tok[0] == "%" else m.group(4) if m.group(4) is not None else m.group(5)
     return m, int(digits) if digits else 0
 
 
