@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "support.hpp"
 
 using namespace cv::ccap;
@@ -53,6 +55,25 @@ TEST(ToolLabel, BadInputExitsTwoWithOneLineAndWritesNothing) {
     Json plates = doc;
     plates["plates"] = "plates/other.####.png";
     check(plates, "frame 1: missing plate", "other.0001.png");
+
+    // A colour space OpenImageIO cannot convert is refused before anything is written, with or
+    // without overlays (which are the first to convert a plate).
+    for (const std::vector<std::string>& extra : {std::vector<std::string>{}, {"--overlay", dir / "ov"}})
+        for (const char* space : {"ACEScg", "bogus"}) {
+            std::vector<std::string> args{rig, "-o", dir / "out.json", "--plate-colorspace", space, "--depfile", dir / "out.d"};
+            args.insert(args.end(), extra.begin(), extra.end());
+            const auto run = ccap_test::runTool("ccap-label", args);
+            EXPECT_EQ(run.status, 2) << space;
+            EXPECT_NE(run.err.find(std::string("--plate-colorspace: ") + space + ": unknown colour space"), std::string::npos) << run.err;
+            EXPECT_FALSE(ccap_test::fileExists(dir / "out.json")) << space;
+            EXPECT_FALSE(ccap_test::fileExists(dir / "out.d")) << space;
+            EXPECT_FALSE(ccap_test::fileExists(dir / "ov")) << space;
+        }
+    const auto noConfig = ccap_test::runTool("ccap-label", {rig, "-o", dir / "out.json", "--plate-colorspace", "linear",
+                                                            "--colorconfig", dir / "missing.ocio"});
+    EXPECT_EQ(noConfig.status, 2);
+    EXPECT_NE(noConfig.err.find("missing.ocio: missing (--colorconfig)"), std::string::npos) << noConfig.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "out.json"));
 
     // A pre-existing output is left untouched on bad input.
     ccap_test::writeFile(dir / "out.json", "precious");
@@ -117,4 +138,48 @@ TEST(ToolLabel, ImportsKeyFrameLabelsFromSvg) {
     ASSERT_EQ(withLayers.keyLayers.size(), 2u);
     EXPECT_GT(withLayers.keyLayers.at(1)[size_t(arm)], withLayers.keyLayers.at(1)[size_t(shot.rig.partIndex("body"))]);
     EXPECT_EQ(readRigFile(dir / "layered_rig.json").layers, withLayers.keyLayers);
+}
+
+// oiiotool's patterns in RIG.json reach the same plates (docs/formats.md, "Frame patterns"), and
+// --depfile lists them for Make.
+TEST(ToolLabel, TakesOiiotoolPatternsAndWritesTheDepfile) {
+    ScratchDir dir("tool_label_patterns");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 4, {1, 4});  // plates/shot.####.png
+    Json doc = Json::parse(ccap_test::readFile(rig));
+    for (const char* pattern : {"plates/shot.#.png", "plates/shot.@@@@.png", "plates/shot.$F4.png", "plates/shot.1-4#.png"}) {
+        doc["plates"] = pattern;
+        ccap_test::writeFile(dir / "p.json", doc.dump());
+        const auto run = ccap_test::runTool("ccap-label", {"-q", dir / "p.json", "-o", dir / "p_shot.json", "--depfile", dir / "p.d"});
+        EXPECT_EQ(run.status, 0) << pattern << ": " << run.err;
+        const std::string dep = ccap_test::readFile(dir / "p.d");
+        EXPECT_NE(dep.find("p_shot.json:"), std::string::npos) << dep;
+        EXPECT_NE(dep.find("plates/shot.0004.png"), std::string::npos) << dep;
+        EXPECT_NE(dep.find("CCAP_FRAMES := 0001 0002 0003 0004"), std::string::npos) << dep;
+    }
+    doc["plates"] = "plates/shot.1-3#.png";
+    ccap_test::writeFile(dir / "p.json", doc.dump());
+    std::remove((dir / "p_shot.json").c_str());
+    const auto run = ccap_test::runTool("ccap-label", {dir / "p.json", "-o", dir / "p_shot.json"});
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find("frames 1..4: outside the pattern's frame range 1-3"), std::string::npos) << run.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "p_shot.json"));
+}
+
+// --colorconfig: the name is looked up in the studio's config, and SHOT.json records the config
+// (relative) for the later stages.
+TEST(ToolLabel, ColourConfigIsUsedAndRecorded) {
+    ScratchDir dir("tool_label_ocio");
+    const std::string rig = ccap_test::writeTinyShot(dir.path(), 1, 4, {1, 4});
+    const std::string config = std::string(CCAP_SOURCE_DIR) + "/tests/data/studio.ocio";
+    const auto without = ccap_test::runTool("ccap-label", {rig, "-o", dir / "shot.json", "--plate-colorspace", "half-bright"});
+    EXPECT_EQ(without.status, 2) << without.err;
+    EXPECT_FALSE(ccap_test::fileExists(dir / "shot.json"));
+    const auto with = ccap_test::runTool("ccap-label", {"-q", rig, "-o", dir / "shot.json", "--plate-colorspace", "half-bright",
+                                                        "--colorconfig", config, "--overlay", dir / "ov"});
+    ASSERT_EQ(with.status, 0) << with.err;
+    const Json doc = Json::parse(ccap_test::readFile(dir / "shot.json"));
+    EXPECT_EQ(doc["colorconfig"], std::filesystem::relative(config, dir.path()).string());
+    const Shot shot = readShotFile(dir / "shot.json");
+    EXPECT_EQ(shot.colorConfig, std::filesystem::absolute(config).lexically_normal().string());
+    EXPECT_NO_THROW(PlateSequence(shot.plates, 1, 4, shot.colorSpace, shot.colorConfig).checkAll());
 }
