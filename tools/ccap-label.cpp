@@ -72,8 +72,23 @@ int main(int argc, char** argv) {
         PlateSequence plates(platesAbs, labels.firstFrame, labels.lastFrame, colorSpace);
         plates.checkAll();
         Shot shot = makeShot(labels, platesAbs, plates.size(), colorSpace);
+        // The key plates are the ones a person labelled: they must decode (in the given colour space),
+        // not only have a header.
+        std::map<int, cv::Mat> keyPlates;
+        for (int k : shot.keys) keyPlates[k] = plates.readWorking(k);
 
-        // Everything is validated; only now is anything written.
+        std::vector<ccap_tool::NamedPath> inputs = {{"RIG.json", rigPath}};
+        for (const auto& arg : svgArgs) inputs.push_back({"--from-svg", arg.substr(arg.find('=') + 1)});
+        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back({"plate", plates.framePath(f)});
+        std::vector<ccap_tool::NamedPath> outputs = {{"-o", shotPath}, {"--write-rig", writeRig}};
+        if (!overlayDir.empty()) {
+            for (int k : shot.keys) outputs.push_back({"--overlay", framePngPath(overlayDir, "label", k)});
+            outputs.push_back({"--overlay", (fs::path(overlayDir) / "label.keys.png").string()});
+        }
+        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
+
+        // Everything is validated; only now is anything written, and all of it at once at the end.
+        OutputBatch batch;
         if (!writeRig.empty()) writeJsonAtomic(writeRig, rigToJson(labels));
         writeShotFile(shotPath, shot);
 
@@ -96,7 +111,7 @@ int main(int argc, char** argv) {
             std::vector<std::string> captions;
             int done = 0;
             for (int k : shot.keys) {
-                cv::Mat canvas = plates.readWorking(k);
+                cv::Mat canvas = keyPlates.at(k).clone();
                 drawRig(canvas, shot.rig, shot.keyPositions.at(k));
                 drawTitle(canvas, "ccap-label  key frame " + std::to_string(k) +
                                       (labels.positions.count(k) ? "" : "  (copied from previous key)"));
@@ -106,8 +121,9 @@ int main(int argc, char** argv) {
                 progress.report(++done, static_cast<int>(shot.keys.size()), "frame " + std::to_string(k));
             }
             writeImageAtomic((fs::path(overlayDir) / "label.keys.png").string(), contactSheet(sheet, captions, 4, 480));
-            ccap_tool::info(common, "overlays in " + overlayDir);
         }
+        batch.commit(shotPath);
+        if (!overlayDir.empty()) ccap_tool::info(common, "overlays in " + overlayDir);
         return ccap_tool::kOk;
     });
 }

@@ -142,8 +142,20 @@ int main(int argc, char** argv) {
                     "existing output was made for other parts; --overwrite-edits replaces it");
             havePrevious = true;
         }
+        std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", shotPath}};
+        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back({"plate", plates.framePath(f)});
+        std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
+        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
+            outputs.push_back({"--fields", distanceFieldPath(fieldsDir, f)});
+            if (writeEdges) outputs.push_back({"--edges", edgeMapPath(fieldsDir, f)});
+            if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "pretrack", f)});
+        }
+        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         ensureDirectory(fieldsDir);
         if (!overlayDir.empty()) ensureDirectory(overlayDir);
+        // Fields, overlays and CENTERS.json are one unit: all renamed into place at the end, CENTERS.json last.
+        OutputBatch batch;
+        const std::string fieldsAbs = fs::absolute(fieldsDir).lexically_normal().string();
 
         // Distance fields, one frame per task.
         {
@@ -157,7 +169,8 @@ int main(int argc, char** argv) {
                     const cv::Mat img = plates.readWorking(frame);
                     const cv::Mat edges = detectEdges(img, ep);
                     ImageMetadata m = meta;
-                    m["ccap:plate"] = plates.framePath(frame);
+                    // Relative to the fields folder: the same shot elsewhere gives the same bytes.
+                    m["ccap:plate"] = fs::path(plates.framePath(frame)).lexically_relative(fieldsAbs).string();
                     m["ccap:frame"] = std::to_string(frame);
                     writeDistanceField(distanceFieldPath(fieldsDir, frame), l1DistanceField(edges), m);
                     if (writeEdges) writeImageAtomic(edgeMapPath(fieldsDir, frame), edges, m);
@@ -234,8 +247,9 @@ int main(int argc, char** argv) {
                                      .string(),
                                  contactSheet(sheet, captions, 4, 480));
             }
-            ccap_tool::info(common, "overlays in " + overlayDir);
         }
+        batch.commit(outPath);
+        if (!overlayDir.empty()) ccap_tool::info(common, "overlays in " + overlayDir);
         return ccap_tool::kOk;
     });
 }

@@ -100,10 +100,21 @@ int main(int argc, char** argv) {
         if (rig.numParts() + 1 > 16)
             require(mattesDir.empty(), "--mattes", "", "mattes hold at most 15 parts per EXR in this version");
 
+        std::vector<ccap_tool::NamedPath> inputs = {{"SOLVED.json", solvedPath}, {"SHOT.json", solved.shotPath}};
+        std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
+        for (const auto& kv : solved.frames) {
+            const int f = kv.first;
+            inputs.push_back({"plate", plates.framePath(f)});
+            if (!mattesDir.empty()) outputs.push_back({"--mattes", framePath(mattesDir, "matte", f, "exr")});
+            if (!svgDir.empty()) outputs.push_back({"--svg", framePath(svgDir, "snapped", f, "svg")});
+            if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "snap", f)});
+        }
+        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         for (const auto* dir : {&mattesDir, &overlayDir, &svgDir})
             if (!dir->empty()) ensureDirectory(*dir);
-        const fs::path outParent = fs::absolute(outPath).parent_path();
-        ensureDirectory(outParent.string());
+        // Mattes, SVGs, overlays and SNAPPED.json are one unit, SNAPPED.json renamed into place last.
+        OutputBatch batch;
+        const std::string mattesAbs = mattesDir.empty() ? "" : absolute(mattesDir);
 
         std::vector<std::string> partNames;
         for (const auto& p : rig.parts()) partNames.push_back(p.name);
@@ -111,7 +122,7 @@ int main(int argc, char** argv) {
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
             if (!mattesDir.empty()) {
                 writeImageAtomic(framePath(mattesDir, "matte", frame, "exr"), renderMattes(f, rig, size, supersample, CV_16F),
-                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", absolute(outPath)}},
+                                 {{"ccap:frame", std::to_string(frame)}, {"ccap:source", fs::path(absolute(outPath)).lexically_relative(mattesAbs).string()}},
                                  channels);
             }
             if (!svgDir.empty()) {
@@ -143,6 +154,7 @@ int main(int argc, char** argv) {
         if (!svgDir.empty()) out.svg = absolute((fs::path(svgDir) / "snapped.####.svg").string());
         if (!overlayDir.empty()) out.overlay = absolute((fs::path(overlayDir) / "snap.####.png").string());
         writeSnappedFile(outPath, out);
+        batch.commit(outPath);
 
         int segments = 0, fallbacks = 0;
         for (const auto& [frame, f] : out.frames)

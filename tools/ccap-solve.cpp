@@ -2,6 +2,7 @@
 // [--init SOLVED.json] [--overlay DIR]: the control points of every intermediate frame, by minimising
 // the space-time energy of paper section 2.2 (docs/solve.md).
 #include <atomic>
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 
@@ -134,6 +135,8 @@ int main(int argc, char** argv) {
         Solved init;
         if (!initPath.empty()) {
             init = readSolvedFile(initPath);
+            require(init.shotPath.empty() || ccap_tool::sameFile(init.shotPath, shotPath), initPath, "/shot",
+                    "was solved for " + init.shotPath + ", not for " + shotPath);
             for (const auto& [f, sf] : init.frames) {
                 require(f >= shot.firstFrame && f <= shot.lastFrame, initPath, "/frames/" + std::to_string(f),
                         "frame is outside the shot");
@@ -147,16 +150,42 @@ int main(int argc, char** argv) {
         }
         in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
         PlateSequence plateSeq(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
-        if (opt.mode == EnergyMode::Improved && opt.appearanceWeight > 0) {
+        const bool readsPlates = opt.mode == EnergyMode::Improved && opt.appearanceWeight > 0;
+        if (readsPlates) {
             plateSeq.checkAll();
             in.plates = [&](int frame) { return plateSeq.readWorking(frame); };
         }
+        if (!overlayDir.empty()) plateSeq.checkAll();
+
+        std::vector<ccap_tool::NamedPath> inputs = {
+            {"SHOT.json", shotPath}, {"--centers", centersPath}, {"--pins", pinsPath}, {"--init", initPath}};
+        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
+            inputs.push_back({"--fields", distanceFieldPath(fieldsDir, f)});
+            inputs.push_back({"plate", plateSeq.framePath(f)});
+        }
+        std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
+        if (!noTiming) outputs.push_back({"timing sidecar", timingSidecarPath(outPath)});
+        if (!overlayDir.empty())
+            for (int f = shot.firstFrame; f <= shot.lastFrame; ++f)
+                outputs.push_back({"--overlay", framePngPath(overlayDir, "solve", f)});
+        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
 
         Solved solved;
         {
             ccap_tool::Progress progress(common, "solve");
             solved = solveShot(in, opt, progress.callback());
         }
+        // A failed minimisation is not a result: one line, exit 1, nothing written.
+        for (const auto& r : solved.subsequences)
+            for (const auto& st : r.stages)
+                if (st.termination == "FAILURE")
+                    throw std::runtime_error("subsequence " + std::to_string(r.index) + " (" + std::to_string(r.firstKey) +
+                                             ".." + std::to_string(r.lastKey) + "): Levenberg-Marquardt failed in stage '" +
+                                             st.name + "'; nothing written");
+        for (const auto& [f, sf] : solved.frames)
+            for (const auto& p : sf.xy)
+                if (!std::isfinite(p.x) || !std::isfinite(p.y))
+                    throw std::runtime_error("frame " + std::to_string(f) + ": the solve gave a non-finite position; nothing written");
         solved.shotPath = absolute(shotPath);
         solved.centersPath = absolute(centersPath);
         solved.fieldsDir = absolute(fieldsDir);
@@ -166,9 +195,10 @@ int main(int argc, char** argv) {
         std::unique_ptr<PlateSequence> plates;
         if (!overlayDir.empty()) {
             plates = std::make_unique<PlateSequence>(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
-            plates->checkAll();
             ensureDirectory(overlayDir);
         }
+        // SOLVED.json, its sidecar and the overlays are one unit, SOLVED.json renamed into place last.
+        OutputBatch batch;
         writeSolvedFile(outPath, solved);
         if (!noTiming) writeJsonAtomic(timingSidecarPath(outPath), solvedTimingJson(solved));
 
@@ -202,8 +232,9 @@ int main(int argc, char** argv) {
                     progress.report(++done, n, "frame " + std::to_string(frame));
                 }
             });
-            ccap_tool::info(common, "overlays in " + overlayDir);
         }
+        batch.commit(outPath);
+        if (plates) ccap_tool::info(common, "overlays in " + overlayDir);
         return ccap_tool::kOk;
     });
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <iostream>
 
 #include <opencv2/ccap/error.hpp>
@@ -49,7 +50,16 @@ int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const s
         std::cerr << g_toolName << ": " << e.what() << " (see --help)\n";
         return kBadInput;
     }
-    cv::setNumThreads(common.threads > 0 ? common.threads : cv::getNumberOfCPUs());
+    // More workers than cores gains nothing, and TBB warns on stderr (and crashed at shutdown for
+    // -j 100000); results do not depend on the count, so it is clamped.
+    const int cores = std::max(1, cv::getNumberOfCPUs());
+    if (common.threads > cores) {
+        info(common, "-j " + std::to_string(common.threads) + ": this machine has " + std::to_string(cores) +
+                         " cores; using " + std::to_string(cores));
+        common.threads = cores;
+    }
+    cv::setNumThreads(common.threads > 0 ? common.threads : cores);
+    cv::ccap::silenceLibraryLogging();
     try {
         return body();
     } catch (const cv::ccap::InputError& e) {
@@ -58,6 +68,32 @@ int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const s
     } catch (const std::exception& e) {
         std::cerr << g_toolName << ": error: " << e.what() << "\n";
         return kFailure;
+    }
+}
+
+bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b) {
+    namespace fs = std::filesystem;
+    std::error_code ec1, ec2;
+    if (fs::weakly_canonical(fs::absolute(a), ec1) == fs::weakly_canonical(fs::absolute(b), ec2) && !ec1 && !ec2)
+        return true;
+    std::error_code ec;
+    return fs::exists(a, ec) && fs::exists(b, ec) && fs::equivalent(a, b, ec) && !ec;
+}
+
+void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs) {
+    namespace fs = std::filesystem;
+    for (size_t i = 0; i < outputs.size(); ++i) {
+        const NamedPath& out = outputs[i];
+        if (out.path.empty()) continue;
+        std::error_code ec;
+        cv::ccap::require(!fs::is_directory(out.path, ec), out.path, out.role, "is a folder; expected a file name");
+        for (const NamedPath& in : inputs)
+            if (!in.path.empty() && sameFile(out.path, in.path))
+                throw cv::ccap::InputError(out.path, out.role,
+                                           "is the input " + in.role + " (" + in.path + "); writing it would destroy it");
+        for (size_t k = 0; k < i; ++k)
+            if (!outputs[k].path.empty() && sameFile(out.path, outputs[k].path))
+                throw cv::ccap::InputError(out.path, out.role, "is also the output " + outputs[k].role);
     }
 }
 

@@ -3,9 +3,11 @@
 #define CCAP_TOOLS_TOOL_COMMON_HPP
 
 #include <chrono>
+#include <filesystem>
 #include <functional>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -29,6 +31,20 @@ Ranges whose error message spells out DBL_MAX (300 digits) as the upper bound; t
 words what is wrong with the value. */
 CLI::Validator nonNegativeNumber();
 CLI::Validator positiveNumber();
+
+//! A file a tool reads or writes, with the name the message gives it ("-o", "SHOT.json", "plate").
+struct NamedPath {
+    std::string role;
+    std::string path;
+};
+
+//! The same file for any spelling: links resolved, and for existing files the same inode (hard links).
+bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b);
+
+/** @brief Refuses (InputError, exit 2) an output that is one of the inputs or another output once
+links and relative spellings are resolved, or that is an existing folder. Called by every tool
+before it writes anything; empty paths are skipped. */
+void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs);
 
 //! Prints "NAME: message" on stderr unless quiet.
 void info(const CommonOptions& common, const std::string& message);

@@ -129,7 +129,15 @@ cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize) {
         throw InputError(path, "", "distance field is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
                                        ", plates are " + std::to_string(expectedSize.width) + "x" +
                                        std::to_string(expectedSize.height));
+    if (names.size() != 1 || names[0] != "D")
+        throw InputError(path, "", "distance field channel is '" + (names.empty() ? std::string() : names[0]) +
+                                       "'; expected one channel 'D' (written by ccap-pretrack)");
     if (img.type() != CV_32FC1) img.convertTo(img, CV_32F);
+    cv::Point bad;
+    // A distance is finite and at least 0; NaN or a negative value would poison every energy it touches.
+    if (!cv::checkRange(img, true, &bad, 0.0, 1e9))
+        throw InputError(path, "pixel (" + std::to_string(bad.x) + ", " + std::to_string(bad.y) + ")",
+                         "distance field value " + std::to_string(img.at<float>(bad)) + " is not a finite distance >= 0");
     return img;
 }
 

@@ -1,5 +1,7 @@
 #include <opencv2/ccap/error.hpp>
 
+#include <glog/logging.h>
+
 namespace cv {
 namespace ccap {
 
@@ -20,6 +22,13 @@ InputError::InputError(const std::string& file, const std::string& where, const 
 
 void require(bool cond, const std::string& file, const std::string& where, const std::string& message) {
     if (!cond) throw InputError(file, where, message);
+}
+
+void silenceLibraryLogging() {
+    // Ceres reports through glog, which prints WARNING and above on stderr unless told otherwise;
+    // ccap reports what matters itself (termination, non-finite costs) as one line.
+    FLAGS_minloglevel = google::GLOG_FATAL;
+    FLAGS_stderrthreshold = google::GLOG_FATAL;
 }
 
 }  // namespace ccap

@@ -10,6 +10,10 @@
 #include <set>
 #include <sstream>
 
+#include <cerrno>
+#include <csignal>
+#include <cstring>
+
 #include <unistd.h>
 
 #include <valijson/adapters/nlohmann_json_adapter.hpp>
@@ -61,6 +65,9 @@ std::string readText(const std::string& path) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, "", "no such file");
     if (fs::is_directory(path, ec)) throw InputError(path, "", "is a folder, not a file");
+    const auto bytes = fs::file_size(path, ec);
+    require(ec || bytes <= kMaxJsonBytes, path, "",
+            "is " + std::to_string(bytes) + " bytes; ccap reads JSON files of at most " + std::to_string(kMaxJsonBytes));
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "", "cannot be opened for reading");
     std::ostringstream ss;
@@ -70,7 +77,105 @@ std::string readText(const std::string& path) {
 
 std::atomic<unsigned> g_tempCounter{0};
 
+// RFC 6901: '~' and '/' in a key are escaped.
+std::string pointerToken(const std::string& key) {
+    std::string out;
+    for (char c : key) {
+        if (c == '~') out += "~0";
+        else if (c == '/') out += "~1";
+        else out += c;
+    }
+    return out;
+}
+
+// A SAX pass before the DOM parse: nlohmann's DOM parser silently keeps the last of duplicate keys
+// and reports an overflowing number ("1e999") without saying where. This pass knows the JSON
+// pointer of every value, so each refusal names the precise field.
+class CheckingSax : public nlohmann::json_sax<nlohmann::json> {
+public:
+    explicit CheckingSax(std::string file) : file_(std::move(file)) {}
+
+    bool null() override { return value(); }
+    bool boolean(bool) override { return value(); }
+    bool number_integer(number_integer_t v) override { return integer(static_cast<double>(v)); }
+    bool number_unsigned(number_unsigned_t v) override { return integer(static_cast<double>(v)); }
+    bool number_float(number_float_t v, const string_t&) override {
+        require(std::isfinite(v) && std::abs(v) <= kMaxJsonNumber, file_, pointer(), outOfRange());
+        return value();
+    }
+    bool string(string_t&) override { return value(); }
+    bool binary(binary_t&) override { return value(); }
+    bool start_object(std::size_t) override { return open(true); }
+    bool key(string_t& k) override {
+        Level& top = stack_.back();
+        top.key = k;
+        top.hasKey = true;
+        require(top.keys.insert(k).second, file_, pointer(), "duplicate key \"" + k + "\"");
+        return true;
+    }
+    bool end_object() override { return close(); }
+    bool start_array(std::size_t) override { return open(false); }
+    bool end_array() override { return close(); }
+    bool parse_error(std::size_t byte, const std::string&, const nlohmann::detail::exception& e) override {
+        // 406: a number too large for a double; everything else is a syntax error at a byte.
+        if (e.id == 406) throw InputError(file_, pointer(), outOfRange());
+        throw InputError(file_, "byte " + std::to_string(byte), "not valid JSON");
+    }
+
+private:
+    struct Level {
+        bool object = false;
+        std::set<std::string> keys;
+        std::string key;
+        bool hasKey = false;
+        size_t index = 0;
+    };
+    static constexpr size_t kMaxDepth = 64;
+
+    static std::string outOfRange() { return "number out of range (ccap reads numbers up to 1e15 in magnitude)"; }
+    std::string pointer() const {
+        std::string out;
+        for (const Level& l : stack_) {
+            if (l.object) {
+                if (l.hasKey) out += "/" + pointerToken(l.key);
+            } else {
+                out += "/" + std::to_string(l.index);
+            }
+        }
+        return out.empty() ? "/" : out;
+    }
+    bool integer(double v) {
+        require(std::abs(v) <= kMaxJsonNumber, file_, pointer(), outOfRange());
+        return value();
+    }
+    bool value() {
+        if (!stack_.empty() && !stack_.back().object) ++stack_.back().index;
+        return true;
+    }
+    bool open(bool object) {
+        require(stack_.size() < kMaxDepth, file_, pointer(),
+                "nested deeper than " + std::to_string(kMaxDepth) + " levels");
+        stack_.push_back(Level{});
+        stack_.back().object = object;
+        return true;
+    }
+    bool close() {
+        stack_.pop_back();
+        return value();
+    }
+
+    std::string file_;
+    std::vector<Level> stack_;
+};
+
 }  // namespace
+
+Json parseJsonText(const std::string& text, const std::string& file) {
+    CheckingSax sax(file);
+    nlohmann::json::sax_parse(text, &sax);
+    // The checks passed: the DOM parse cannot fail now.
+    return Json::parse(text);
+}
 
 bool parseFiniteNumber(const std::string& text, double& value) {
     size_t used = 0;
@@ -116,17 +221,23 @@ void validateJson(const Json& doc, const std::string& kind, const std::string& f
     valijson::ValidationResults::Error best, e;
     while (results.popError(e))
         if (e.context.size() > best.context.size()) best = e;
+    // "Missing required property 'frames'." is reported at the parent: name the missing field itself.
+    const std::string missing = "Missing required property '";
+    if (best.description.rfind(missing, 0) == 0) {
+        const size_t end = best.description.find('\'', missing.size());
+        if (end != std::string::npos) {
+            std::string parent = jsonPointer(best.context);
+            if (parent == "/") parent.clear();
+            throw InputError(file, parent + "/" + pointerToken(best.description.substr(missing.size(), end - missing.size())),
+                             "missing");
+        }
+    }
     throw InputError(file, jsonPointer(best.context), best.description);
 }
 
 Json readJsonFile(const std::string& path, const std::string& kind, int maxVersion) {
     const std::string text = readText(path);
-    Json doc;
-    try {
-        doc = Json::parse(text);
-    } catch (const nlohmann::json::parse_error& e) {
-        throw InputError(path, "byte " + std::to_string(e.byte), "not valid JSON");
-    }
+    const Json doc = parseJsonText(text, path);
     require(doc.is_object(), path, "/", "is not a JSON object");
     require(doc.contains("ccap") && doc["ccap"].is_string(), path, "/ccap",
             "missing; expected \"ccap\": \"" + kind + "\"");
@@ -142,28 +253,142 @@ Json readJsonFile(const std::string& path, const std::string& kind, int maxVersi
     return doc;
 }
 
-void writeFileAtomic(const std::string& path, const std::string& bytes) {
+namespace {
+
+const std::string kTempTag = ".ccaptmp";
+
+struct BatchState {
+    std::mutex mutex;
+    OutputBatch* current = nullptr;
+    std::set<std::string> cleanedDirs;
+};
+BatchState& batchState() {
+    static BatchState state;
+    return state;
+}
+
+// A temp file's name holds the writer's pid: ".NAME.ccaptmpPID_N[.ext]".
+bool isStaleTemp(const std::string& name) {
+    const size_t at = name.find(kTempTag);
+    if (name.empty() || name[0] != '.' || at == std::string::npos) return false;
+    const std::string rest = name.substr(at + kTempTag.size());
+    size_t used = 0;
+    long pid = 0;
+    try {
+        pid = std::stol(rest, &used);
+    } catch (const std::exception&) {
+        return false;
+    }
+    if (used == 0 || used >= rest.size() || rest[used] != '_' || pid <= 0) return false;
+    if (pid == ::getpid()) return false;
+    // A live process (even one of another user) keeps its temp files.
+    return ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+}
+
+}  // namespace
+
+void removeStaleTempFiles(const std::string& dir) {
+    const std::string key = fs::absolute(dir.empty() ? "." : dir).lexically_normal().string();
+    {
+        std::lock_guard<std::mutex> lock(batchState().mutex);
+        if (!batchState().cleanedDirs.insert(key).second) return;
+    }
+    std::error_code ec;
+    for (fs::directory_iterator it(key, ec), end; !ec && it != end; it.increment(ec)) {
+        std::error_code ignored;
+        if (it->is_regular_file(ignored) && isStaleTemp(it->path().filename().string())) fs::remove(it->path(), ignored);
+    }
+}
+
+std::string tempPathFor(const std::string& path, bool keepExtension) {
     const fs::path target(path);
     const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-    const fs::path temp = dir / ("." + target.filename().string() + ".ccaptmp" + std::to_string(::getpid()) + "_" +
-                                 std::to_string(g_tempCounter++));
+    removeStaleTempFiles(dir.string());
+    const std::string stem = keepExtension ? target.stem().string() : target.filename().string();
+    return (dir / ("." + stem + kTempTag + std::to_string(::getpid()) + "_" + std::to_string(g_tempCounter++) +
+                   (keepExtension ? target.extension().string() : std::string())))
+        .string();
+}
+
+void commitTempFile(const std::string& temp, const std::string& path) {
+    {
+        std::lock_guard<std::mutex> lock(batchState().mutex);
+        if (OutputBatch* batch = batchState().current) {
+            batch->stage(temp, path);
+            return;
+        }
+    }
+    std::error_code ec;
+    fs::rename(temp, path, ec);
+    if (ec) {
+        fs::remove(temp, ec);
+        throw std::runtime_error("cannot rename into " + path + ": " + ec.message());
+    }
+}
+
+OutputBatch::OutputBatch() {
+    std::lock_guard<std::mutex> lock(batchState().mutex);
+    if (batchState().current) throw std::logic_error("OutputBatch: one batch at a time");
+    batchState().current = this;
+}
+
+OutputBatch::~OutputBatch() {
+    {
+        std::lock_guard<std::mutex> lock(batchState().mutex);
+        if (batchState().current == this) batchState().current = nullptr;
+    }
+    std::error_code ec;
+    for (const auto& kv : staged_) fs::remove(kv.second, ec);
+}
+
+// Called with the batch state's mutex held.
+void OutputBatch::stage(const std::string& temp, const std::string& path) {
+    const std::string key = fs::absolute(path).lexically_normal().string();
+    auto it = staged_.find(key);
+    if (it != staged_.end()) {
+        std::error_code ec;
+        fs::remove(it->second, ec);
+        it->second = temp;
+        return;
+    }
+    order_.push_back(key);
+    staged_[key] = temp;
+}
+
+void OutputBatch::commit(const std::string& mainPath) {
+    {
+        std::lock_guard<std::mutex> lock(batchState().mutex);
+        if (batchState().current == this) batchState().current = nullptr;
+    }
+    const std::string mainKey = mainPath.empty() ? "" : fs::absolute(mainPath).lexically_normal().string();
+    std::vector<std::string> order;
+    for (const auto& k : order_)
+        if (k != mainKey) order.push_back(k);
+    if (staged_.count(mainKey)) order.push_back(mainKey);
+    for (const auto& key : order) {
+        const std::string temp = staged_.at(key);
+        std::error_code ec;
+        fs::rename(temp, key, ec);
+        if (ec) throw std::runtime_error("cannot rename into " + key + ": " + ec.message());
+        staged_.erase(key);
+    }
+    order_.clear();
+}
+
+void writeFileAtomic(const std::string& path, const std::string& bytes) {
+    const std::string temp = tempPathFor(path, false);
     {
         std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-        if (!out) throw std::runtime_error("cannot write " + temp.string());
+        if (!out) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
         out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
         out.flush();
         if (!out) {
             std::error_code ec;
             fs::remove(temp, ec);
-            throw std::runtime_error("write failed for " + temp.string());
+            throw std::runtime_error("write failed for " + path);
         }
     }
-    std::error_code ec;
-    fs::rename(temp, target, ec);
-    if (ec) {
-        fs::remove(temp, ec);
-        throw std::runtime_error("cannot rename into " + path + ": " + ec.message());
-    }
+    commitTempFile(temp, path);
 }
 
 namespace {

@@ -15,6 +15,10 @@ Rig::Rig(std::vector<std::string> pointNames, std::vector<Part> parts, const std
     const int n = numPoints();
     require(n > 0, file, "/points", "a rig needs at least one control point");
     require(!parts_.empty(), file, "/parts", "a rig needs at least one part");
+    require(n <= kMaxRigPoints, file, "/points",
+            std::to_string(n) + " points; ccap reads rigs of at most " + std::to_string(kMaxRigPoints));
+    require(numParts() <= kMaxRigParts, file, "/parts",
+            std::to_string(numParts()) + " parts; ccap reads rigs of at most " + std::to_string(kMaxRigParts));
     std::set<std::string> partNames;
     std::vector<int> firstPart(n, -1);
     std::vector<std::array<int, 2>> neighbours(n, {-1, -1});

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cctype>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 
 #include <unistd.h>
@@ -13,6 +14,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/files.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace fs = std::filesystem;
@@ -69,18 +71,52 @@ void requireSize(cv::Size got, cv::Size expected, int firstFrame, const std::str
                 " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
 }
 
+// libpng prints its own "libpng error: ..." on stderr before OpenImageIO reports a truncated file;
+// a PNG ends with the 12-byte IEND chunk, so a cut file is refused here first, in ccap's one line.
+void requireCompletePng(const std::string& path, const std::string& where) {
+    std::string ext = fs::path(path).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (ext != ".png") return;
+    static const unsigned char iend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
+    unsigned char tail[12] = {0};
+    bool ok = false;
+    if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
+        ok = std::fseek(f, -12, SEEK_END) == 0 && std::fread(tail, 1, 12, f) == 12 && std::memcmp(tail, iend, 12) == 0;
+        std::fclose(f);
+    }
+    require(ok, path, where, "truncated or damaged PNG (it does not end with an IEND chunk)");
+}
+
+// Hostile headers (100000x100000) are refused before any allocation; both windows count.
+void requireSaneSpec(const OIIO::ImageSpec& spec, const std::string& path, const std::string& where) {
+    for (const auto& wh : {std::make_pair(spec.width, spec.height), std::make_pair(spec.full_width, spec.full_height)}) {
+        const std::string size = std::to_string(wh.first) + "x" + std::to_string(wh.second);
+        require(wh.first > 0 && wh.second > 0, path, where, "image is " + size + " (empty)");
+        require(wh.first <= kMaxImageSide && wh.second <= kMaxImageSide &&
+                    static_cast<long long>(wh.first) * wh.second <= kMaxImagePixels,
+                path, where,
+                "image is " + size + "; ccap reads images of at most " + std::to_string(kMaxImageSide) +
+                    " px per side and " + std::to_string(kMaxImagePixels) + " pixels");
+    }
+    require(spec.depth <= 1, path, where, "is a volume image (depth " + std::to_string(spec.depth) + ")");
+    require(spec.nchannels >= 1 && spec.nchannels <= kMaxImageChannels, path, where,
+            "has " + std::to_string(spec.nchannels) + " channels; ccap reads 1 to " + std::to_string(kMaxImageChannels));
+}
+
 // Reads a file into a float buffer covering exactly its display window (outside the data window: 0).
 // ImageInput, not ImageBuf(filename): the latter goes through OpenImageIO's shared ImageCache, which
 // would hand back stale pixels for a file rewritten under the same name (every re-run does that).
 OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (" + who + ")");
+    requireCompletePng(path, where);
     auto in = OIIO::ImageInput::open(path);
     auto fail = [&](std::string err) {
         std::replace(err.begin(), err.end(), '\n', ' ');
         throw InputError(path, where, "unreadable: " + err);
     };
     if (!in) fail(OIIO::geterror());
+    requireSaneSpec(in->spec(), path, where);
     OIIO::ImageSpec spec = in->spec();
     spec.set_format(OIIO::TypeDesc::FLOAT);
     OIIO::ImageBuf data(spec);
@@ -103,9 +139,11 @@ cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const
                         int firstFrame) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (plate of pattern " + pattern + ")");
+    requireCompletePng(path, where);
     auto in = OIIO::ImageInput::open(path);
     if (!in) return {};  // the general path reports the error
     const OIIO::ImageSpec& spec = in->spec();
+    requireSaneSpec(spec, path, where);
     const bool dataIsDisplay = spec.x == spec.full_x && spec.y == spec.full_y && spec.width == spec.full_width &&
                                spec.height == spec.full_height && spec.depth <= 1;
     if (spec.format != OIIO::TypeDesc::UINT8 || !dataIsDisplay || spec.nchannels < 1) return {};
@@ -121,8 +159,6 @@ cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const
     cv::cvtColor(pixels, bgr8, used == 3 ? cv::COLOR_RGB2BGR : cv::COLOR_GRAY2BGR);
     return bgr8;
 }
-
-std::atomic<unsigned> g_imageTempCounter{0};
 
 }  // namespace
 
@@ -156,6 +192,7 @@ cv::Size PlateSequence::size() const {
         throw InputError(path, displayLabel(first_), "unreadable plate: " + err);
     }
     const OIIO::ImageSpec& spec = in->spec();
+    requireSaneSpec(spec, path, displayLabel(first_));
     size_ = cv::Size(spec.full_width, spec.full_height);
     in->close();
     return size_;
@@ -167,9 +204,15 @@ void PlateSequence::checkAll() const {
         const std::string path = framePath(f);
         std::error_code ec;
         if (!fs::exists(path, ec)) throw InputError(path, displayLabel(f), "missing plate (pattern " + pattern_ + ")");
+        requireCompletePng(path, displayLabel(f));
         auto in = OIIO::ImageInput::open(path);
-        if (!in) throw InputError(path, displayLabel(f), "unreadable plate");
+        if (!in) {
+            std::string err = OIIO::geterror();
+            std::replace(err.begin(), err.end(), '\n', ' ');
+            throw InputError(path, displayLabel(f), "unreadable plate: " + err);
+        }
         const OIIO::ImageSpec& spec = in->spec();
+        requireSaneSpec(spec, path, displayLabel(f));
         requireSize({spec.full_width, spec.full_height}, expected, first_, path, displayLabel(f));
     }
 }
@@ -256,25 +299,19 @@ void writeImageAtomic(const std::string& path, const cv::Mat& image, const Image
     spec.attribute("DateTime", "");
     for (const auto& kv : metadata) spec.attribute(kv.first, kv.second);
 
-    const fs::path target(path);
-    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
     // Keep the extension last: OpenImageIO picks the format from it.
-    const fs::path temp = dir / ("." + target.stem().string() + ".ccaptmp" + std::to_string(::getpid()) + "_" +
-                                 std::to_string(g_imageTempCounter++) + target.extension().string());
-    auto out = OIIO::ImageOutput::create(temp.string());
+    const std::string temp = tempPathFor(path, true);
+    auto out = OIIO::ImageOutput::create(temp);
     if (!out) throw std::runtime_error("no image writer for " + path + ": " + OIIO::geterror());
-    bool ok = out->open(temp.string(), spec) && out->write_image(type, pixels.data) && out->close();
-    std::error_code ec;
+    bool ok = out->open(temp, spec) && out->write_image(type, pixels.data) && out->close();
     if (!ok) {
-        const std::string err = out->geterror();
+        std::string err = out->geterror();
+        std::replace(err.begin(), err.end(), '\n', ' ');
+        std::error_code ec;
         fs::remove(temp, ec);
         throw std::runtime_error("cannot write " + path + ": " + err);
     }
-    fs::rename(temp, target, ec);
-    if (ec) {
-        fs::remove(temp, ec);
-        throw std::runtime_error("cannot rename into " + path + ": " + ec.message());
-    }
+    commitTempFile(temp, path);
 }
 
 cv::Mat readImageFloat(const std::string& path, std::vector<std::string>* channelNames, ImageMetadata* metadata) {

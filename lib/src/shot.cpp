@@ -41,6 +41,9 @@ Shot makeShot(const RigLabels& labels, const std::string& platesAbsolute, cv::Si
     const std::string& file = labels.path;
     require(labels.firstFrame <= labels.lastFrame, file, "/frames",
             "first frame " + std::to_string(labels.firstFrame) + " is after last frame " + std::to_string(labels.lastFrame));
+    require(static_cast<long long>(labels.lastFrame) - labels.firstFrame < kMaxShotFrames, file, "/frames",
+            "frames " + std::to_string(labels.firstFrame) + ".." + std::to_string(labels.lastFrame) +
+                "; ccap reads shots of at most " + std::to_string(kMaxShotFrames) + " frames");
     require(labels.keys.size() >= 2, file, "/keys", "needs at least two key frames (the first and the last frame)");
     for (size_t i = 0; i < labels.keys.size(); ++i) {
         const int k = labels.keys[i];

@@ -820,7 +820,8 @@ Solved readSolvedFile(const std::string& path) {
         SolvedFrame sf;
         sf.xy = positionsFromJson(fr.at("xy"));
         for (const Json& st : fr.at("state")) sf.state.push_back(parseState(st.get<std::string>(), path, where + "/state"));
-        require(sf.state.size() == sf.xy.size(), path, where, "state and xy have different lengths");
+        require(sf.state.size() == sf.xy.size(), path, where + "/xy",
+                "has " + std::to_string(sf.xy.size()) + " points, /state has " + std::to_string(sf.state.size()));
         s.frames[frame] = sf;
     }
     return s;

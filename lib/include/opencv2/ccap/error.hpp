@@ -24,6 +24,11 @@ private:
 //! Throws InputError(file, where, message) when cond is false.
 void require(bool cond, const std::string& file, const std::string& where, const std::string& message);
 
+/** @brief Stops the libraries ccap uses from writing their own text to stderr (Ceres' glog
+messages, OpenImageIO's and libpng's warnings), so that a failure is the one line ccap prints.
+Tools call it once at start. */
+void silenceLibraryLogging();
+
 }  // namespace ccap
 }  // namespace cv
 

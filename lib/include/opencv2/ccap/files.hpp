@@ -2,6 +2,7 @@
 #ifndef OPENCV_CCAP_FILES_HPP
 #define OPENCV_CCAP_FILES_HPP
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,15 @@ using Json = nlohmann::ordered_json;
 Every failure is an InputError naming the file and the field (a JSON pointer such as /parts/2/points). */
 Json readJsonFile(const std::string& path, const std::string& kind, int maxVersion);
 
+//! Limits on every JSON file ccap reads (docs/formats.md): size, and the magnitude of any number.
+constexpr unsigned long long kMaxJsonBytes = 1ull << 30;
+constexpr double kMaxJsonNumber = 1e15;
+
+/** @brief Parses JSON text read from @p file. Refuses, as InputError naming the JSON pointer, what
+nlohmann's DOM parser would let through or report without a place: duplicate keys, numbers that do
+not fit a double or exceed kMaxJsonNumber in magnitude, nesting deeper than 64 levels. */
+Json parseJsonText(const std::string& text, const std::string& file);
+
 //! Validates a document against the embedded schema @p kind; throws InputError(file, pointer, ...).
 void validateJson(const Json& doc, const std::string& kind, const std::string& file);
 //! The embedded schema text of @p kind (throws std::out_of_range if there is none).
@@ -26,8 +36,36 @@ const char* schemaText(const std::string& kind);
 //! Names of all embedded schemas.
 std::vector<std::string> schemaKinds();
 
-//! Writes bytes to path atomically: a temporary file in the same folder, then rename.
+//! Writes bytes to path atomically: a temporary file in the same folder, then rename (or, while an
+//! OutputBatch is open, staged until its commit).
 void writeFileAtomic(const std::string& path, const std::string& bytes);
+
+/** @brief Makes a stage's outputs one unit. While a batch is open, every atomic write
+(writeFileAtomic, writeJsonAtomic, writeImageAtomic) leaves its temp file in place; commit() then
+renames them all, the main file last, so a failure or a kill before commit() changes no output.
+A batch that is destroyed uncommitted removes its temp files. One batch at a time per process. */
+class OutputBatch {
+public:
+    OutputBatch();
+    ~OutputBatch();
+    OutputBatch(const OutputBatch&) = delete;
+    OutputBatch& operator=(const OutputBatch&) = delete;
+    void commit(const std::string& mainPath);
+    //! Internal (the writers): takes ownership of @p temp, to be renamed to @p path on commit.
+    void stage(const std::string& temp, const std::string& path);
+
+private:
+    std::vector<std::string> order_;
+    std::map<std::string, std::string> staged_;  // target -> temp
+};
+
+//! A fresh temp name beside @p path (".NAME.ccaptmpPID_N", the extension kept last when asked, for
+//! writers that pick the format from it); first removes stale temps of dead processes in that folder.
+std::string tempPathFor(const std::string& path, bool keepExtension);
+//! Renames a finished temp file into place, or stages it when an OutputBatch is open.
+void commitTempFile(const std::string& temp, const std::string& path);
+//! Removes the temp files (".*.ccaptmpPID_*") that killed runs left in @p dir; once per folder per process.
+void removeStaleTempFiles(const std::string& dir);
 //! ccap's JSON layout: 2-space indent, keys in insertion order, arrays of scalars and of
 //! coordinate pairs on one line, trailing newline. Deterministic.
 std::string formatJson(const Json& doc);

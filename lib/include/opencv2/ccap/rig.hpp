@@ -14,6 +14,10 @@ namespace ccap {
 using Positions = std::vector<cv::Point2d>;  //!< one position per control point
 
 //! A part of the character: a closed polygon of control-point indices in drawing order.
+//! Limits against hostile input (docs/formats.md): points and parts of a rig, points of a part.
+constexpr int kMaxRigPoints = 10000;
+constexpr int kMaxRigParts = 1000;
+
 struct Part {
     std::string name;
     std::vector<int> points;

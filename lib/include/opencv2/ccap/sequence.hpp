@@ -20,6 +20,11 @@ bool hasFrameToken(const std::string& pattern);
 //! What the plate's pixel values mean. "auto": EXR, HDR and float TIFF are scene-linear, everything else sRGB.
 std::string resolveColorSpace(const std::string& requested, const std::string& path);
 
+//! Limits on every image ccap reads (docs/formats.md), checked on the header before any pixel is allocated.
+constexpr int kMaxImageSide = 32768;
+constexpr long long kMaxImagePixels = 1ll << 27;  // 134 M pixels, e.g. 16384x8192
+constexpr int kMaxImageChannels = 64;
+
 /** @brief A numbered plate sequence read through OpenImageIO.
 
 The working image for colour and edge work is 8-bit BGR (OpenCV order), display-referred sRGB, the

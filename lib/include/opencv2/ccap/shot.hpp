@@ -12,6 +12,9 @@ namespace cv {
 namespace ccap {
 
 //! Frames firstKey..lastKey inclusive; both ends are key frames, the rest are intermediate.
+//! Limit against hostile input (docs/formats.md): frames in a shot, checked before any per-frame work.
+constexpr int kMaxShotFrames = 100000;
+
 struct Subsequence {
     int index = 0;
     int firstKey = 0;
