@@ -129,7 +129,7 @@ TEST(Sequence, MissingAndMismatchedFramesAreNamed) {
     const std::string size = inputErrorOf([&] { seq.checkAll(); });
     EXPECT_NE(size.find("s.0002.png: frame 2: is 31x20; frame 1 is 30x20"), std::string::npos) << size;
     EXPECT_NE(inputErrorOf([&] { seq.readWorking(3); }).find("s.0003.png: frame 3: missing"), std::string::npos);
-    EXPECT_NE(inputErrorOf([&] { seq.readWorking(4); }).find("frame 4: unreadable"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { seq.readWorking(4); }).find("frame 4: truncated or damaged PNG"), std::string::npos);
     EXPECT_NE(inputErrorOf([&] { seq.readWorking(2); }).find("frame 2"), std::string::npos);
 }
 

@@ -88,6 +88,8 @@ int main(int argc, char** argv) {
         ccap_tool::refuseOutputsOverInputs(outputs, inputs);
 
         // Everything is validated; only now is anything written, and all of it at once at the end.
+        ccap_tool::prepareOutputFolder(shotPath);
+        if (!writeRig.empty()) ccap_tool::prepareOutputFolder(writeRig);
         OutputBatch batch;
         if (!writeRig.empty()) writeJsonAtomic(writeRig, rigToJson(labels));
         writeShotFile(shotPath, shot);

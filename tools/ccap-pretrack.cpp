@@ -126,6 +126,15 @@ int main(int argc, char** argv) {
                 "plates are " + std::to_string(plates.size().width) + "x" + std::to_string(plates.size().height) +
                     ", SHOT.json says " + std::to_string(shot.imageSize.width) + "x" + std::to_string(shot.imageSize.height));
 
+        std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", shotPath}};
+        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back({"plate", plates.framePath(f)});
+        std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
+        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
+            outputs.push_back({"--fields", distanceFieldPath(fieldsDir, f)});
+            if (writeEdges) outputs.push_back({"--edges", edgeMapPath(fieldsDir, f)});
+            if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "pretrack", f)});
+        }
+        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         // Edits in an existing output are read (and its problems reported) before anything is written.
         Centers previous;
         bool havePrevious = false;
@@ -142,18 +151,10 @@ int main(int argc, char** argv) {
                     "existing output was made for other parts; --overwrite-edits replaces it");
             havePrevious = true;
         }
-        std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", shotPath}};
-        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back({"plate", plates.framePath(f)});
-        std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
-        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
-            outputs.push_back({"--fields", distanceFieldPath(fieldsDir, f)});
-            if (writeEdges) outputs.push_back({"--edges", edgeMapPath(fieldsDir, f)});
-            if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "pretrack", f)});
-        }
-        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         ensureDirectory(fieldsDir);
         if (!overlayDir.empty()) ensureDirectory(overlayDir);
         // Fields, overlays and CENTERS.json are one unit: all renamed into place at the end, CENTERS.json last.
+        ccap_tool::prepareOutputFolder(outPath);
         OutputBatch batch;
         const std::string fieldsAbs = fs::absolute(fieldsDir).lexically_normal().string();
 

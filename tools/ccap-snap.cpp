@@ -113,6 +113,7 @@ int main(int argc, char** argv) {
         for (const auto* dir : {&mattesDir, &overlayDir, &svgDir})
             if (!dir->empty()) ensureDirectory(*dir);
         // Mattes, SVGs, overlays and SNAPPED.json are one unit, SNAPPED.json renamed into place last.
+        ccap_tool::prepareOutputFolder(outPath);
         OutputBatch batch;
         const std::string mattesAbs = mattesDir.empty() ? "" : absolute(mattesDir);
 

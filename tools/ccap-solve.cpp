@@ -149,6 +149,22 @@ int main(int argc, char** argv) {
             in.initFile = initPath;
         }
         in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
+        // Every field is checked (channel, size, finite values) before the solve starts, so that a bad
+        // one is the only line on stderr, not one after minutes of progress.
+        {
+            std::vector<std::exception_ptr> errors(static_cast<size_t>(shot.numFrames()));
+            cv::parallel_for_(cv::Range(0, shot.numFrames()), [&](const cv::Range& r) {
+                for (int i = r.start; i < r.end; ++i) {
+                    try {
+                        in.fields(shot.firstFrame + i);
+                    } catch (...) {
+                        errors[static_cast<size_t>(i)] = std::current_exception();
+                    }
+                }
+            });
+            for (const auto& e : errors)
+                if (e) std::rethrow_exception(e);
+        }
         PlateSequence plateSeq(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
         const bool readsPlates = opt.mode == EnergyMode::Improved && opt.appearanceWeight > 0;
         if (readsPlates) {
@@ -198,6 +214,7 @@ int main(int argc, char** argv) {
             ensureDirectory(overlayDir);
         }
         // SOLVED.json, its sidecar and the overlays are one unit, SOLVED.json renamed into place last.
+        ccap_tool::prepareOutputFolder(outPath);
         OutputBatch batch;
         writeSolvedFile(outPath, solved);
         if (!noTiming) writeJsonAtomic(timingSidecarPath(outPath), solvedTimingJson(solved));

@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <iostream>
 
+#include <unistd.h>
+
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/files.hpp>
 #include <opencv2/core/utility.hpp>
@@ -87,6 +89,10 @@ void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::v
         if (out.path.empty()) continue;
         std::error_code ec;
         cv::ccap::require(!fs::is_directory(out.path, ec), out.path, out.role, "is a folder; expected a file name");
+        // Found now, not after minutes of work (a missing folder is made by prepareOutputFolder).
+        const fs::path parent = fs::absolute(out.path).parent_path();
+        if (fs::is_directory(parent, ec) && ::access(parent.c_str(), W_OK) != 0)
+            throw std::runtime_error("cannot write " + out.path + ": folder " + parent.string() + " is not writable");
         for (const NamedPath& in : inputs)
             if (!in.path.empty() && sameFile(out.path, in.path))
                 throw cv::ccap::InputError(out.path, out.role,
@@ -95,6 +101,10 @@ void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::v
             if (!outputs[k].path.empty() && sameFile(out.path, outputs[k].path))
                 throw cv::ccap::InputError(out.path, out.role, "is also the output " + outputs[k].role);
     }
+}
+
+void prepareOutputFolder(const std::string& outPath) {
+    cv::ccap::ensureDirectory(std::filesystem::absolute(outPath).parent_path().string());
 }
 
 void info(const CommonOptions& common, const std::string& message) {

@@ -46,6 +46,9 @@ links and relative spellings are resolved, or that is an existing folder. Called
 before it writes anything; empty paths are skipped. */
 void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs);
 
+//! Creates the folder of an output file when missing (every tool does, once the inputs are checked).
+void prepareOutputFolder(const std::string& outPath);
+
 //! Prints "NAME: message" on stderr unless quiet.
 void info(const CommonOptions& common, const std::string& message);
 

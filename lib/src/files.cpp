@@ -232,6 +232,16 @@ void validateJson(const Json& doc, const std::string& kind, const std::string& f
                              "missing");
         }
     }
+    const std::string property = "Failed to validate against schema associated with property name '";
+    if (best.description.rfind(property, 0) == 0) {
+        const size_t end = best.description.find('\'', property.size());
+        if (end != std::string::npos) {
+            std::string parent = jsonPointer(best.context);
+            if (parent == "/") parent.clear();
+            throw InputError(file, parent + "/" + pointerToken(best.description.substr(property.size(), end - property.size())),
+                             "does not match data/schema/" + kind + ".schema.json");
+        }
+    }
     throw InputError(file, jsonPointer(best.context), best.description);
 }
 
@@ -249,6 +259,11 @@ Json readJsonFile(const std::string& path, const std::string& kind, int maxVersi
     require(version <= maxVersion, path, "/version",
             "is " + std::to_string(version) + "; this ccap reads " + kind + " files up to version " +
                 std::to_string(maxVersion) + " (upgrade ccap)");
+    // Objects keyed by frame number: the schema's propertyNames failure would name only the parent.
+    for (const char* field : {"positions", "layers", "frames"})
+        if (doc.contains(field) && doc[field].is_object())
+            for (const auto& kv : doc[field].items())
+                parseFrameKey(kv.key(), path, std::string("/") + field + "/" + pointerToken(kv.key()));
     validateJson(doc, kind, path);
     return doc;
 }
@@ -525,6 +540,10 @@ RigLabels labelsFromJson(const Json& doc, const std::string& path, bool withLabe
     labels.plates = doc.at("plates").get<std::string>();
     labels.firstFrame = doc.at("frames").at(0).get<int>();
     labels.lastFrame = doc.at("frames").at(1).get<int>();
+    // Before anything is done per frame (plates opened, fields allocated).
+    require(static_cast<long long>(labels.lastFrame) - labels.firstFrame < kMaxShotFrames, path, "/frames",
+            "frames " + std::to_string(labels.firstFrame) + ".." + std::to_string(labels.lastFrame) +
+                "; ccap reads shots of at most " + std::to_string(kMaxShotFrames) + " frames");
     labels.keys = doc.at("keys").get<std::vector<int>>();
     if (!withLabels) return labels;
     labels.rig = rigFromJson(doc, path);
