@@ -23,7 +23,13 @@ foreach(src ${test_sources})
   if(name MATCHES "^test_tool")
     add_dependencies(${name} ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth)
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(name STREQUAL "test_tool_bad_inputs")
+    # One process, so that the synthetic shot the corpus damages is made once (tests/bad/cases.txt).
+    add_test(NAME BadInputs.Corpus COMMAND ${name})
+    set_tests_properties(BadInputs.Corpus PROPERTIES TIMEOUT 900)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
 endforeach()
 
 # A tiny consumer project built against the installed package.

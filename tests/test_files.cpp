@@ -2,6 +2,8 @@
 
 #include <filesystem>
 
+#include <unistd.h>
+
 #include "support.hpp"
 
 using namespace cv::ccap;
@@ -141,6 +143,67 @@ TEST(Files, AtomicWriteLeavesNoTemporaryAndReplacesWhole) {
     EXPECT_EQ(ccap_test::readFile(dir / "a.txt"), "second");
     EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{"a.txt"}));
     EXPECT_THROW(writeFileAtomic(dir / "no/such/dir/a.txt", "x"), std::runtime_error);
+}
+
+TEST(Files, OutputBatchRenamesOnCommitOnlyAndCleansUpOtherwise) {
+    ScratchDir dir("files_batch");
+    writeFileAtomic(dir / "main.json", "old main");
+    {
+        OutputBatch batch;
+        writeFileAtomic(dir / "side.txt", "side");
+        writeJsonAtomic(dir / "main.json", Json{{"new", true}});
+        // Nothing is in place before the commit: the old main file is untouched, the side file absent.
+        EXPECT_EQ(ccap_test::readFile(dir / "main.json"), "old main");
+        EXPECT_FALSE(ccap_test::fileExists(dir / "side.txt"));
+    }  // destroyed uncommitted (a failure): temps removed, nothing changed
+    EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{"main.json"}));
+    EXPECT_EQ(ccap_test::readFile(dir / "main.json"), "old main");
+    {
+        OutputBatch batch;
+        writeFileAtomic(dir / "side.txt", "first");
+        writeFileAtomic(dir / "side.txt", "second");  // a second write of the same file replaces the staged one
+        writeFileAtomic(dir / "main.json", "new main");
+        batch.commit(dir / "main.json");
+    }
+    EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{"main.json", "side.txt"}));
+    EXPECT_EQ(ccap_test::readFile(dir / "side.txt"), "second");
+    EXPECT_EQ(ccap_test::readFile(dir / "main.json"), "new main");
+    // Without a batch, writes go straight into place again.
+    writeFileAtomic(dir / "side.txt", "third");
+    EXPECT_EQ(ccap_test::readFile(dir / "side.txt"), "third");
+}
+
+TEST(Files, StaleTempFilesOfDeadProcessesAreRemovedLiveOnesKept) {
+    ScratchDir dir("files_stale");
+    // pid_max is at most 2^22 on Linux: 99999999 is never a live process.
+    const std::string stale = ".distance.1001.ccaptmp99999999_3.exr";
+    const std::string live = ".shot.json.ccaptmp" + std::to_string(::getppid()) + "_0";
+    ccap_test::writeFile(dir / stale, "partial");
+    ccap_test::writeFile(dir / live, "being written");
+    ccap_test::writeFile(dir / "user.ccaptmp1_0", "not ours: no leading dot");
+    writeFileAtomic(dir / "a.txt", "x");
+    EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{live, "a.txt", "user.ccaptmp1_0"}));
+}
+
+TEST(Files, JsonReaderRefusesDuplicatesOverflowDepthAndNamesThePointer) {
+    EXPECT_EQ(inputErrorOf([] { parseJsonText(R"({"a": {"b": 1, "b": 2}})", "f.json"); }),
+              "f.json: /a/b: duplicate key \"b\"");
+    EXPECT_NE(inputErrorOf([] { parseJsonText(R"({"p": {"1004": [[1, 2], [3, 1e999]]}})", "f.json"); })
+                  .find("f.json: /p/1004/1/1: number out of range"),
+              std::string::npos);
+    EXPECT_NE(inputErrorOf([] { parseJsonText(R"({"x": [0, -2e15]})", "f.json"); }).find("f.json: /x/1: number out of range"),
+              std::string::npos);
+    EXPECT_NE(inputErrorOf([] { parseJsonText(R"({"a~/b": [1e999]})", "f.json"); }).find("f.json: /a~0~1b/0: "),
+              std::string::npos);
+    EXPECT_NE(inputErrorOf([] { parseJsonText(std::string(65, '[') + std::string(65, ']'), "f.json"); })
+                  .find("nested deeper than 64 levels"),
+              std::string::npos);
+    EXPECT_NE(inputErrorOf([] { parseJsonText("{\"a\": 1", "f.json"); }).find("f.json: byte 8: not valid JSON"),
+              std::string::npos);
+    // Equal keys in different objects, and numbers at the bound, are fine.
+    const Json ok = parseJsonText(R"({"a": {"k": 1e15}, "b": {"k": -1000000000000000}})", "f.json");
+    EXPECT_EQ(ok.at("a").at("k").get<double>(), 1e15);
+    EXPECT_NO_THROW(parseJsonText(std::string(64, '[') + std::string(64, ']'), "f.json"));
 }
 
 TEST(Files, RelativePaths) {

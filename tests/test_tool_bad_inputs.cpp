@@ -305,3 +305,41 @@ TEST_F(BadInputs, CorpusRefusedCleanlyAndNothingChanged) {
 }
 
 }  // namespace
+
+namespace {
+
+// Not bad input, but what the hardening promised beside the corpus: any -j is quiet and safe, and the
+// outputs hold no absolute paths.
+TEST_F(BadInputs, AnyThreadCountRunsQuietlyAndIsClampedToTheCores) {
+    ASSERT_TRUE(base_);
+    ScratchDir work("bad_inputs_threads");
+    const std::string dir = work / "shot";
+    fs::copy(base_->path(), dir, fs::copy_options::recursive);
+    std::string err;
+    for (const std::string j : {"3", "100000"}) {
+        EXPECT_EQ(runIn(dir, tool("ccap-label") + " -q -j " + j + " rig.json -o shot.json", err), 0) << err;
+        EXPECT_EQ(err, "") << "-j " << j;
+        EXPECT_EQ(runIn(dir, tool("ccap-snap") + " -q -j " + j + " solved.json -o snapped.json --mattes mattes", err), 0) << err;
+        EXPECT_EQ(err, "") << "-j " << j;
+    }
+    EXPECT_EQ(runIn(dir, tool("ccap-label") + " -j 100000 rig.json -o shot.json", err), 0) << err;
+    EXPECT_NE(err.find("ccap-label: -j 100000: this machine has"), std::string::npos) << err;
+}
+
+TEST_F(BadInputs, ImageHeadersHoldPathsRelativeToTheirFolder) {
+    ASSERT_TRUE(base_);
+    for (const std::string file : {"fields/distance.1003.exr", "mattes/matte.1003.exr"}) {
+        auto in = OIIO::ImageInput::open(base_->path() + "/" + file);
+        ASSERT_TRUE(in) << file;
+        for (const auto& p : in->spec().extra_attribs) {
+            if (p.type() != OIIO::TypeDesc::STRING) continue;
+            EXPECT_EQ(p.get_string().find(base_->path()), std::string::npos) << file << " " << p.name() << " = " << p.get_string();
+        }
+    }
+    auto field = OIIO::ImageInput::open(base_->path() + "/fields/distance.1003.exr");
+    EXPECT_EQ(field->spec().get_string_attribute("ccap:plate"), "../plates/shot.1003.png");
+    auto matte = OIIO::ImageInput::open(base_->path() + "/mattes/matte.1003.exr");
+    EXPECT_EQ(matte->spec().get_string_attribute("ccap:source"), "../snapped.json");
+}
+
+}  // namespace
