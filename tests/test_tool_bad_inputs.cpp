@@ -128,9 +128,7 @@ std::map<std::string, std::string> snapshot(const std::string& dir) {
             out[rel] = "link:" + fs::read_symlink(it->path()).string();
         } else if (it->is_regular_file()) {
             const std::string bytes = readFile(it->path().string());
-            unsigned long long h = 1469598103934665603ull;  // FNV-1a 64
-            for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
-            out[rel] = std::to_string(bytes.size()) + ":" + std::to_string(h);
+            out[rel] = std::to_string(bytes.size()) + ":" + std::to_string(std::hash<std::string>{}(bytes));
         } else if (it->is_directory()) {
             out[rel] = "dir";
         }
@@ -177,6 +175,18 @@ nlohmann::ordered_json::json_pointer pointerOf(const std::string& p) { return nl
 void applyStep(const std::string& dir, const std::vector<std::string>& w, const std::string& where) {
     const std::string& op = w.at(0);
     auto file = [&](size_t i) { return dir + "/" + w.at(i); };
+    // The case folder is a tree of hard links to the base shot: a step that changes a file first
+    // gives the case its own copy, so that the base stays intact.
+    if (op != "symlink" && op != "mkdir" && op != "remove" && op != "copy") {
+        const std::string target = file(1);
+        std::error_code ec;
+        if (fs::is_regular_file(target, ec)) {
+            const std::string bytes = readFile(target);
+            fs::remove(target);
+            writeFile(target, bytes);
+        }
+    }
+    if (op == "copy") fs::remove(file(2));
     if (op == "replace" || op == "replace-all") {
         std::string text = readFile(file(1));
         const size_t at = text.find(w.at(2));
@@ -261,7 +271,9 @@ TEST_F(BadInputs, CorpusRefusedCleanlyAndNothingChanged) {
         ASSERT_FALSE(c.run.empty()) << where << ": no run line";
         ASSERT_GE(c.status, 0) << where << ": no expect line";
         const std::string dir = work / c.name;
-        fs::copy(base_->path(), dir, fs::copy_options::recursive | fs::copy_options::copy_symlinks);
+        // Hard links: the tools replace files by rename, never in place, so the base is shared safely
+        // (a tool that wrote in place would show up as a changed hash here).
+        fs::copy(base_->path(), dir, fs::copy_options::recursive | fs::copy_options::create_hard_links);
         const auto* result = ::testing::UnitTest::GetInstance()->current_test_info()->result();
         const int failuresBefore = result->total_part_count();
         for (const auto& step : c.setup) applyStep(dir, step, where);

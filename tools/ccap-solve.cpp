@@ -173,8 +173,9 @@ int main(int argc, char** argv) {
         }
         if (!overlayDir.empty()) plateSeq.checkAll();
 
-        std::vector<ccap_tool::NamedPath> inputs = {
-            {"SHOT.json", shotPath}, {"--centers", centersPath}, {"--pins", pinsPath}, {"--init", initPath}};
+        // Not --init: a re-solve may replace its SOLVED.json in place (the Blender add-on does), as
+        // the file is read whole before anything is written and is replaced atomically.
+        std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", shotPath}, {"--centers", centersPath}, {"--pins", pinsPath}};
         for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
             inputs.push_back({"--fields", distanceFieldPath(fieldsDir, f)});
             inputs.push_back({"plate", plateSeq.framePath(f)});
