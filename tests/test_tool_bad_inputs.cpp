@@ -177,7 +177,7 @@ void applyStep(const std::string& dir, const std::vector<std::string>& w, const 
     auto file = [&](size_t i) { return dir + "/" + w.at(i); };
     // The case folder is a tree of hard links to the base shot: a step that changes a file first
     // gives the case its own copy, so that the base stays intact.
-    if (op != "symlink" && op != "mkdir" && op != "remove" && op != "copy") {
+    if (op != "symlink" && op != "hardlink" && op != "mkdir" && op != "remove" && op != "copy") {
         const std::string target = file(1);
         std::error_code ec;
         if (fs::is_regular_file(target, ec)) {
@@ -223,6 +223,8 @@ void applyStep(const std::string& dir, const std::vector<std::string>& w, const 
         fs::resize_file(file(1), std::stoull(w.at(2)));
     } else if (op == "symlink") {
         fs::create_symlink(w.at(1), file(2));
+    } else if (op == "hardlink") {
+        fs::create_hard_link(file(1), file(2));
     } else if (op == "png-header") {
         writeFile(file(1), pngHeader(unsigned(std::stoul(w.at(2))), unsigned(std::stoul(w.at(3)))));
     } else if (op == "exr") {

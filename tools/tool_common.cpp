@@ -5,7 +5,9 @@
 #include <exception>
 #include <filesystem>
 #include <iostream>
+#include <map>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <opencv2/ccap/error.hpp>
@@ -82,10 +84,41 @@ bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b) {
     return fs::exists(a, ec) && fs::exists(b, ec) && fs::equivalent(a, b, ec) && !ec;
 }
 
+namespace {
+// Identities of a file: its canonical path (links resolved) and, when it exists, its inode (hard links).
+struct FileIdentity {
+    std::string canonical;
+    bool exists = false;
+    std::pair<dev_t, ino_t> inode{0, 0};
+};
+FileIdentity identify(const std::string& path) {
+    namespace fs = std::filesystem;
+    FileIdentity id;
+    std::error_code ec;
+    id.canonical = fs::weakly_canonical(fs::absolute(path), ec).string();
+    if (ec) id.canonical = fs::absolute(path).lexically_normal().string();
+    struct stat st {};
+    if (::stat(path.c_str(), &st) == 0) {
+        id.exists = true;
+        id.inode = {st.st_dev, st.st_ino};
+    }
+    return id;
+}
+}  // namespace
+
 void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs) {
     namespace fs = std::filesystem;
-    for (size_t i = 0; i < outputs.size(); ++i) {
-        const NamedPath& out = outputs[i];
+    // Indexed once: a shot of thousands of frames lists thousands of plates and per-frame outputs.
+    std::map<std::string, const NamedPath*> byPath;
+    std::map<std::pair<dev_t, ino_t>, const NamedPath*> byInode;
+    for (const NamedPath& in : inputs) {
+        if (in.path.empty()) continue;
+        const FileIdentity id = identify(in.path);
+        byPath.emplace(id.canonical, &in);
+        if (id.exists) byInode.emplace(id.inode, &in);
+    }
+    std::map<std::string, const NamedPath*> outputsByPath;
+    for (const NamedPath& out : outputs) {
         if (out.path.empty()) continue;
         std::error_code ec;
         cv::ccap::require(!fs::is_directory(out.path, ec), out.path, out.role, "is a folder; expected a file name");
@@ -93,13 +126,14 @@ void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::v
         const fs::path parent = fs::absolute(out.path).parent_path();
         if (fs::is_directory(parent, ec) && ::access(parent.c_str(), W_OK) != 0)
             throw std::runtime_error("cannot write " + out.path + ": folder " + parent.string() + " is not writable");
-        for (const NamedPath& in : inputs)
-            if (!in.path.empty() && sameFile(out.path, in.path))
-                throw cv::ccap::InputError(out.path, out.role,
-                                           "is the input " + in.role + " (" + in.path + "); writing it would destroy it");
-        for (size_t k = 0; k < i; ++k)
-            if (!outputs[k].path.empty() && sameFile(out.path, outputs[k].path))
-                throw cv::ccap::InputError(out.path, out.role, "is also the output " + outputs[k].role);
+        const FileIdentity id = identify(out.path);
+        const NamedPath* in = byPath.count(id.canonical) ? byPath.at(id.canonical) : nullptr;
+        if (!in && id.exists && byInode.count(id.inode)) in = byInode.at(id.inode);
+        if (in)
+            throw cv::ccap::InputError(out.path, out.role,
+                                       "is the input " + in->role + " (" + in->path + "); writing it would destroy it");
+        const auto earlier = outputsByPath.emplace(id.canonical, &out);
+        if (!earlier.second) throw cv::ccap::InputError(out.path, out.role, "is also the output " + earlier.first->second->role);
     }
 }
 
