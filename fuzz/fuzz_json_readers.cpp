@@ -1,6 +1,7 @@
 // libFuzzer target: every JSON reader of ccap on arbitrary bytes. A reader may refuse its input only
 // with cv::ccap::InputError (bad input, exit 2 in the tools); any other exception, a crash or a
 // sanitizer report is a finding.
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <string>
@@ -46,12 +47,27 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         std::fclose(f);
     }
     const std::string text(reinterpret_cast<const char*>(data), size);
-    refusedOnlyAsInputError([&] { parseJsonText(text, "fuzz.json"); });
-    for (const std::string& kind : schemaKinds())
-        refusedOnlyAsInputError([&] { readJsonFile(path, kind, 1); });
-    refusedOnlyAsInputError([&] { readRigFile(path); });
-    refusedOnlyAsInputError([&] { readRigHeader(path); });
-    refusedOnlyAsInputError([&] { readShotFile(path); });
-    refusedOnlyAsInputError([&] { readPinsFile(path, pinsShot()); });
+    Json doc;
+    try {
+        doc = parseJsonText(text, "fuzz.json");
+    } catch (const InputError&) {
+        return 0;  // every reader starts with this parse and refuses the same way
+    }
+    // The schema of every kind, then the reader of the kind the file claims (the others stop at /ccap).
+    for (const std::string& kind : schemaKinds()) refusedOnlyAsInputError([&] { validateJson(doc, kind, "fuzz.json"); });
+    const std::string kind = doc.is_object() && doc.contains("ccap") && doc["ccap"].is_string() ? doc["ccap"].get<std::string>() : "";
+    if (kind == "rig") {
+        refusedOnlyAsInputError([&] { readRigFile(path); });
+        refusedOnlyAsInputError([&] { readRigHeader(path); });
+    } else if (kind == "shot") {
+        refusedOnlyAsInputError([&] { readShotFile(path); });
+    } else if (kind == "pins") {
+        refusedOnlyAsInputError([&] { readPinsFile(path, pinsShot()); });
+    } else {
+        // The tools ask only for kinds that have a schema.
+        const auto kinds = schemaKinds();
+        const bool known = std::find(kinds.begin(), kinds.end(), kind) != kinds.end();
+        refusedOnlyAsInputError([&] { readJsonFile(path, known ? kind : "rig", 1); });
+    }
     return 0;
 }
