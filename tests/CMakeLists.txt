@@ -23,6 +23,10 @@ foreach(src ${test_sources})
   if(name MATCHES "^test_tool")
     add_dependencies(${name} ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth)
   endif()
+  if(name STREQUAL "test_tool_bad_inputs" AND CCAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # The same false -Wmaybe-uninitialized in libstdc++'s <regex> under ASan as lib/src/files.cpp.
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+  endif()
   if(name STREQUAL "test_tool_bad_inputs")
     # One process, so that the synthetic shot the corpus damages is made once (tests/bad/cases.txt).
     add_test(NAME BadInputs.Corpus COMMAND ${name})
