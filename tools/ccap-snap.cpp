@@ -108,10 +108,22 @@ int main(int argc, char** argv) {
                                                             std::to_string(shot.imageSize.width) + "x" +
                                                             std::to_string(shot.imageSize.height));
 
+        std::vector<ccap_tool::NamedPath> inputs = {{"SOLVED.json", solvedPath}, {"SHOT.json", solved.shotPath}};
+        std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
+        for (const auto& kv : solved.frames) {
+            const int f = kv.first;
+            inputs.push_back({"plate", plates.framePath(f)});
+            if (!mattesDir.empty()) outputs.push_back({"--mattes", framePath(mattesDir, "matte", f, "exr")});
+            if (!svgDir.empty()) outputs.push_back({"--svg", framePath(svgDir, "snapped", f, "svg")});
+            if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "snap", f)});
+        }
+        ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         for (const auto* dir : {&mattesDir, &overlayDir, &svgDir})
             if (!dir->empty()) ensureDirectory(*dir);
-        const fs::path outParent = fs::absolute(outPath).parent_path();
-        ensureDirectory(outParent.string());
+        // Mattes, SVGs, overlays and SNAPPED.json are one unit, SNAPPED.json renamed into place last.
+        ccap_tool::prepareOutputFolder(outPath);
+        OutputBatch batch;
+        const std::string mattesAbs = mattesDir.empty() ? "" : absolute(mattesDir);
 
         std::vector<std::string> partNames;
         for (const auto& p : rig.parts()) partNames.push_back(p.name);
@@ -120,7 +132,7 @@ int main(int argc, char** argv) {
         for (int p = 0; p < rig.numParts(); ++p) channelOf[partNames[size_t(p)]] = channels[size_t(p) + 1];
         MatteFileOptions matteOptions;
         matteOptions.cryptomatteRanks = noCryptomatte ? 0 : 6;
-        matteOptions.metadata = {{"ccap:source", absolute(outPath)},
+        matteOptions.metadata = {{"ccap:source", fs::path(absolute(outPath)).lexically_relative(mattesAbs).string()},
                                  {"ccap:holdout", noHoldout ? "none" : "layers"},
                                  {"ccap:channels", channelOf.dump()}};
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
@@ -163,6 +175,7 @@ int main(int argc, char** argv) {
         if (!svgDir.empty()) out.svg = absolute((fs::path(svgDir) / "snapped.####.svg").string());
         if (!overlayDir.empty()) out.overlay = absolute((fs::path(overlayDir) / "snap.####.png").string());
         writeSnappedFile(outPath, out);
+        batch.commit(outPath);
 
         int segments = 0, fallbacks = 0;
         for (const auto& [frame, f] : out.frames)

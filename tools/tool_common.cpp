@@ -3,7 +3,12 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <iostream>
+#include <map>
+
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/files.hpp>
@@ -49,7 +54,16 @@ int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const s
         std::cerr << g_toolName << ": " << e.what() << " (see --help)\n";
         return kBadInput;
     }
-    cv::setNumThreads(common.threads > 0 ? common.threads : cv::getNumberOfCPUs());
+    // More workers than cores gains nothing, and TBB warns on stderr (and crashed at shutdown for
+    // -j 100000); results do not depend on the count, so it is clamped.
+    const int cores = std::max(1, cv::getNumberOfCPUs());
+    if (common.threads > cores) {
+        info(common, "-j " + std::to_string(common.threads) + ": this machine has " + std::to_string(cores) +
+                         " cores; using " + std::to_string(cores));
+        common.threads = cores;
+    }
+    cv::setNumThreads(common.threads > 0 ? common.threads : cores);
+    cv::ccap::silenceLibraryLogging();
     try {
         return body();
     } catch (const cv::ccap::InputError& e) {
@@ -59,6 +73,72 @@ int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const s
         std::cerr << g_toolName << ": error: " << e.what() << "\n";
         return kFailure;
     }
+}
+
+bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b) {
+    namespace fs = std::filesystem;
+    std::error_code ec1, ec2;
+    if (fs::weakly_canonical(fs::absolute(a), ec1) == fs::weakly_canonical(fs::absolute(b), ec2) && !ec1 && !ec2)
+        return true;
+    std::error_code ec;
+    return fs::exists(a, ec) && fs::exists(b, ec) && fs::equivalent(a, b, ec) && !ec;
+}
+
+namespace {
+// Identities of a file: its canonical path (links resolved) and, when it exists, its inode (hard links).
+struct FileIdentity {
+    std::string canonical;
+    bool exists = false;
+    std::pair<dev_t, ino_t> inode{0, 0};
+};
+FileIdentity identify(const std::string& path) {
+    namespace fs = std::filesystem;
+    FileIdentity id;
+    std::error_code ec;
+    id.canonical = fs::weakly_canonical(fs::absolute(path), ec).string();
+    if (ec) id.canonical = fs::absolute(path).lexically_normal().string();
+    struct stat st {};
+    if (::stat(path.c_str(), &st) == 0) {
+        id.exists = true;
+        id.inode = {st.st_dev, st.st_ino};
+    }
+    return id;
+}
+}  // namespace
+
+void refuseOutputsOverInputs(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs) {
+    namespace fs = std::filesystem;
+    // Indexed once: a shot of thousands of frames lists thousands of plates and per-frame outputs.
+    std::map<std::string, const NamedPath*> byPath;
+    std::map<std::pair<dev_t, ino_t>, const NamedPath*> byInode;
+    for (const NamedPath& in : inputs) {
+        if (in.path.empty()) continue;
+        const FileIdentity id = identify(in.path);
+        byPath.emplace(id.canonical, &in);
+        if (id.exists) byInode.emplace(id.inode, &in);
+    }
+    std::map<std::string, const NamedPath*> outputsByPath;
+    for (const NamedPath& out : outputs) {
+        if (out.path.empty()) continue;
+        std::error_code ec;
+        cv::ccap::require(!fs::is_directory(out.path, ec), out.path, out.role, "is a folder; expected a file name");
+        // Found now, not after minutes of work (a missing folder is made by prepareOutputFolder).
+        const fs::path parent = fs::absolute(out.path).parent_path();
+        if (fs::is_directory(parent, ec) && ::access(parent.c_str(), W_OK) != 0)
+            throw std::runtime_error("cannot write " + out.path + ": folder " + parent.string() + " is not writable");
+        const FileIdentity id = identify(out.path);
+        const NamedPath* in = byPath.count(id.canonical) ? byPath.at(id.canonical) : nullptr;
+        if (!in && id.exists && byInode.count(id.inode)) in = byInode.at(id.inode);
+        if (in)
+            throw cv::ccap::InputError(out.path, out.role,
+                                       "is the input " + in->role + " (" + in->path + "); writing it would destroy it");
+        const auto earlier = outputsByPath.emplace(id.canonical, &out);
+        if (!earlier.second) throw cv::ccap::InputError(out.path, out.role, "is also the output " + earlier.first->second->role);
+    }
+}
+
+void prepareOutputFolder(const std::string& outPath) {
+    cv::ccap::ensureDirectory(std::filesystem::absolute(outPath).parent_path().string());
 }
 
 void info(const CommonOptions& common, const std::string& message) {

@@ -310,7 +310,6 @@ float cryptomatteIdFloat(const std::string& name) {
 }
 
 namespace {
-std::atomic<unsigned> g_matteTempCounter{0};
 }
 
 void writeMatteFile(const std::string& path, const Rig& rig, const FrameMattes& mattes, const FrameMattes& heldOut,
@@ -354,10 +353,8 @@ void writeMatteFile(const std::string& path, const Rig& rig, const FrameMattes& 
         spec.attribute(prefix + "manifest", manifest.dump());
     }
 
-    const fs::path target(path);
-    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-    const fs::path temp = dir / ("." + target.stem().string() + ".ccaptmp" + std::to_string(::getpid()) + "_" +
-                                 std::to_string(g_matteTempCounter++) + ".exr");
+    // The same temp naming and commit as every other output (stale temps removed, staged in an OutputBatch).
+    const fs::path temp = tempPathFor(path, true);
     auto out = OIIO::ImageOutput::create("exr");
     if (!out) throw std::runtime_error("no EXR writer for " + path + ": " + OIIO::geterror());
     auto fail = [&](const std::string& what) {
@@ -402,12 +399,7 @@ void writeMatteFile(const std::string& path, const Rig& rig, const FrameMattes& 
     }
     if (!out->close()) fail("cannot write");
     out.reset();
-    std::error_code ec;
-    fs::rename(temp, target, ec);
-    if (ec) {
-        fs::remove(temp, ec);
-        throw std::runtime_error("cannot rename into " + path + ": " + ec.message());
-    }
+    commitTempFile(temp.string(), path);
 }
 
 }  // namespace ccap
