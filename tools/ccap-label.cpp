@@ -142,11 +142,11 @@ int main(int argc, char** argv) {
         if (!writeRig.empty()) writeJsonAtomic(writeRig, rigToJson(labels));
         writeShotFile(shotPath, shot);
         if (!depfile.empty()) {
-            std::vector<std::string> inputs{rigPath};
-            for (const auto& arg : svgArgs) inputs.push_back(arg.substr(arg.find('=') + 1));
-            if (!configAbs.empty()) inputs.push_back(colorConfig);
-            for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back(plates.framePath(f));
-            writeMakeDepfile(depfile, shotPath, inputs, shot.firstFrame, shot.lastFrame);
+            std::vector<std::string> prerequisites{rigPath};
+            for (const auto& arg : svgArgs) prerequisites.push_back(arg.substr(arg.find('=') + 1));
+            if (!configAbs.empty()) prerequisites.push_back(colorConfig);
+            for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) prerequisites.push_back(plates.framePath(f));
+            writeMakeDepfile(depfile, shotPath, prerequisites, shot.firstFrame, shot.lastFrame);
         }
 
         std::ostringstream summary;
