@@ -1,9 +1,11 @@
 // What the benchmark measures and the baselines it compares against (bench/, not the library):
-// error statistics against the generator's ground truth, the point-tracker and dense-flow
+// the truth a result is scored against and the error statistics, the point-tracker and dense-flow
 // baselines, and a child-process runner with wall time and peak memory.
 #ifndef CCAP_BENCH_CORE_HPP
 #define CCAP_BENCH_CORE_HPP
 
+#include <cstdint>
+#include <ctime>
 #include <functional>
 #include <map>
 #include <string>
@@ -29,11 +31,85 @@ struct ErrorStats {
 };
 ErrorStats errorStats(std::vector<double> values);
 
-//! Intermediate frames of the truth: every frame strictly between its first and last key that is not a key.
-std::vector<int> intermediateFrames(const cv::ccap::GroundTruth& truth);
+// ------------------------------------------------------------------------------------------------
+// Truth: what a shot's result is scored against. The synthetic generator's groundtruth.json, a
+// hand-labelled truth_frames.json (points on some intermediate frames) and a Lottie truth.json
+// (points, centres, curves and draw order on every frame) all fill the same struct; the scores
+// use what it has.
 
-//! Per-point distance to the truth on the intermediate frames present in @p result (frame-major order).
-std::vector<double> pointErrors(const cv::ccap::GroundTruth& truth, const std::map<int, Positions>& result);
+struct TruthFrame {
+    Positions points;                              //!< one per rig point
+    std::vector<cv::Point2d> centres;              //!< per part (mean of its points), or empty: not known
+    /** Per segment in Rig::segments() order, the true curve from a to b; empty vector: no curves known.
+    An empty curve: that segment is not scored on this frame (not inked, or hidden). */
+    std::vector<std::vector<cv::Point2d>> curves;
+    std::vector<int> drawOrder;                    //!< part indices back to front, or empty: not known
+};
+
+struct BenchTruth {
+    std::string kind;   //!< "synthetic", "labelled" (truth_frames.json) or "lottie" (truth.json)
+    std::string path;   //!< the file it was read from
+    cv::ccap::Rig rig;
+    std::string plates; //!< absolute plate pattern
+    int firstFrame = 0, lastFrame = 0;
+    std::vector<int> keys;
+    cv::Size imageSize;
+    std::map<int, TruthFrame> frames;  //!< the frames the truth knows (keys included when it has them)
+
+    //! The frame's truth; std::out_of_range when the truth does not know it.
+    const TruthFrame& at(int frame) const { return frames.at(frame); }
+    bool has(int frame) const { return frames.count(frame) > 0; }
+    bool isKey(int frame) const;
+    bool hasCentres() const;  //!< every scored frame has centres
+    bool hasCurves() const;   //!< every scored frame has curves
+};
+
+//! The synthetic generator's truth (every frame: points, centres, every curve scored, draw order).
+BenchTruth truthFromSynthetic(const cv::ccap::GroundTruth& truth);
+
+/** @brief Reads truth_frames.json (`{"frames": {"1008": [[x, y], ...]}}`, one point per rig point, on
+intermediate frames only). @p shot gives the rig, frames, keys, plates and size. Bad content is an
+InputError naming the file and the JSON pointer. */
+BenchTruth readLabelledTruth(const std::string& path, const cv::ccap::Shot& shot);
+
+//! Share of a segment's curve that must be visible for the contour error to score it (Lottie truth).
+constexpr double kVisibleShare = 0.5;
+
+/** @brief Reads a Lottie truth.json (format `cartoon-contour-lottie/1`, shared/realmotion/README.md)
+against the shot's rig: point names, parts (by name, same points), segments, keys and size must agree;
+every frame of the shot must be there. Curves are kept for segments that are `inked` and at least
+kVisibleShare visible on that frame; the others are left empty (not scored). */
+BenchTruth readLottieTruth(const std::string& path, const cv::ccap::Shot& shot);
+
+/** @brief RIG.json layers from a draw order: layer of part p = its position in @p drawOrder (back to
+front), so later-drawn parts are nearer. @p drawOrder must hold every part index once. */
+std::vector<int> layersFromDrawOrder(const std::vector<int>& drawOrder, int numParts);
+//! Layers of every key frame whose truth has a draw order (empty when none has).
+std::map<int, std::vector<int>> keyLayersFromTruth(const BenchTruth& truth);
+
+/** @brief Generator seeds for a fresh draw, one per kind: a pure function of @p base and the kind's
+index, never below 1000 (the tuning seeds 1-5 and the bench seeds 101-107 cannot come out). */
+std::vector<uint64_t> freshSeeds(uint64_t base, size_t kinds);
+//! The date as a number, YYYYMMDD (UTC), the default base of freshSeeds.
+uint64_t dateSeed(std::time_t t);
+
+// ------------------------------------------------------------------------------------------------
+// Metrics against the truth
+
+//! The scored frames: those the truth knows strictly inside the shot that are not keys.
+std::vector<int> intermediateFrames(const BenchTruth& truth);
+
+//! Per-point distance to the truth on the scored frames present in @p result (frame-major order).
+std::vector<double> pointErrors(const BenchTruth& truth, const std::map<int, Positions>& result);
+
+struct CentreStats {
+    int count = 0;
+    double mean = 0, median = 0, max = 0;
+    double within = 0;  //!< share of centres within the tolerance (0..1)
+};
+//! Centre error on the scored frames present in both @p centres (one per part) and the truth's centres.
+CentreStats centreStats(const BenchTruth& truth, const std::map<int, std::vector<cv::Point2d>>& centres,
+                        double tolerance = 5.0);
 
 /** @brief Distance of a point to an open polyline (segments between consecutive vertices). A single
 vertex is a point; an empty polyline gives +inf. */
@@ -58,9 +134,10 @@ struct ContourStats {
     double length = 0;     //!< total result curve length measured
     int segments = 0;
 };
-/** @brief Contour error over intermediate frames: each segment's result curve (from @p curves, per
-frame per segment in Rig::segments() order) against the same segment's true drawn curve. */
-ContourStats contourStats(const cv::ccap::GroundTruth& truth,
+/** @brief Contour error over the scored frames: each segment's result curve (from @p curves, per
+frame per segment in Rig::segments() order) against the same segment's true drawn curve, where the
+truth has one (segments with an empty true curve are skipped). */
+ContourStats contourStats(const BenchTruth& truth,
                           const std::map<int, std::vector<std::vector<cv::Point2d>>>& curves,
                           double tolerance = 1.0);
 //! The polygon itself as curves (each segment its chord), for unsnapped results.

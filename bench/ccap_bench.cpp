@@ -61,6 +61,11 @@ struct Options {
     std::string userPolicy = "worst";
     std::vector<std::string> userPaperShots = {"easy"};
     bool speed = true, scaling = true, runKernels = true;
+    bool user = true;                  // the simulated user (--no-user skips it)
+    std::string shared;                // shared/ folder (real, realmotion); default <source>/../shared
+    std::vector<std::string> sections; // empty: all (quick: synthetic, speed, scaling, kernels)
+    bool fresh = false;                // --fresh: a fresh draw of generator seeds per kind
+    uint64_t freshBase = 0;            // 0: the date (YYYYMMDD)
     std::vector<std::string> only;
     std::vector<std::string> missing;  // tools (or ccap-bench-kernels) that did not build
     double budgetMinutes = 0;          // after this, optional sections are skipped (0: no limit)
@@ -75,6 +80,7 @@ struct ShotSpec {
     uint64_t seed = 1;
     int width = 960, height = 540;
     bool middleKey = false;
+    bool fresh = false;  // a seed of the fresh draw
 };
 
 std::string num(double v, int prec = 2) {
@@ -190,8 +196,10 @@ Json stageJson(const StageRun& s, int frames) {
 
 struct ShotFiles {
     ShotSpec spec;
+    std::string group;  // "synthetic", "fresh" (synthetic, fresh seeds), "real", "realmotion"
     std::string dir, rig, truthPath, shot;
-    GroundTruth truth;
+    BenchTruth truth;
+    GroundTruth synth;  // the generator's own truth (synthetic shots only)
     Shot shotData;
     bool labelled = false;
     int frames = 0;
@@ -221,7 +229,8 @@ ShotFiles generate(const ShotSpec& spec, const std::string& dir) {
     f.rig = (fs::path(dir) / "rig.json").string();
     f.truthPath = (fs::path(dir) / "groundtruth.json").string();
     f.shot = (fs::path(dir) / "shot.json").string();
-    f.truth = readGroundTruthFile(f.truthPath);
+    f.synth = readGroundTruthFile(f.truthPath);
+    f.truth = truthFromSynthetic(f.synth);
     f.frames = f.truth.lastFrame - f.truth.firstFrame + 1;
     return f;
 }
@@ -262,6 +271,7 @@ struct MethodResult {
     std::map<int, Positions> positions;
     std::map<int, std::vector<std::vector<cv::Point2d>>> snapped;
     ErrorStats points;
+    CentreStats centres;  // pretracked centres (ccap configurations, where the truth has centres)
     ContourStats contour, chord;
     double seconds = 0;  // in-process baselines: their own time
     std::vector<StageRun> stages;
@@ -358,13 +368,56 @@ struct PipelineOut {
     bool solvedOk = false;
 };
 
+//! A method's folder inside the shot's: its name without spaces ("ccap + layers" -> "ccap+layers").
+std::string methodFolder(const std::string& method) {
+    std::string out;
+    for (char c : method)
+        if (c != ' ') out += c;
+    return out;
+}
+
+//! Runs a stage @p repeats times on the same inputs: the median time and the largest peak memory.
+StageRun repeatStage(const std::string& stage, const std::vector<std::string>& args, const std::string& log,
+                     int repeats, const std::function<void()>& validate) {
+    StageRun best;
+    std::vector<double> secs;
+    double peak = 0;
+    for (int r = 0; r < std::max(1, repeats); ++r) {
+        StageRun st = runStage(stage, args, log, validate);
+        if (!st.ok) return st;
+        secs.push_back(st.run.seconds);
+        peak = std::max(peak, st.run.peakMiB);
+        best = st;
+    }
+    best.run.seconds = median(secs);
+    best.run.peakMiB = peak;
+    return best;
+}
+
+//! ccap-label RIG.json -o SHOT.json into the shot's work folder (the rig may sit in a read-only one).
+StageRun labelShot(ShotFiles& s, int repeats, const std::string& log) {
+    fs::create_directories(fs::path(s.shot).parent_path());
+    StageRun st = repeatStage("ccap-label", {s.rig, "-o", s.shot}, log, repeats, [&] { s.shotData = readShotFile(s.shot); });
+    s.labelled = st.ok;
+    return st;
+}
+
+std::map<int, std::vector<cv::Point2d>> centrePositions(const Centers& c) {
+    std::map<int, std::vector<cv::Point2d>> m;
+    for (const auto& [f, parts] : c.frames)
+        for (const auto& pc : parts) m[f].push_back(pc.xy);
+    return m;
+}
+
 /** label (once per shot) + pretrack + solve + snap for a ccap configuration ("ccap": the tools'
-defaults, "ccap-paper": --mode paper and --energy paper). Repeats re-run each stage on the same inputs
-for the timing median (outputs are byte-identical by contract). */
-MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, PipelineOut& po, bool snap = true) {
+defaults, "ccap-paper": --mode paper and --energy paper), reported as @p method (default: the
+configuration's name). Repeats re-run each stage on the same inputs for the timing median (outputs
+are byte-identical by contract). */
+MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, PipelineOut& po, bool snap = true,
+                     const std::string& method = "") {
     MethodResult m;
-    m.method = config;
-    po.dir = (fs::path(s.dir) / config).string();
+    m.method = method.empty() ? config : method;
+    po.dir = (fs::path(s.dir) / methodFolder(m.method)).string();
     fs::create_directories(po.dir);
     const std::string log = (fs::path(po.dir) / "log.txt").string();
     po.centers = (fs::path(po.dir) / "centers.json").string();
@@ -372,43 +425,29 @@ MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, Pipel
     po.solved = (fs::path(po.dir) / "solved.json").string();
     const bool paper = config == "ccap-paper";
 
-    auto repeat = [&](const std::string& stage, const std::vector<std::string>& args, const std::function<void()>& v) {
-        StageRun best;
-        std::vector<double> secs;
-        double peak = 0;
-        for (int r = 0; r < std::max(1, repeats); ++r) {
-            StageRun st = runStage(stage, args, log, v);
-            if (!st.ok) return st;
-            secs.push_back(st.run.seconds);
-            peak = std::max(peak, st.run.peakMiB);
-            best = st;
-        }
-        best.run.seconds = median(secs);
-        best.run.peakMiB = peak;
-        return best;
-    };
-
     if (!s.labelled) {
-        StageRun st = repeat("ccap-label", {s.rig, "-o", s.shot}, [&] { s.shotData = readShotFile(s.shot); });
+        StageRun st = labelShot(s, repeats, log);
         m.stages.push_back(st);
         if (!st.ok) {
             m.error = "ccap-label " + st.error;
             return m;
         }
-        s.labelled = true;
     }
     std::vector<std::string> pre = {s.shot, "-o", po.centers, "--fields", po.fields};
     if (paper) pre.insert(pre.end(), {"--mode", "paper"});
-    StageRun st = repeat("ccap-pretrack", pre, [&] { readCentersFile(po.centers, s.shotData); });
+    Centers centres;
+    StageRun st = repeatStage("ccap-pretrack", pre, log, repeats, [&] { centres = readCentersFile(po.centers, s.shotData); });
     m.stages.push_back(st);
     if (!st.ok) {
         m.error = "ccap-pretrack " + st.error;
         return m;
     }
+    if (s.truth.hasCentres())
+        m.centres = centreStats(s.truth, centrePositions(centres), 5.0 * s.truth.imageSize.height / 540.0);
     std::vector<std::string> sol = {s.shot, "--centers", po.centers, "--fields", po.fields, "-o", po.solved};
     if (paper) sol.insert(sol.end(), {"--energy", "paper"});
     Solved solved;
-    st = repeat("ccap-solve", sol, [&] { solved = readSolvedFile(po.solved); });
+    st = repeatStage("ccap-solve", sol, log, repeats, [&] { solved = readSolvedFile(po.solved); });
     m.stages.push_back(st);
     if (!st.ok) {
         m.error = "ccap-solve " + st.error;
@@ -430,7 +469,7 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
     m.method = config + " + user";
     const double scale = s.truth.imageSize.height / 540.0;
     const double tau = g.tau * scale, radius = g.radius * scale;
-    const std::string dir = (fs::path(s.dir) / (config + "-user")).string();
+    const std::string dir = (fs::path(s.dir) / (methodFolder(config) + "-user")).string();
     fs::create_directories(dir);
     const std::string log = (fs::path(dir) / "log.txt").string();
     const std::vector<int> inter = intermediateFrames(s.truth);
@@ -445,11 +484,14 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
     Json report{{"tau", tau}, {"r", radius}, {"policy", g.userPolicy}, {"pinBudget", pinBudget},
                 {"roundBudget", maxRounds}, {"intermediatePoints", total}};
     try {
-        // Step 1: centres more than r from the true centre go onto it, as a person drags them.
+        // Step 1: centres more than r from the true centre go onto it, as a person drags them (where
+        // the truth knows the centres).
         Centers centres = readCentersFile(po.centers, s.shotData);
         int moved = 0;
         for (auto& [f, parts] : centres.frames) {
+            if (!s.truth.has(f)) continue;
             const auto& truthCentres = s.truth.at(f).centres;
+            if (truthCentres.size() != parts.size()) continue;
             for (size_t j = 0; j < parts.size(); ++j)
                 if (cv::norm(parts[j].xy - truthCentres[j]) > radius) {
                     parts[j].xy = truthCentres[j];
@@ -573,6 +615,9 @@ Json methodJson(const MethodResult& m, int frames) {
     if (m.ok) {
         j["points"] = {{"count", m.points.count}, {"mean", m.points.mean}, {"median", m.points.median}, {"p95", m.points.p95},
                        {"max", m.points.max}};
+        if (m.centres.count > 0)
+            j["centres"] = {{"count", m.centres.count}, {"mean", m.centres.mean}, {"median", m.centres.median},
+                            {"max", m.centres.max}, {"within5px", m.centres.within}};
         j["contour"] = {{"mean", m.contour.mean}, {"within1px", m.contour.within}, {"max", m.contour.max},
                         {"length", m.contour.length}, {"segments", m.contour.segments}};
         j["polygon"] = {{"mean", m.chord.mean}, {"within1px", m.chord.within}};
@@ -594,7 +639,7 @@ void comparisonSheet(const ShotFiles& s, const std::vector<MethodResult>& method
     const int f = inter[inter.size() / 2];
     PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
     const cv::Mat plate = seq.readWorking(f);
-    const GroundTruthFrame& gt = s.truth.at(f);
+    const TruthFrame& gt = s.truth.at(f);
     // Crop to the character (true points plus a margin) so the curves can be read.
     cv::Rect2d box = cv::boundingRect(std::vector<cv::Point2f>(gt.points.begin(), gt.points.end()));
     const double margin = 0.08 * plate.rows;
@@ -606,7 +651,8 @@ void comparisonSheet(const ShotFiles& s, const std::vector<MethodResult>& method
     for (const MethodResult& m : methods) {
         if (!m.ok || !m.positions.count(f)) continue;
         cv::Mat c = plate.clone();
-        for (const auto& curve : gt.curves) drawPolyline(c, curve, false, cv::Scalar(255, 255, 255), 3);
+        for (const auto& curve : gt.curves)
+            if (!curve.empty()) drawPolyline(c, curve, false, cv::Scalar(255, 255, 255), 3);
         OverlayStyle style;
         style.pointIndices = false;
         style.partNames = false;
@@ -800,6 +846,202 @@ std::string statusCell(const MethodResult& m) {
     return "**broken**: " + e;
 }
 
+using BudgetCheck = std::function<bool(const std::string& what)>;
+
+struct TableColumns {
+    bool centres = false;  // pretracked centres against the truth's
+    bool contour = true;   // snapped curves against the true curves
+    bool polygon = false;  // the polygon's chords against the true curves
+};
+
+/** One accuracy table in markdown: a row per shot of @p group and method, then (with @p pooledRows)
+one row per method pooling every point of the group. Returns the pooled numbers as JSON. Every method
+of a shot is scored on the same frames and points (the truth's scored frames). */
+Json accuracyTable(std::ostream& md, const std::vector<ShotReport>& reports, const std::string& group,
+                   const TableColumns& cols, bool header = true) {
+    if (header) {
+        md << "| shot | points (scored) | method | pt mean | pt median | pt p95 | pt max |"
+           << (cols.centres ? " centre mean | centres within 5 px |" : "")
+           << (cols.contour ? " contour mean | within 1 px |" : "") << (cols.polygon ? " polygon mean |" : "")
+           << " user ratio | re-solves |\n|---|---|---|---|---|---|---|" << (cols.centres ? "---|---|" : "")
+           << (cols.contour ? "---|---|" : "") << (cols.polygon ? "---|" : "") << "---|---|\n";
+    }
+    const int blanks = 5 + (cols.centres ? 2 : 0) + (cols.contour ? 2 : 0) + (cols.polygon ? 1 : 0);
+    struct Pool {
+        std::vector<double> points;
+        double centreSum = 0, centreWithin = 0;
+        int centreCount = 0;
+        double contourSum = 0, contourWithin = 0, contourLength = 0;
+    };
+    std::map<std::string, Pool> pooled;
+    std::vector<std::string> methodOrder;
+    for (const ShotReport& r : reports) {
+        if (r.files.group != group) continue;
+        const int np = r.files.truth.rig.numPoints();
+        const int scored = np * static_cast<int>(intermediateFrames(r.files.truth).size());
+        for (const MethodResult& m : r.methods) {
+            if (std::find(methodOrder.begin(), methodOrder.end(), m.method) == methodOrder.end())
+                methodOrder.push_back(m.method);
+            md << "| " << r.files.spec.name << " | " << np << " (" << scored << ") | " << m.method << " | ";
+            if (!m.ok && m.positions.empty()) {
+                md << statusCell(m);
+                for (int i = 0; i <= blanks; ++i) md << " |";
+                md << "\n";
+                continue;
+            }
+            md << num(m.points.mean) << " | " << num(m.points.median) << " | " << num(m.points.p95) << " | "
+               << num(m.points.max) << " | ";
+            if (cols.centres) {
+                if (m.centres.count > 0)
+                    md << num(m.centres.mean) << " | " << num(100 * m.centres.within, 1) << " % | ";
+                else
+                    md << " | | ";
+            }
+            if (cols.contour) {
+                if (m.snapped.empty())
+                    md << statusCell(m) << " | | ";
+                else
+                    md << num(m.contour.mean) << " | " << num(100 * m.contour.within, 1) << " % | ";
+            }
+            if (cols.polygon) md << num(m.chord.mean) << " | ";
+            if (!m.user.is_null() && m.user.contains("ratio"))
+                md << num(100 * m.user["ratio"].get<double>(), 1) << " %"
+                   << (m.user["converged"].get<bool>() ? "" : " (budget)") << " | " << m.user["resolves"].get<int>()
+                   << " |\n";
+            else
+                md << " | |\n";
+            Pool& pool = pooled[m.method];
+            const auto pe = pointErrors(r.files.truth, m.positions);
+            pool.points.insert(pool.points.end(), pe.begin(), pe.end());
+            pool.centreSum += m.centres.mean * m.centres.count;
+            pool.centreWithin += m.centres.within * m.centres.count;
+            pool.centreCount += m.centres.count;
+            if (!m.snapped.empty()) {
+                pool.contourSum += m.contour.mean * m.contour.length;
+                pool.contourWithin += m.contour.within * m.contour.length;
+                pool.contourLength += m.contour.length;
+            }
+        }
+    }
+    Json summary = Json::array();
+    const std::string label = group == "fresh" ? "**all fresh**" : "**all**";
+    for (const auto& name : methodOrder) {
+        const Pool& pool = pooled[name];
+        const ErrorStats st = errorStats(pool.points);
+        md << "| " << label << " | " << st.count << " | **" << name << "** | " << num(st.mean) << " | " << num(st.median)
+           << " | " << num(st.p95) << " | " << num(st.max) << " | ";
+        if (cols.centres)
+            md << (pool.centreCount > 0 ? num(pool.centreSum / pool.centreCount) + " | " +
+                                              num(100 * pool.centreWithin / pool.centreCount, 1) + " % | "
+                                        : " | | ");
+        if (cols.contour)
+            md << (pool.contourLength > 0 ? num(pool.contourSum / pool.contourLength) + " | " +
+                                                num(100 * pool.contourWithin / pool.contourLength, 1) + " % | "
+                                          : "- | - | ");
+        if (cols.polygon) md << " | ";
+        md << " | |\n";
+        Json j{{"method", name},
+               {"points", {{"count", st.count}, {"mean", st.mean}, {"median", st.median}, {"p95", st.p95}, {"max", st.max}}},
+               {"contourMean", pool.contourLength > 0 ? pool.contourSum / pool.contourLength : -1.0},
+               {"contourWithin1px", pool.contourLength > 0 ? pool.contourWithin / pool.contourLength : -1.0}};
+        if (pool.centreCount > 0)
+            j["centres"] = {{"count", pool.centreCount}, {"mean", pool.centreSum / pool.centreCount},
+                            {"within5px", pool.centreWithin / pool.centreCount}};
+        summary.push_back(j);
+    }
+    return summary;
+}
+
+/** Every method of the table on one labelled shot: ccap (timed @p reps times), ccap + layers (when the
+truth has the keys' draw order and the rig no layers), ccap-paper, the simulated user, linear, LK and
+DIS, each scored against the shot's truth on the same frames and points. */
+void runMethods(ShotReport& rep, int reps, const BudgetCheck& overBudget) {
+    ShotFiles& s = rep.files;
+    const std::string& name = s.spec.name;
+    PipelineOut ccapOut, paperOut;
+    rep.methods.push_back(runCcap("ccap", s, reps, ccapOut));
+    if (!s.labelled) return;
+    const std::map<int, std::vector<int>> layers = keyLayersFromTruth(s.truth);
+    if (!layers.empty() && s.shotData.keyLayers.empty()) {
+        // The rig as a person who labels the depth order on the keys would write it: a copy in the work
+        // folder with `layers` and the plates made absolute.
+        progress("  ccap + layers");
+        ShotFiles layered = s;
+        const std::string dir = (fs::path(s.dir) / methodFolder("ccap + layers")).string();
+        fs::create_directories(dir);
+        RigLabels lab = readRigFile(s.rig);
+        lab.plates = resolveRelativeTo(s.rig, lab.plates);
+        lab.layers = layers;
+        layered.rig = (fs::path(dir) / "rig.json").string();
+        layered.shot = (fs::path(dir) / "shot.json").string();
+        layered.labelled = false;
+        writeJsonAtomic(layered.rig, rigToJson(lab));
+        PipelineOut layersOut;
+        rep.methods.push_back(runCcap("ccap", layered, 1, layersOut, true, "ccap + layers"));
+    }
+    progress("  ccap-paper");
+    rep.methods.push_back(runCcap("ccap-paper", s, 1, paperOut));
+    if (ccapOut.solvedOk && g.user) {
+        progress("  simulated user on ccap");
+        rep.methods.push_back(simulateUser("ccap", s, ccapOut));
+    }
+    if (paperOut.solvedOk && g.user &&
+        std::find(g.userPaperShots.begin(), g.userPaperShots.end(), name) != g.userPaperShots.end() &&
+        !overBudget("simulated user on ccap-paper (" + name + ")")) {
+        progress("  simulated user on ccap-paper");
+        rep.methods.push_back(simulateUser("ccap-paper", s, paperOut));
+    }
+    // Baselines.
+    progress("  baselines");
+    PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
+    std::map<int, cv::Mat> greys;
+    for (int f = s.truth.firstFrame; f <= s.truth.lastFrame; ++f) {
+        cv::Mat gr;
+        cv::cvtColor(seq.readWorking(f), gr, cv::COLOR_BGR2GRAY);
+        greys[f] = gr;
+    }
+    GreyLoader grey = [&](int f) { return greys.at(f); };
+    for (const char* b : {"linear", "lk", "dis"}) rep.methods.push_back(runBaseline(b, s, grey));
+    try {
+        comparisonSheet(s, rep.methods, (fs::path(s.dir) / "compare.png").string());
+    } catch (const std::exception& e) {
+        progress(std::string("comparison sheet: ") + e.what());
+    }
+    Json mj = Json::array();
+    for (const auto& m : rep.methods) mj.push_back(methodJson(m, s.frames));
+    rep.json["methods"] = mj;
+}
+
+/** A shot of shared/real or shared/realmotion, read in place: labelled into the work folder (the
+shot's own folder stays untouched), its truth read against the SHOT.json ccap-label wrote. */
+ShotReport loadSharedShot(const std::string& group, const fs::path& shotDir) {
+    ShotReport rep;
+    ShotFiles& s = rep.files;
+    s.group = group;
+    s.spec.name = shotDir.filename().string();
+    s.spec.preset = group;
+    s.dir = (fs::path(g.work) / group / s.spec.name).string();
+    fs::remove_all(s.dir);
+    fs::create_directories(s.dir);
+    s.rig = (shotDir / "rig.json").string();
+    s.truthPath = (shotDir / (group == "real" ? "truth_frames.json" : "truth.json")).string();
+    s.shot = (fs::path(s.dir) / "shot.json").string();
+    rep.json = {{"name", s.spec.name}, {"group", group}, {"rig", s.rig}, {"truth", s.truthPath}};
+    StageRun st = labelShot(s, 1, (fs::path(s.dir) / "log.txt").string());
+    if (!st.ok) throw std::runtime_error("ccap-label " + st.error);
+    s.truth = group == "real" ? readLabelledTruth(s.truthPath, s.shotData) : readLottieTruth(s.truthPath, s.shotData);
+    s.frames = s.shotData.numFrames();
+    s.spec.width = s.shotData.imageSize.width;
+    s.spec.height = s.shotData.imageSize.height;
+    s.spec.frames = s.frames;
+    const std::vector<int> scored = intermediateFrames(s.truth);
+    rep.json.update({{"frames", s.frames}, {"size", {s.spec.width, s.spec.height}}, {"keys", s.truth.keys},
+                     {"points", s.truth.rig.numPoints()}, {"parts", s.truth.rig.numParts()}, {"scoredFrames", scored},
+                     {"scoredPoints", s.truth.rig.numPoints() * static_cast<int>(scored.size())},
+                     {"label", stageJson(st, s.frames)}});
+    return rep;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -827,18 +1069,66 @@ int main(int argc, char** argv) {
     app.add_flag("!--no-speed", g.speed, "Skip the 1080p/2160p speed runs");
     app.add_flag("!--no-scaling", g.scaling, "Skip the solve scaling runs");
     app.add_flag("!--no-kernels", g.runKernels, "Skip the Google Benchmark kernels");
-    app.add_option("--only", g.only, "Run only these shots (names)");
+    app.add_option("--only", g.only, "Run only these shots (names), in any section");
+    const std::vector<std::string> kSections = {"synthetic", "real", "realmotion", "speed", "scaling", "kernels"};
+    app.add_option("--sections", g.sections,
+                   "Run only these sections, comma-separated: synthetic (the generator's shots, accuracy and user "
+                   "effort), real (shared/real), realmotion (shared/realmotion), speed, scaling, kernels "
+                   "(default: all; --quick: synthetic,speed,scaling,kernels)")
+        ->delimiter(',')
+        ->check(CLI::IsMember(kSections));
+    app.add_option("--shared", g.shared, "The shared/ folder holding real/ and realmotion/ (default: <source>/../shared)");
+    std::string freshArg;
+    app.add_option("--fresh", freshArg,
+                   "Also run a fresh draw of generator seeds, one per synthetic kind, from SEED (default: the date, "
+                   "YYYYMMDD); reported beside the fixed seeds, never used for a decision")
+        ->expected(0, 1)
+        ->default_str("");
+    app.add_flag("!--no-user", g.user, "Skip the simulated user (its re-solves are the slowest part)");
     app.add_option("--missing", g.missing, "Tools that did not build (reported as missing, not run)");
     app.add_option("--budget", g.budgetMinutes,
                    "Minutes after which the optional sections (paper-mode user, 1080p/2160p speed, scaling, "
                    "kernels) are skipped and reported as such (0: no limit)")
         ->capture_default_str();
     CLI11_PARSE(app, argc, argv);
+    if (app.count("--fresh") > 0) {
+        g.fresh = true;
+        if (!freshArg.empty()) {
+            try {
+                size_t used = 0;
+                g.freshBase = std::stoull(freshArg, &used);
+                if (used != freshArg.size()) throw std::invalid_argument(freshArg);
+            } catch (const std::exception&) {
+                std::cerr << "ccap-bench: --fresh: expected a whole number, got \"" << freshArg << "\"\n";
+                return 2;
+            }
+        }
+    }
+    if (g.sections.empty())
+        g.sections = g.quick ? std::vector<std::string>{"synthetic", "speed", "scaling", "kernels"} : kSections;
+    auto section = [&](const std::string& name) {
+        return std::find(g.sections.begin(), g.sections.end(), name) != g.sections.end();
+    };
+    const bool partial = g.sections.size() < kSections.size() || !g.only.empty();
+    std::string commandLine;  // what the report's first line says was run, beyond bench/run
+    if (app.count("--sections") > 0) {
+        commandLine += " --sections ";
+        for (size_t i = 0; i < g.sections.size(); ++i) commandLine += (i ? "," : "") + g.sections[i];
+    }
+    for (size_t i = 0; i < g.only.size(); ++i) commandLine += (i ? " " : " --only ") + g.only[i];
+    if (g.fresh) commandLine += " --fresh" + (freshArg.empty() ? std::string() : " " + freshArg);
+    if (!g.user) commandLine += " --no-user";
+    g.speed = g.speed && section("speed");
+    g.scaling = g.scaling && section("scaling");
+    g.runKernels = g.runKernels && section("kernels");
+    if (g.shared.empty()) g.shared = (fs::path(g.sourceDir) / ".." / "shared").lexically_normal().string();
 
     if (g.work.empty()) g.work = (fs::path(g.toolsDir).parent_path() / "bench-work").string();
-    // A quick run is a smoke test: it never replaces the committed report.
+    // A quick run is a smoke test, and a run of some sections or shots is not the whole report: neither
+    // replaces the committed one unless --markdown says so.
     if (g.markdown.empty())
-        g.markdown = g.quick ? (fs::path(g.work) / "benchmarks-quick.md").string()
+        g.markdown = g.quick     ? (fs::path(g.work) / "benchmarks-quick.md").string()
+                     : partial ? (fs::path(g.work) / "benchmarks-sections.md").string()
                              : (fs::path(g.sourceDir) / "docs" / "benchmarks.md").string();
     if (g.jsonDir.empty()) g.jsonDir = (fs::path(g.sourceDir) / "bench" / "results").string();
     if (g.repeats <= 0) g.repeats = g.quick ? 1 : 3;
@@ -864,10 +1154,30 @@ int main(int argc, char** argv) {
         {"midkey", "sample", 17, 107, 960, 540, true},
     };
     if (g.quick) shots = {shots[0], shots[2], shots[6]};
-    if (!g.only.empty()) {
+    // The fresh draw: the same kinds, seeds from the date or --fresh SEED (never >= 1000 apart from them).
+    const uint64_t freshBase = g.freshBase > 0 ? g.freshBase : dateSeed(std::time(nullptr));
+    std::vector<ShotSpec> freshShots;
+    if (g.fresh) {
+        const std::vector<uint64_t> seeds = freshSeeds(freshBase, shots.size());
+        for (size_t i = 0; i < shots.size(); ++i) {
+            ShotSpec f = shots[i];
+            f.name += "-fresh";
+            f.seed = seeds[i];
+            f.fresh = true;
+            freshShots.push_back(f);
+        }
+    }
+    auto selected = [&](const std::string& name) {
+        return g.only.empty() || std::find(g.only.begin(), g.only.end(), name) != g.only.end();
+    };
+    std::vector<ShotSpec> speedSource;  // the fixed shots the speed runs pick from
+    for (const auto& s : shots)
+        if (selected(s.name)) speedSource.push_back(s);
+    shots.insert(shots.end(), freshShots.begin(), freshShots.end());
+    {
         std::vector<ShotSpec> keep;
         for (const auto& s : shots)
-            if (std::find(g.only.begin(), g.only.end(), s.name) != g.only.end()) keep.push_back(s);
+            if (section("synthetic") && selected(s.name)) keep.push_back(s);
         shots = keep;
     }
 
@@ -881,7 +1191,14 @@ int main(int argc, char** argv) {
     results["machine"] = machineJson();
     results["options"] = {{"quick", g.quick}, {"threads", g.threads}, {"repeats", g.repeats}, {"tau540", g.tau},
                           {"r540", g.radius}, {"userPolicy", g.userPolicy}, {"userBudget", g.userBudget},
-                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4)}};
+                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4)}, {"user", g.user},
+                          {"sections", g.sections}, {"only", g.only}, {"shared", g.shared}};
+    if (g.fresh) {
+        Json fj{{"base", freshBase}, {"from", g.freshBase > 0 ? "--fresh" : "date"}};
+        for (const auto& sp : shots)
+            if (sp.fresh) fj["seeds"][sp.preset + (sp.middleKey ? " (middle key)" : "")] = sp.seed;
+        results["fresh"] = fj;
+    }
 
     // ---- accuracy at 960x540 --------------------------------------------------------------------
     std::vector<ShotReport> reports;
@@ -897,54 +1214,25 @@ int main(int argc, char** argv) {
             continue;
         }
         ShotFiles& s = rep.files;
-        PipelineOut ccapOut, paperOut;
+        s.group = spec.fresh ? "fresh" : "synthetic";
         // Timing repeats on the first shot only (the median), single runs elsewhere.
         const int reps = &spec == &shots.front() ? g.repeats : 1;
         rep.decode = decodeFloor(s, 3);
-        rep.methods.push_back(runCcap("ccap", s, reps, ccapOut));
+        runMethods(rep, reps, overBudget);
         if (!s.labelled) {
             reports.push_back(rep);
             continue;
         }
-        rep.methods.push_back(runCcap("ccap-paper", s, 1, paperOut));
-        if (ccapOut.solvedOk) {
-            progress("  simulated user on ccap");
-            rep.methods.push_back(simulateUser("ccap", s, ccapOut));
-        }
-        if (paperOut.solvedOk &&
-            std::find(g.userPaperShots.begin(), g.userPaperShots.end(), spec.name) != g.userPaperShots.end() &&
-            !overBudget("simulated user on ccap-paper (" + spec.name + ")")) {
-            progress("  simulated user on ccap-paper");
-            rep.methods.push_back(simulateUser("ccap-paper", s, paperOut));
-        }
-        // Baselines.
-        PlateSequence seq(s.truth.plates, s.truth.firstFrame, s.truth.lastFrame);
-        std::map<int, cv::Mat> greys;
-        for (int f = s.truth.firstFrame; f <= s.truth.lastFrame; ++f) {
-            cv::Mat gr;
-            cv::cvtColor(seq.readWorking(f), gr, cv::COLOR_BGR2GRAY);
-            greys[f] = gr;
-        }
-        GreyLoader grey = [&](int f) { return greys.at(f); };
-        for (const char* b : {"linear", "lk", "dis"}) rep.methods.push_back(runBaseline(b, s, grey));
-        try {
-            comparisonSheet(s, rep.methods, (fs::path(s.dir) / "compare.png").string());
-        } catch (const std::exception& e) {
-            progress(std::string("comparison sheet: ") + e.what());
-        }
-        rep.json = {{"name", spec.name}, {"preset", spec.preset}, {"seed", spec.seed}, {"frames", s.frames},
+        rep.json.update({{"name", spec.name}, {"group", s.group}, {"preset", spec.preset}, {"seed", spec.seed}, {"frames", s.frames},
                     {"size", {spec.width, spec.height}}, {"keys", s.truth.keys},
                     {"points", s.truth.rig.numPoints()}, {"parts", s.truth.rig.numParts()},
                     {"intermediatePoints", s.truth.rig.numPoints() * static_cast<int>(intermediateFrames(s.truth).size())},
-                    {"decodeSecondsPerFrame", rep.decode.decode}, {"readWorkingSecondsPerFrame", rep.decode.working}, {"generateSeconds", s.generateSeconds}};
-        const MotionStats ms = motionStats(s.truth);
+                    {"decodeSecondsPerFrame", rep.decode.decode}, {"readWorkingSecondsPerFrame", rep.decode.working}, {"generateSeconds", s.generateSeconds}});
+        const MotionStats ms = motionStats(s.synth);
         rep.json["motion"] = {{"meanStep", ms.meanStep}, {"p95Step", ms.p95Step}, {"maxStep", ms.maxStep}};
-        Json mj = Json::array();
-        for (const auto& m : rep.methods) mj.push_back(methodJson(m, s.frames));
-        rep.json["methods"] = mj;
-        // Speed record of the default pipeline at this size.
+        // Speed record of the default pipeline at this size (the fixed seeds, as in every report).
         for (const auto& m : rep.methods)
-            if (m.method == "ccap")
+            if (m.method == "ccap" && !spec.fresh)
                 for (const auto& st : m.stages)
                     speedRuns["960x540"].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
                                                     {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
@@ -952,6 +1240,37 @@ int main(int argc, char** argv) {
                                                     {"error", st.error}});
         reports.push_back(rep);
         progress("  done, " + num(secondsSince(tStart), 0) + " s so far");
+    }
+
+    // ---- real footage and real motion (shared/real, shared/realmotion), read in place ------------
+    for (const std::string group : {"real", "realmotion"}) {
+        if (!section(group)) continue;
+        const fs::path root = fs::path(g.shared) / group;
+        std::vector<fs::path> dirs;
+        std::error_code ec;
+        for (const auto& e : fs::directory_iterator(root, ec))
+            if (e.is_directory() && fs::exists(e.path() / "rig.json") && selected(e.path().filename().string()))
+                dirs.push_back(e.path());
+        if (ec) {
+            progress("cannot read " + root.string() + ": " + ec.message());
+            g_failed = true;
+            continue;
+        }
+        std::sort(dirs.begin(), dirs.end());
+        for (const fs::path& dir : dirs) {
+            progress(group + " shot " + dir.filename().string());
+            ShotReport rep;
+            try {
+                rep = loadSharedShot(group, dir);
+            } catch (const std::exception& e) {
+                progress(std::string("cannot load it: ") + e.what());
+                g_failed = true;
+                continue;
+            }
+            runMethods(rep, 1, overBudget);
+            reports.push_back(rep);
+            progress("  done, " + num(secondsSince(tStart), 0) + " s so far");
+        }
     }
 
     // Kernels first: cheap, and they should not be the part a tight budget drops.
@@ -966,7 +1285,7 @@ int main(int argc, char** argv) {
         std::vector<ShotSpec> big;
         // To fit the run in ~20 minutes on 2 cores: two of the shots at 1080p, and a 6-frame version
         // of the first at 2160p (docs/benchmarks.md says so).
-        for (ShotSpec s : shots) {
+        for (ShotSpec s : speedSource) {
             if (s.name != "easy" && s.name != "nonhuman") continue;
             s.width = 1920;
             s.height = 1080;
@@ -1030,7 +1349,7 @@ int main(int argc, char** argv) {
     std::ostringstream md;
     const double loadEnd = loadAverage();
     md << "# Benchmarks\n\n"
-       << "Generated by `bench/run" << (g.quick ? " --quick" : "") << "` (ccap-bench); do not edit by hand. "
+       << "Generated by `bench/run" << (g.quick ? " --quick" : "") << commandLine << "` (ccap-bench); do not edit by hand. "
        << "Commit `" << results["commit"].get<std::string>() << "`, " << results["date"].get<std::string>() << ", "
        << results["machine"]["cpu"].get<std::string>() << " (" << std::thread::hardware_concurrency() << " cores, "
        << results["machine"]["memory"].get<std::string>() << "), load average " << num(loadStart, 1) << " at start, "
@@ -1039,63 +1358,32 @@ int main(int argc, char** argv) {
        << "How each number is measured: [below](#what-is-measured).\n\n";
 
     // Accuracy, one row per shot and method.
-    md << "## Accuracy on intermediate frames (960x540)\n\n"
-       << "Control-point error against the true positions, and contour error of the snapped curves "
-          "(ccap-snap run on every method's points) against the true drawn curves. "
-          "`user` columns: the simulated user's effort (paper Table 1 ratio) and re-solves.\n\n"
-       << "| shot | points (interm.) | method | pt mean | pt median | pt p95 | pt max | contour mean | within 1 px | polygon mean | user ratio | re-solves |\n"
-       << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-    std::map<std::string, std::vector<double>> pooledPts;
-    std::map<std::string, std::array<double, 3>> pooledContour;  // weighted sum, within length, length
-    std::vector<std::string> methodOrder;
-    for (const ShotReport& r : reports) {
-        const int ip = r.files.truth.rig.numPoints() * static_cast<int>(intermediateFrames(r.files.truth).size());
-        for (const MethodResult& m : r.methods) {
-            if (std::find(methodOrder.begin(), methodOrder.end(), m.method) == methodOrder.end())
-                methodOrder.push_back(m.method);
-            md << "| " << r.files.spec.name << " | " << r.files.truth.rig.numPoints() << " (" << ip << ") | " << m.method
-               << " | ";
-            if (!m.ok && m.positions.empty()) {
-                md << statusCell(m) << " | | | | | | | | |\n";
-                continue;
-            }
-            md << num(m.points.mean) << " | " << num(m.points.median) << " | " << num(m.points.p95) << " | " << num(m.points.max)
-               << " | ";
-            if (m.snapped.empty())
-                md << statusCell(m) << " | | ";
-            else
-                md << num(m.contour.mean) << " | " << num(100 * m.contour.within, 1) << " % | ";
-            md << num(m.chord.mean) << " | ";
-            if (!m.user.is_null() && m.user.contains("ratio"))
-                md << num(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
-                   << " | " << m.user["resolves"].get<int>() << " |\n";
-            else
-                md << " | |\n";
-            auto pe = pointErrors(r.files.truth, m.positions);
-            auto& pool = pooledPts[m.method];
-            pool.insert(pool.end(), pe.begin(), pe.end());
-            if (!m.snapped.empty()) {
-                auto& pc = pooledContour[m.method];
-                pc[0] += m.contour.mean * m.contour.length;
-                pc[1] += m.contour.within * m.contour.length;
-                pc[2] += m.contour.length;
-            }
+    const auto inGroup = [&](const std::string& gname) {
+        return std::any_of(reports.begin(), reports.end(), [&](const ShotReport& r) { return r.files.group == gname; });
+    };
+    if (inGroup("synthetic") || inGroup("fresh")) {
+        md << "## Accuracy on intermediate frames (960x540)\n\n"
+           << "Control-point error against the true positions, and contour error of the snapped curves "
+              "(ccap-snap run on every method's points) against the true drawn curves. "
+              "`user` columns: the simulated user's effort (paper Table 1 ratio) and re-solves.";
+        if (results.contains("fresh")) {
+            md << " Rows `-fresh`: the same kinds on a fresh draw of seeds (base " << freshBase << ", "
+               << (g.freshBase > 0 ? "given with `--fresh`" : "from the date") << "):";
+            for (const auto& sp : shots)
+                if (sp.fresh) md << " " << sp.name << " " << sp.seed << ";";
+            md << " never used for a decision ([protocol](#protocol)).";
         }
+        md << "\n\n";
+        TableColumns cols;
+        cols.polygon = true;
+        results["summary"] = accuracyTable(md, reports, "synthetic", cols);
+        if (inGroup("fresh")) results["summaryFresh"] = accuracyTable(md, reports, "fresh", cols, false);
     }
-    Json summary = Json::array();
-    for (const auto& name : methodOrder) {
-        const ErrorStats st = errorStats(pooledPts[name]);
-        const auto& pc = pooledContour[name];
-        md << "| **all** | " << st.count << " | **" << name << "** | " << num(st.mean) << " | " << num(st.median) << " | "
-           << num(st.p95) << " | " << num(st.max) << " | " << (pc[2] > 0 ? num(pc[0] / pc[2]) : "-") << " | "
-           << (pc[2] > 0 ? num(100 * pc[1] / pc[2], 1) + " %" : "-") << " | | | |\n";
-        summary.push_back({{"method", name}, {"points", {{"count", st.count}, {"mean", st.mean}, {"median", st.median}, {"p95", st.p95}, {"max", st.max}}},
-                           {"contourMean", pc[2] > 0 ? pc[0] / pc[2] : -1.0},
-                           {"contourWithin1px", pc[2] > 0 ? pc[1] / pc[2] : -1.0}});
-    }
-    results["summary"] = summary;
-
     // User effort.
+    const bool anyUser = std::any_of(reports.begin(), reports.end(), [](const ShotReport& r) {
+        return std::any_of(r.methods.begin(), r.methods.end(), [](const MethodResult& m) { return !m.user.is_null(); });
+    });
+    if (anyUser) {
     md << "\n## User effort (paper Table 1 measure)\n\n"
        << "Simulated user, tau = " << num(g.tau, 1) << " px and r = " << num(g.radius, 1)
        << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << num(100 * g.userBudget, 0)
@@ -1124,9 +1412,44 @@ int main(int argc, char** argv) {
                                                                     : "not reached")
                << " |\n";
         }
+    }
+
+    // Real footage and real motion.
+    if (inGroup("real")) {
+        md << "\n## Real footage (hand-labelled, `shared/real`)\n\n"
+           << "Three shots of real cartoon footage (`" << g.shared << "/real`, README there), keys first and last, "
+              "no `layers`; control points labelled by hand on some intermediate plates (to about 1-1.5 px across "
+              "a line, 3-5 px along a flat outline). Every method is scored on exactly those frames and all their "
+              "points; no centres or curves are known, so no centre or contour error. The simulated user can only "
+              "pin points on the labelled frames. Evaluation material: never used for a decision "
+              "([protocol](#protocol)).\n\n";
+        TableColumns cols;
+        cols.contour = false;
+        cols.polygon = false;
+        results["real"] = {{"summary", accuracyTable(md, reports, "real", cols)}};
+    }
+    if (inGroup("realmotion")) {
+        md << "\n## Real motion (designer-made Lottie animation, `shared/realmotion`)\n\n"
+           << "Eight shots rendered from community Lottie character animations (`" << g.shared
+           << "/realmotion`, README there; two are degraded `_scan` copies), 960x540, keys first and last, no "
+              "`layers` in the rigs; exact truth on every frame. Point error on every intermediate frame; centre "
+              "error of the pretracked `CENTERS.json` centres against the true part centres (both the mean of the "
+              "part's points; within 5 px at 540 lines); contour error of the snapped curves against the true "
+              "curves on the segments that are inked and at least "
+           << num(100 * kVisibleShare, 0)
+           << " % visible on that frame. `ccap + layers`: the default pipeline with the truth's draw order on "
+              "the keys given as RIG.json `layers` (a copy of the rig in the work folder), what a person who "
+              "labels the depth order would give. Only funky_chicken, acrobatics and jojo_the_bird may be used "
+              "for tuning ([protocol](#protocol)).\n\n";
+        TableColumns cols;
+        cols.centres = true;
+        cols.polygon = false;
+        results["realmotion"] = {{"summary", accuracyTable(md, reports, "realmotion", cols)}};
+    }
 
     // Speed.
     Json speedJson = Json::object();
+    if (!speedRuns.empty())
     md << "\n## Speed and memory of the stages\n\n"
        << "Wall time per frame of each whole tool process (`-j " << g.threads
        << "`), median over every shot and repeat at that size; in brackets the ratio to decoding the plates "
@@ -1184,6 +1507,7 @@ int main(int argc, char** argv) {
     {
         std::map<std::string, std::vector<double>> b;
         for (const ShotReport& r : reports)
+            if (r.files.group == "synthetic")
             for (const auto& m : r.methods)
                 if (m.seconds > 0) b[m.method].push_back(m.seconds / r.files.frames);
         if (!b.empty()) {
@@ -1254,7 +1578,12 @@ int main(int argc, char** argv) {
     }
 
     Json sh = Json::array();
-    for (const auto& r : reports) sh.push_back(r.json);
+    for (const auto& r : reports) {
+        if (r.files.group == "real" || r.files.group == "realmotion")
+            results[r.files.group]["shots"].push_back(r.json);
+        else
+            sh.push_back(r.json);
+    }
     results["shots"] = sh;
     results["seconds"] = secondsSince(tStart);
     results["failed"] = g_failed;
@@ -1285,9 +1614,10 @@ int main(int argc, char** argv) {
         std::string stamp = results["date"].get<std::string>();
         for (char& c : stamp)
             if (c == ':') c = '-';
-        writeFileAtomic((fs::path(g.jsonDir) / ("bench-" + stamp + (g.quick ? "-quick" : "") + ".json")).string(),
+        const std::string tag = g.quick ? "-quick" : partial ? "-sections" : "";
+        writeFileAtomic((fs::path(g.jsonDir) / ("bench-" + stamp + tag + ".json")).string(),
                         results.dump(1) + "\n");
-        writeFileAtomic((fs::path(g.jsonDir) / (g.quick ? "latest-quick.json" : "latest.json")).string(),
+        writeFileAtomic((fs::path(g.jsonDir) / ("latest" + tag + ".json")).string(),
                         results.dump(1) + "\n");
     } catch (const std::exception& e) {
         std::cerr << "ccap-bench: cannot write results: " << e.what() << "\n";

@@ -1,4 +1,4 @@
-// Error statistics against the generator's ground truth (docs/benchmarks.md, "What is measured").
+// Error statistics against the truth (docs/benchmarks.md, "What is measured").
 #include "bench_core.hpp"
 
 #include <algorithm>
@@ -35,14 +35,14 @@ double median(std::vector<double> v) {
     return medianOfSorted(v);
 }
 
-std::vector<int> intermediateFrames(const cv::ccap::GroundTruth& truth) {
+std::vector<int> intermediateFrames(const BenchTruth& truth) {
     std::vector<int> out;
-    for (int f = truth.firstFrame; f <= truth.lastFrame; ++f)
-        if (!std::binary_search(truth.keys.begin(), truth.keys.end(), f)) out.push_back(f);
+    for (const auto& kv : truth.frames)
+        if (kv.first > truth.firstFrame && kv.first < truth.lastFrame && !truth.isKey(kv.first)) out.push_back(kv.first);
     return out;
 }
 
-std::vector<double> pointErrors(const cv::ccap::GroundTruth& truth, const std::map<int, Positions>& result) {
+std::vector<double> pointErrors(const BenchTruth& truth, const std::map<int, Positions>& result) {
     std::vector<double> e;
     for (int f : intermediateFrames(truth)) {
         auto it = result.find(f);
@@ -52,6 +52,27 @@ std::vector<double> pointErrors(const cv::ccap::GroundTruth& truth, const std::m
         for (size_t i = 0; i < n; ++i) e.push_back(cv::norm(it->second[i] - gt[i]));
     }
     return e;
+}
+
+CentreStats centreStats(const BenchTruth& truth, const std::map<int, std::vector<cv::Point2d>>& centres,
+                        double tolerance) {
+    std::vector<double> e;
+    for (int f : intermediateFrames(truth)) {
+        auto it = centres.find(f);
+        const auto& gt = truth.at(f).centres;
+        if (it == centres.end() || gt.empty()) continue;
+        for (size_t j = 0; j < std::min(gt.size(), it->second.size()); ++j) e.push_back(cv::norm(it->second[j] - gt[j]));
+    }
+    CentreStats s;
+    const ErrorStats st = errorStats(e);
+    s.count = st.count;
+    s.mean = st.mean;
+    s.median = st.median;
+    s.max = st.max;
+    if (!e.empty())
+        s.within = static_cast<double>(std::count_if(e.begin(), e.end(), [&](double v) { return v <= tolerance; })) /
+                   static_cast<double>(e.size());
+    return s;
 }
 
 double distanceToPolyline(cv::Point2d p, const std::vector<cv::Point2d>& polyline) {
@@ -86,7 +107,7 @@ CurveDistance curveDistance(const std::vector<cv::Point2d>& curve, const std::ve
     return r;
 }
 
-ContourStats contourStats(const cv::ccap::GroundTruth& truth,
+ContourStats contourStats(const BenchTruth& truth,
                           const std::map<int, std::vector<std::vector<cv::Point2d>>>& curves, double tolerance) {
     ContourStats s;
     double sum = 0, within = 0;
@@ -96,6 +117,7 @@ ContourStats contourStats(const cv::ccap::GroundTruth& truth,
         const auto& gt = truth.at(f).curves;
         const size_t n = std::min(gt.size(), it->second.size());
         for (size_t k = 0; k < n; ++k) {
+            if (gt[k].empty()) continue;  // not scored on this frame
             const CurveDistance d = curveDistance(it->second[k], gt[k], tolerance);
             s.length += d.length;
             sum += d.weightedSum;

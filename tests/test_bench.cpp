@@ -79,7 +79,7 @@ GroundTruth squareTruth() {
 }  // namespace
 
 TEST(BenchMetrics, PointAndContourErrorsUseIntermediateFramesOnly) {
-    const GroundTruth t = squareTruth();
+    const BenchTruth t = truthFromSynthetic(squareTruth());
     EXPECT_EQ(intermediateFrames(t), (std::vector<int>{2, 3, 4}));
     std::map<int, Positions> result;
     for (int f = 1; f <= 5; ++f) {
