@@ -1,6 +1,6 @@
 # Benchmarks: bench/run drives ccap-bench (the whole-pipeline accuracy / effort / speed report,
 # docs/benchmarks.md); ccap-bench-kernels holds Google Benchmark microbenchmarks of the hot kernels.
-add_library(ccap_bench_core STATIC metrics.cpp baselines.cpp process.cpp truth.cpp)
+add_library(ccap_bench_core STATIC metrics.cpp baselines.cpp process.cpp truth.cpp report.cpp)
 target_include_directories(ccap_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ccap_bench_core PUBLIC ccap PRIVATE ccap_warnings)
 

@@ -174,6 +174,17 @@ the bilinearly sampled flow, forward and backward blended as lkBaseline. */
 std::map<int, Positions> disBaseline(const cv::ccap::Shot& shot, const GreyLoader& grey);
 
 // ------------------------------------------------------------------------------------------------
+// Report
+
+//! A markdown report cut at its "## " headings: (heading line, text); the first is the preamble ("", ...).
+std::vector<std::pair<std::string, std::string>> reportSections(const std::string& markdown);
+
+/** @brief The report of a partial run merged into the previous one: @p fresh's preamble, then for each
+heading prefix of @p order (the report's section order) @p fresh's sections with that heading when it
+has any, else @p previous's. Sections matching no prefix come last, @p previous's first. */
+std::string mergeReports(const std::string& previous, const std::string& fresh, const std::vector<std::string>& order);
+
+// ------------------------------------------------------------------------------------------------
 // Child processes
 
 struct RunResult {

@@ -62,9 +62,11 @@ struct Options {
     std::vector<std::string> userPaperShots = {"easy"};
     bool speed = true, scaling = true, runKernels = true;
     bool user = true;                  // the simulated user (--no-user skips it)
+    bool layersRow = true;             // ccap + layers where the truth has a draw order (--no-layers skips it)
     std::string shared;                // shared/ folder (real, realmotion); default <source>/../shared
     std::vector<std::string> sections; // empty: all (quick: synthetic, speed, scaling, kernels)
     bool fresh = false;                // --fresh: a fresh draw of generator seeds per kind
+    bool update = false;               // --update: a partial run replaces its sections of the committed report
     uint64_t freshBase = 0;            // 0: the date (YYYYMMDD)
     std::vector<std::string> only;
     std::vector<std::string> missing;  // tools (or ccap-bench-kernels) that did not build
@@ -838,12 +840,58 @@ struct ShotReport {
 
 const std::vector<std::string> kStages = {"ccap-label", "ccap-pretrack", "ccap-solve", "ccap-snap"};
 
+//! The report's sections in order (heading prefixes), for --update.
+const std::vector<std::string> kReportOrder = {
+    "## Accuracy on intermediate frames", "## User effort", "## Real footage", "## Real motion", "## Speed and memory",
+    "## Solve scaling",  "## Kernels",     "## Protocol",    "## What is measured"};
+
 std::string statusCell(const MethodResult& m) {
     std::string e = m.error;
     for (char& c : e)
         if (c == '|' || c == '\n') c = ' ';
     if (e.size() > 90) e = e.substr(0, 87) + "...";
     return "**broken**: " + e;
+}
+
+/** The simulated user's table for the shots of @p groups, under @p title; nothing when none of them
+ran the user. */
+void userTable(std::ostream& md, const std::vector<ShotReport>& reports, const std::vector<std::string>& groups,
+               const std::string& title) {
+    auto wanted = [&](const ShotReport& r) {
+        return std::find(groups.begin(), groups.end(), r.files.group) != groups.end() &&
+               std::any_of(r.methods.begin(), r.methods.end(), [](const MethodResult& m) { return !m.user.is_null(); });
+    };
+    if (std::none_of(reports.begin(), reports.end(), wanted)) return;
+    md << title
+       << "Simulated user, tau = " << num(g.tau, 1) << " px and r = " << num(g.radius, 1)
+       << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << num(100 * g.userBudget, 0)
+       << " % of the intermediate points and " << (g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4))
+       << " rounds. The paper reports 3.6 %, 5.8 % and 9.3 % on sequences of 560, 754 and 798 points.\n\n"
+       << "| shot | start | total points | centres adjusted | points adjusted | ratio | re-solves | pt mean before -> after | pt max before -> after | points > tau left | ratio when max <= 2 tau |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const ShotReport& r : reports) {
+        if (!wanted(r)) continue;
+        for (const MethodResult& m : r.methods) {
+            if (m.user.is_null()) continue;
+            const std::string base = m.method.substr(0, m.method.find(" + user"));
+            const MethodResult* before = nullptr;
+            for (const auto& o : r.methods)
+                if (o.method == base) before = &o;
+            md << "| " << r.files.spec.name << " | " << base << " | " << m.user.value("intermediatePoints", 0) << " | ";
+            if (!m.ok) {
+                md << statusCell(m) << " | | | | | | | | |\n";
+                continue;
+            }
+            md << m.user["centresAdjusted"].get<int>() << " | " << m.user["pointsAdjusted"].get<int>() << " | "
+               << num(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
+               << " | " << m.user["resolves"].get<int>() << " | " << (before ? num(before->points.mean) : "-") << " -> "
+               << num(m.points.mean) << " | " << (before ? num(before->points.max) : "-") << " -> " << num(m.points.max)
+               << " | " << m.user["pointsAboveTau"].get<int>() << " | "
+               << (m.user["ratioMaxWithin2Tau"].get<double>() >= 0 ? num(100 * m.user["ratioMaxWithin2Tau"].get<double>(), 1) + " %"
+                                                                    : "not reached")
+               << " |\n";
+        }
+    }
 }
 
 using BudgetCheck = std::function<bool(const std::string& what)>;
@@ -962,7 +1010,7 @@ void runMethods(ShotReport& rep, int reps, const BudgetCheck& overBudget) {
     rep.methods.push_back(runCcap("ccap", s, reps, ccapOut));
     if (!s.labelled) return;
     const std::map<int, std::vector<int>> layers = keyLayersFromTruth(s.truth);
-    if (!layers.empty() && s.shotData.keyLayers.empty()) {
+    if (g.layersRow && !layers.empty() && s.shotData.keyLayers.empty()) {
         // The rig as a person who labels the depth order on the keys would write it: a copy in the work
         // folder with `layers` and the plates made absolute.
         progress("  ccap + layers");
@@ -1085,6 +1133,10 @@ int main(int argc, char** argv) {
         ->expected(0, 1)
         ->default_str("");
     app.add_flag("!--no-user", g.user, "Skip the simulated user (its re-solves are the slowest part)");
+    app.add_flag("!--no-layers", g.layersRow, "Skip the `ccap + layers` rows (a second pretrack per realmotion shot)");
+    app.add_flag("--update", g.update,
+                 "With --sections: replace those sections of docs/benchmarks.md and bench/results/latest.json, "
+                 "keeping the others as the previous run wrote them");
     app.add_option("--missing", g.missing, "Tools that did not build (reported as missing, not run)");
     app.add_option("--budget", g.budgetMinutes,
                    "Minutes after which the optional sections (paper-mode user, 1080p/2160p speed, scaling, "
@@ -1110,6 +1162,11 @@ int main(int argc, char** argv) {
         return std::find(g.sections.begin(), g.sections.end(), name) != g.sections.end();
     };
     const bool partial = g.sections.size() < kSections.size() || !g.only.empty();
+    if (g.update && (!g.only.empty() || g.quick || !partial)) {
+        std::cerr << "ccap-bench: --update: only with --sections (and without --only or --quick, which would drop "
+                     "shots from the report)\n";
+        return 2;
+    }
     std::string commandLine;  // what the report's first line says was run, beyond bench/run
     if (app.count("--sections") > 0) {
         commandLine += " --sections ";
@@ -1118,6 +1175,8 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < g.only.size(); ++i) commandLine += (i ? " " : " --only ") + g.only[i];
     if (g.fresh) commandLine += " --fresh" + (freshArg.empty() ? std::string() : " " + freshArg);
     if (!g.user) commandLine += " --no-user";
+    if (!g.layersRow) commandLine += " --no-layers";
+    if (g.update) commandLine += " --update";
     g.speed = g.speed && section("speed");
     g.scaling = g.scaling && section("scaling");
     g.runKernels = g.runKernels && section("kernels");
@@ -1128,7 +1187,7 @@ int main(int argc, char** argv) {
     // replaces the committed one unless --markdown says so.
     if (g.markdown.empty())
         g.markdown = g.quick     ? (fs::path(g.work) / "benchmarks-quick.md").string()
-                     : partial ? (fs::path(g.work) / "benchmarks-sections.md").string()
+                     : partial && !g.update ? (fs::path(g.work) / "benchmarks-sections.md").string()
                              : (fs::path(g.sourceDir) / "docs" / "benchmarks.md").string();
     if (g.jsonDir.empty()) g.jsonDir = (fs::path(g.sourceDir) / "bench" / "results").string();
     if (g.repeats <= 0) g.repeats = g.quick ? 1 : 3;
@@ -1191,7 +1250,7 @@ int main(int argc, char** argv) {
     results["machine"] = machineJson();
     results["options"] = {{"quick", g.quick}, {"threads", g.threads}, {"repeats", g.repeats}, {"tau540", g.tau},
                           {"r540", g.radius}, {"userPolicy", g.userPolicy}, {"userBudget", g.userBudget},
-                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4)}, {"user", g.user},
+                          {"userRounds", g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4)}, {"user", g.user}, {"layersRow", g.layersRow},
                           {"sections", g.sections}, {"only", g.only}, {"shared", g.shared}};
     if (g.fresh) {
         Json fj{{"base", freshBase}, {"from", g.freshBase > 0 ? "--fresh" : "date"}};
@@ -1354,7 +1413,8 @@ int main(int argc, char** argv) {
        << results["machine"]["cpu"].get<std::string>() << " (" << std::thread::hardware_concurrency() << " cores, "
        << results["machine"]["memory"].get<std::string>() << "), load average " << num(loadStart, 1) << " at start, "
        << num(loadEnd, 1) << " at end; stages run with `-j " << g.threads << "`, " << g.repeats
-       << " run(s) per timed stage (median). Raw numbers: `bench/results/latest.json`. "
+       << " run(s) per timed stage (median). Raw numbers: `bench/results/latest"
+       << (g.quick ? "-quick" : partial && !g.update ? "-sections" : "") << ".json`. "
        << "How each number is measured: [below](#what-is-measured).\n\n";
 
     // Accuracy, one row per shot and method.
@@ -1380,39 +1440,7 @@ int main(int argc, char** argv) {
         if (inGroup("fresh")) results["summaryFresh"] = accuracyTable(md, reports, "fresh", cols, false);
     }
     // User effort.
-    const bool anyUser = std::any_of(reports.begin(), reports.end(), [](const ShotReport& r) {
-        return std::any_of(r.methods.begin(), r.methods.end(), [](const MethodResult& m) { return !m.user.is_null(); });
-    });
-    if (anyUser) {
-    md << "\n## User effort (paper Table 1 measure)\n\n"
-       << "Simulated user, tau = " << num(g.tau, 1) << " px and r = " << num(g.radius, 1)
-       << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << num(100 * g.userBudget, 0)
-       << " % of the intermediate points and " << (g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4))
-       << " rounds. The paper reports 3.6 %, 5.8 % and 9.3 % on sequences of 560, 754 and 798 points.\n\n"
-       << "| shot | start | total points | centres adjusted | points adjusted | ratio | re-solves | pt mean before -> after | pt max before -> after | points > tau left | ratio when max <= 2 tau |\n"
-       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
-    for (const ShotReport& r : reports)
-        for (const MethodResult& m : r.methods) {
-            if (m.user.is_null()) continue;
-            const std::string base = m.method.substr(0, m.method.find(" + user"));
-            const MethodResult* before = nullptr;
-            for (const auto& o : r.methods)
-                if (o.method == base) before = &o;
-            md << "| " << r.files.spec.name << " | " << base << " | " << m.user.value("intermediatePoints", 0) << " | ";
-            if (!m.ok) {
-                md << statusCell(m) << " | | | | | | | | |\n";
-                continue;
-            }
-            md << m.user["centresAdjusted"].get<int>() << " | " << m.user["pointsAdjusted"].get<int>() << " | "
-               << num(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
-               << " | " << m.user["resolves"].get<int>() << " | " << (before ? num(before->points.mean) : "-") << " -> "
-               << num(m.points.mean) << " | " << (before ? num(before->points.max) : "-") << " -> " << num(m.points.max)
-               << " | " << m.user["pointsAboveTau"].get<int>() << " | "
-               << (m.user["ratioMaxWithin2Tau"].get<double>() >= 0 ? num(100 * m.user["ratioMaxWithin2Tau"].get<double>(), 1) + " %"
-                                                                    : "not reached")
-               << " |\n";
-        }
-    }
+    userTable(md, reports, {"synthetic", "fresh"}, "\n## User effort (paper Table 1 measure)\n\n");
 
     // Real footage and real motion.
     if (inGroup("real")) {
@@ -1427,6 +1455,7 @@ int main(int argc, char** argv) {
         cols.contour = false;
         cols.polygon = false;
         results["real"] = {{"summary", accuracyTable(md, reports, "real", cols)}};
+        userTable(md, reports, {"real"}, "\n### User effort, real footage\n\n");
     }
     if (inGroup("realmotion")) {
         md << "\n## Real motion (designer-made Lottie animation, `shared/realmotion`)\n\n"
@@ -1445,6 +1474,7 @@ int main(int argc, char** argv) {
         cols.centres = true;
         cols.polygon = false;
         results["realmotion"] = {{"summary", accuracyTable(md, reports, "realmotion", cols)}};
+        userTable(md, reports, {"realmotion"}, "\n### User effort, real motion\n\n");
     }
 
     // Speed.
@@ -1596,7 +1626,8 @@ int main(int argc, char** argv) {
         ss << in.rdbuf();
         notes = ss.str();
     }
-    md << "\nWhole run: " << num(secondsSince(tStart), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
+    md << (partial ? "\nThis run (" + commandLine.substr(commandLine.empty() ? 0 : 1) + "): " : std::string("\nWhole run: "))
+       << num(secondsSince(tStart), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
        << ".";
     if (!skipped.empty()) {
         md << " Skipped after the " << num(g.budgetMinutes, 0) << "-minute budget (`--budget`):";
@@ -1606,10 +1637,47 @@ int main(int argc, char** argv) {
     results["skipped"] = skipped;
     md << "\n\n" << notes;
 
-    std::cout << md.str();
+    std::string report = md.str();
+    Json mergedResults;
+    if (g.update) {
+        // The previous report and results keep every section this run did not make.
+        std::string previous;
+        {
+            std::ifstream in(g.markdown);
+            std::stringstream ss;
+            ss << in.rdbuf();
+            previous = ss.str();
+        }
+        // Say where the kept sections come from: the previous report's own first line.
+        std::string kept = "a previous run";
+        const size_t c = previous.find("Commit `");
+        if (c != std::string::npos) kept = previous.substr(c, previous.find(',', previous.find(',', c) + 1) - c);
+        std::string sections;
+        for (size_t i = 0; i < g.sections.size(); ++i) sections += (i ? ", " : "") + g.sections[i];
+        const size_t end = report.find("\n## ");
+        report.insert(end == std::string::npos ? report.size() : end,
+                      "This run made the sections " + sections + "; the others are kept as " + kept + " wrote them.\n");
+        report = mergeReports(previous, report, kReportOrder);
+        std::ifstream in(fs::path(g.jsonDir) / "latest.json");
+        mergedResults = Json::parse(in, nullptr, false);
+        if (mergedResults.is_discarded() || !mergedResults.is_object()) mergedResults = Json::object();
+        const std::map<std::string, std::vector<std::string>> keysOf = {
+            {"synthetic", {"shots", "summary", "summaryFresh", "fresh"}}, {"real", {"real"}}, {"realmotion", {"realmotion"}},
+            {"speed", {"speed"}}, {"scaling", {"scaling"}}, {"kernels", {"kernels"}}};
+        for (const std::string& sec : g.sections)
+            for (const std::string& key : keysOf.at(sec)) {
+                mergedResults.erase(key);
+                if (results.contains(key)) mergedResults[key] = results[key];
+            }
+        Json run{{"sections", g.sections}};
+        for (const char* key : {"commit", "date", "machine", "options", "seconds", "failed", "skipped"})
+            run[key] = results[key];
+        mergedResults["updated"].push_back(run);
+    }
+    std::cout << report;
     try {
         fs::create_directories(fs::path(g.markdown).parent_path());
-        writeFileAtomic(g.markdown, md.str());
+        writeFileAtomic(g.markdown, report);
         fs::create_directories(g.jsonDir);
         std::string stamp = results["date"].get<std::string>();
         for (char& c : stamp)
@@ -1617,8 +1685,8 @@ int main(int argc, char** argv) {
         const std::string tag = g.quick ? "-quick" : partial ? "-sections" : "";
         writeFileAtomic((fs::path(g.jsonDir) / ("bench-" + stamp + tag + ".json")).string(),
                         results.dump(1) + "\n");
-        writeFileAtomic((fs::path(g.jsonDir) / ("latest" + tag + ".json")).string(),
-                        results.dump(1) + "\n");
+        writeFileAtomic((fs::path(g.jsonDir) / ("latest" + (g.update ? std::string() : tag) + ".json")).string(),
+                        (g.update ? mergedResults : results).dump(1) + "\n");
     } catch (const std::exception& e) {
         std::cerr << "ccap-bench: cannot write results: " << e.what() << "\n";
         return 1;
