@@ -1445,7 +1445,7 @@ int main(int argc, char** argv) {
     // Real footage and real motion.
     if (inGroup("real")) {
         md << "\n## Real footage (hand-labelled, `shared/real`)\n\n"
-           << "Three shots of real cartoon footage (`" << g.shared << "/real`, README there), keys first and last, "
+           << "Three shots of real cartoon footage (`../shared/real`, README there), keys first and last, "
               "no `layers`; control points labelled by hand on some intermediate plates (to about 1-1.5 px across "
               "a line, 3-5 px along a flat outline). Every method is scored on exactly those frames and all their "
               "points; no centres or curves are known, so no centre or contour error. The simulated user can only "
@@ -1459,8 +1459,8 @@ int main(int argc, char** argv) {
     }
     if (inGroup("realmotion")) {
         md << "\n## Real motion (designer-made Lottie animation, `shared/realmotion`)\n\n"
-           << "Eight shots rendered from community Lottie character animations (`" << g.shared
-           << "/realmotion`, README there; two are degraded `_scan` copies), 960x540, keys first and last, no "
+           << "Eight shots rendered from community Lottie character animations (`../shared/realmotion`, README "
+              "there; two are degraded `_scan` copies), 960x540, keys first and last, no "
               "`layers` in the rigs; exact truth on every frame. Point error on every intermediate frame; centre "
               "error of the pretracked `CENTERS.json` centres against the true part centres (both the mean of the "
               "part's points; within 5 px at 540 lines); contour error of the snapped curves against the true "
@@ -1656,7 +1656,8 @@ int main(int argc, char** argv) {
         for (size_t i = 0; i < g.sections.size(); ++i) sections += (i ? ", " : "") + g.sections[i];
         const size_t end = report.find("\n## ");
         report.insert(end == std::string::npos ? report.size() : end,
-                      "This run made the sections " + sections + "; the others are kept as " + kept + " wrote them.\n");
+                      "This run made the sections " + sections + "; the others are kept from the previous report (" +
+                          kept + ").\n");
         report = mergeReports(previous, report, kReportOrder);
         std::ifstream in(fs::path(g.jsonDir) / "latest.json");
         mergedResults = Json::parse(in, nullptr, false);
