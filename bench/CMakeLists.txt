@@ -24,7 +24,8 @@ else()
   message(STATUS "Google Benchmark not found: ccap-bench-kernels is not built")
 endif()
 
-# tests/test_bench.cpp checks the metrics; it links the bench core when the test suite is built.
+# tests/test_bench.cpp checks the metrics and the truth readers; it links the bench core when the test suite is built.
 if(TARGET test_bench)
   target_link_libraries(test_bench PRIVATE ccap_bench_core)
+  add_dependencies(test_bench ccap-label)  # it labels a shared shot into a scratch folder
 endif()

@@ -457,3 +457,20 @@ TEST(BenchReport, APartialRunReplacesOnlyItsSections) {
     // A section of no known heading is kept, after the known ones.
     EXPECT_EQ(mergeReports("# B\n## Extra\nx\n", "# B\n## Notes\nn\n", order), "# B\n## Notes\nn\n## Extra\nx\n");
 }
+
+// The bench labels the shared shots in place: the rig in a read-only folder, SHOT.json in the work
+// folder, its plate path relative to it and pointing back at the shared plates.
+TEST(BenchTruth, SharedRigLabelsIntoAnotherFolder) {
+    namespace fs = std::filesystem;
+    const fs::path rig = fs::path(CCAP_SHARED_DIR) / "realmotion" / "rufo" / "rig.json";
+    if (!fs::exists(rig)) GTEST_SKIP() << "no " << rig;
+    ccap_test::ScratchDir dir("bench_shared_label");
+    const std::string shotPath = dir / "work/rufo/shot.json";
+    fs::create_directories(fs::path(shotPath).parent_path());
+    const ccap_test::ToolRun run = ccap_test::runTool("ccap-label", {rig.string(), "-o", shotPath, "-q"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    const Shot shot = cv::ccap::readShotFile(shotPath);
+    EXPECT_EQ(fs::weakly_canonical(fs::path(shot.plates).parent_path()), fs::weakly_canonical(rig.parent_path()));
+    EXPECT_EQ(fs::weakly_canonical(shot.rigPath), fs::weakly_canonical(rig));
+    EXPECT_EQ(ccap_test::listDir(dir / "work/rufo"), (std::vector<std::string>{"shot.json"}));
+}
