@@ -1001,7 +1001,7 @@ Json accuracyTable(std::ostream& md, const std::vector<ShotReport>& reports, con
 }
 
 /** Every method of the table on one labelled shot: ccap (timed @p reps times), ccap + layers (when the
-truth has the keys' draw order and the rig no layers), ccap-paper, the simulated user, linear, LK and
+truth has the keys' draw order and the rig no layers) or ccap, no layers (when the rig has them), ccap-paper, the simulated user, linear, LK and
 DIS, each scored against the shot's truth on the same frames and points. */
 void runMethods(ShotReport& rep, int reps, const BudgetCheck& overBudget) {
     ShotFiles& s = rep.files;
@@ -1009,23 +1009,26 @@ void runMethods(ShotReport& rep, int reps, const BudgetCheck& overBudget) {
     PipelineOut ccapOut, paperOut;
     rep.methods.push_back(runCcap("ccap", s, reps, ccapOut));
     if (!s.labelled) return;
+    // The same pipeline with the other answer to "did the person label the layers": with them (from the
+    // truth's draw order on the keys) when the rig has none, without them when it has.
     const std::map<int, std::vector<int>> layers = keyLayersFromTruth(s.truth);
-    if (g.layersRow && !layers.empty() && s.shotData.keyLayers.empty()) {
-        // The rig as a person who labels the depth order on the keys would write it: a copy in the work
-        // folder with `layers` and the plates made absolute.
-        progress("  ccap + layers");
-        ShotFiles layered = s;
-        const std::string dir = (fs::path(s.dir) / methodFolder("ccap + layers")).string();
+    const bool addLayers = s.shotData.keyLayers.empty() && !layers.empty();
+    if (g.layersRow && (addLayers || !s.shotData.keyLayers.empty())) {
+        const std::string method = addLayers ? "ccap + layers" : "ccap, no layers";
+        progress("  " + method);
+        // A copy of the rig in the work folder, plates made absolute.
+        ShotFiles other = s;
+        const std::string dir = (fs::path(s.dir) / methodFolder(method)).string();
         fs::create_directories(dir);
         RigLabels lab = readRigFile(s.rig);
         lab.plates = resolveRelativeTo(s.rig, lab.plates);
-        lab.layers = layers;
-        layered.rig = (fs::path(dir) / "rig.json").string();
-        layered.shot = (fs::path(dir) / "shot.json").string();
-        layered.labelled = false;
-        writeJsonAtomic(layered.rig, rigToJson(lab));
-        PipelineOut layersOut;
-        rep.methods.push_back(runCcap("ccap", layered, 1, layersOut, true, "ccap + layers"));
+        lab.layers = addLayers ? layers : std::map<int, std::vector<int>>{};
+        other.rig = (fs::path(dir) / "rig.json").string();
+        other.shot = (fs::path(dir) / "shot.json").string();
+        other.labelled = false;
+        writeJsonAtomic(other.rig, rigToJson(lab));
+        PipelineOut otherOut;
+        rep.methods.push_back(runCcap("ccap", other, 1, otherOut, true, method));
     }
     progress("  ccap-paper");
     rep.methods.push_back(runCcap("ccap-paper", s, 1, paperOut));
@@ -1133,7 +1136,8 @@ int main(int argc, char** argv) {
         ->expected(0, 1)
         ->default_str("");
     app.add_flag("!--no-user", g.user, "Skip the simulated user (its re-solves are the slowest part)");
-    app.add_flag("!--no-layers", g.layersRow, "Skip the `ccap + layers` rows (a second pretrack per realmotion shot)");
+    app.add_flag("!--no-layers", g.layersRow,
+                 "Skip the `ccap + layers` (realmotion) and `ccap, no layers` (synthetic) rows: a second pipeline run per shot");
     app.add_flag("--update", g.update,
                  "With --sections: replace those sections of docs/benchmarks.md and bench/results/latest.json, "
                  "keeping the others as the previous run wrote them");
