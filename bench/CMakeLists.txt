@@ -1,6 +1,6 @@
 # Benchmarks: bench/run drives ccap-bench (the whole-pipeline accuracy / effort / speed report,
 # docs/benchmarks.md); ccap-bench-kernels holds Google Benchmark microbenchmarks of the hot kernels.
-add_library(ccap_bench_core STATIC metrics.cpp baselines.cpp process.cpp)
+add_library(ccap_bench_core STATIC metrics.cpp baselines.cpp process.cpp truth.cpp report.cpp)
 target_include_directories(ccap_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ccap_bench_core PUBLIC ccap PRIVATE ccap_warnings)
 
@@ -24,7 +24,8 @@ else()
   message(STATUS "Google Benchmark not found: ccap-bench-kernels is not built")
 endif()
 
-# tests/test_bench.cpp checks the metrics; it links the bench core when the test suite is built.
+# tests/test_bench.cpp checks the metrics and the truth readers; it links the bench core when the test suite is built.
 if(TARGET test_bench)
   target_link_libraries(test_bench PRIVATE ccap_bench_core)
+  add_dependencies(test_bench ccap-label)  # it labels a shared shot into a scratch folder
 endif()
