@@ -120,8 +120,8 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
         {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 99, "xy": [10, 10]}]})", "99"},
         {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1200, "point": 0, "xy": [10, 10]}]})", "1200"},
         // 4 plate sizes off a 320x180 plate: x beyond 5 * 320 or below -4 * 320.
-        {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 0, "xy": [1e9, 10]}]})",
-         "/pins/0/xy: [1e+09, 10] is more than 4 plate sizes off the 320x180 plate"},
+        {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 0, "xy": [1e5, 10]}]})",
+         "/pins/0/xy: [100000, 10] is more than 4 plate sizes off the 320x180 plate"},
         {R"({"ccap": "pins", "version": 1, "pins": [{"frame": 1002, "point": 0, "xy": [10, -721]}]})", "/pins/0/xy"},
     };
     for (const Case& c : cases) {
@@ -149,11 +149,11 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
     {
         Centers c = readCentersFile(d.centers);
         const int frame = c.frames.begin()->first;
-        c.frames.begin()->second[1].xy = {1e9, 20};
+        c.frames.begin()->second[1].xy = {1e5, 20};
         writeCentersFile(dir / "FAR.json", c);
         ToolRun far = runTool("ccap-solve", {d.shot, "--centers", dir / "FAR.json", "--fields", d.fields, "-o", out, "-q"});
         EXPECT_EQ(far.status, 2) << far.err;
-        EXPECT_NE(far.err.find("FAR.json: /frames/" + std::to_string(frame) + "/1/xy: [1e+09, 20] is more than 4 plate sizes"),
+        EXPECT_NE(far.err.find("FAR.json: /frames/" + std::to_string(frame) + "/1/xy: [100000, 20] is more than 4 plate sizes"),
                   std::string::npos)
             << far.err;
         EXPECT_FALSE(fileExists(out));
