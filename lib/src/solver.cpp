@@ -69,8 +69,6 @@ Json SolveOptions::toJson() const {
         if (flowWeight > 0) {
             j["flowLossScale"] = flowLossScale;
             j["flowLoopTolerance"] = flowLoopTolerance;
-        }
-        if (flowWeight > 0) {
             j["flowCheckCentres"] = flowCheckCentres;
             if (flowCheckCentres) j["flowCheckTolerance"] = flowCheckTolerance;
         }
@@ -618,6 +616,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         base.shape.weight = o.shapeWeight;
         base.shape.loss = o.shapeLossScale * scale;
         std::map<int, FlowSampler> flowForward, flowBackward;
+        std::vector<double> flowTrust;
+        std::map<int, std::vector<double>> regionTrust;
         if (useFlow) {
             for (int f = sub.firstKey; f < sub.lastKey; ++f) {
                 flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
@@ -627,19 +627,14 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
             base.flowBackward = &flowBackward;
             base.flowWeight = o.flowWeight;
             base.flowLoss = o.flowLossScale * scale;
-        }
-        std::map<int, std::vector<double>> regionTrust;
-        std::vector<double> flowTrust;
-        std::map<int, Positions> track[2];
-        if (useFlow) {
-            track[0] = flowTrack(shot, sub, flowForward, 0);
-            track[1] = flowTrack(shot, sub, flowBackward, 1);
+            const std::map<int, Positions> track[2] = {flowTrack(shot, sub, flowForward, 0),
+                                                       flowTrack(shot, sub, flowBackward, 1)};
             flowTrust = flowLoopTrust(shot, sub, track, o.flowLoopTolerance * scale);
             base.flowTrust = &flowTrust;
-        }
-        if (useFlow && in.centers && o.flowCheckCentres) {
-            regionTrust = flowCheckedTrust(shot, sub, *in.centers, track, flowTrust, o.flowCheckTolerance * scale, 2.0);
-            base.regionTrust = &regionTrust;
+            if (in.centers && o.flowCheckCentres) {
+                regionTrust = flowCheckedTrust(shot, sub, *in.centers, track, flowTrust, o.flowCheckTolerance * scale, 2.0);
+                base.regionTrust = &regionTrust;
+            }
         }
         std::vector<std::vector<double>> keyLine[2];
         if (o.edgeFromKeys)
