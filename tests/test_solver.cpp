@@ -457,3 +457,51 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
         writeSolvedFile(out, copy);
     }
 }
+
+TEST(SolverStarts, TheFlowStartHoldsAPartWhoseCentresWereFoundOnALookAlike) {
+    FixtureParams p = smallShot();
+    p.speed = 1.0;
+    p.clutter = false;
+    FixtureShot s = makeFixtureShot(p);
+    const int part = 3;  // the forearm: a look-alike drawn 25 px off, where its pretracked centres sit
+    const cv::Point2d offset(15, -20);
+    for (auto& [f, img] : s.plates) {
+        std::vector<cv::Point> poly;
+        for (int q : s.shot.rig.parts()[part].points) poly.push_back(s.truth.at(f)[static_cast<size_t>(q)]);
+        cv::Mat mask = cv::Mat::zeros(img.size(), CV_8U);
+        cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 255);
+        cv::dilate(mask, mask, cv::Mat(), cv::Point(-1, -1), 3);
+        const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, offset.x, 0, 1, offset.y);
+        cv::Mat movedImg, movedMask;
+        cv::warpAffine(img, movedImg, shift, img.size());
+        cv::warpAffine(mask, movedMask, shift, img.size());
+        movedImg.copyTo(img, movedMask);
+        s.fields[f] = synthField(img);
+    }
+    for (auto& [f, cs] : s.centers.frames) {
+        if (s.shot.isKey(f)) continue;
+        cs[part].xy += offset;
+        cs[part].pretracked = cs[part].xy;
+        cs[part].confidence = 1.0;
+    }
+    auto partError = [&](const SolveOptions& o) {
+        const std::map<int, Positions> got = solvedPositions(solveShot(synthInputs(s), o));
+        double e = 0;
+        int n = 0;
+        for (const auto& [f, xy] : got) {
+            if (s.shot.isKey(f)) continue;
+            for (int q : s.shot.rig.parts()[part].points) {
+                e += cv::norm(xy[static_cast<size_t>(q)] - s.truth.at(f)[static_cast<size_t>(q)]);
+                ++n;
+            }
+        }
+        return e / n;
+    };
+    SolveOptions before;
+    before.flowStart = false;
+    before.pickWithoutCentres = false;
+    const double old = partError(before), now = partError(SolveOptions());
+    std::printf("forearm with look-alike centres: two starts, whole energy %.2f px; three starts, picked without centres %.2f px\n", old, now);
+    EXPECT_LT(now, 2.5);
+    EXPECT_LT(now, 0.5 * old);
+}

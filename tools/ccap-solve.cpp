@@ -135,6 +135,11 @@ int main(int argc, char** argv) {
         ->delimiter(',')
         ->expected(2)
         ->check(ccap_tool::nonNegativeNumber());
+    bool noFlowStart = false;
+    app.add_flag("--no-flow-start", noFlowStart, "Improved mode: no third start from the flow tracks blended in time");
+    bool pickWithCentres = false;
+    app.add_flag("--pick-with-centres", pickWithCentres, "Improved mode: compare the starts by their whole final energy "
+                                                         "(default: without the centres' region term)");
     app.add_option("--max-iterations", maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
         ->check(ccap_tool::positiveNumber());
     app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
@@ -156,6 +161,8 @@ int main(int argc, char** argv) {
             opt.flowCheckCentres = flowCheck > 0;
             if (flowCheck > 0) opt.flowCheckTolerance = flowCheck;
         }
+        if (noFlowStart) opt.flowStart = false;
+        if (pickWithCentres) opt.pickWithoutCentres = false;
         if (!keyLine.empty() && opt.mode == EnergyMode::Improved) {
             opt.edgeFromKeys = keyLine[1] > 0;
             if (opt.edgeFromKeys) {

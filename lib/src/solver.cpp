@@ -71,7 +71,9 @@ Json SolveOptions::toJson() const {
             j["flowLoopTolerance"] = flowLoopTolerance;
             j["flowCheckCentres"] = flowCheckCentres;
             if (flowCheckCentres) j["flowCheckTolerance"] = flowCheckTolerance;
+            j["flowStart"] = flowStart;
         }
+        j["pickWithoutCentres"] = pickWithoutCentres;
         j["edgeFromKeys"] = edgeFromKeys;
         if (edgeFromKeys) {
             j["keyLineNear"] = keyLineNear;
@@ -98,6 +100,8 @@ SolveOptions paperOptions() {
     o.shapeWeight = 0;
     o.edgeFromKeys = false;
     o.flowWeight = 0;
+    o.flowStart = false;
+    o.pickWithoutCentres = false;
     return o;
 }
 
@@ -618,6 +622,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         std::map<int, FlowSampler> flowForward, flowBackward;
         std::vector<double> flowTrust;
         std::map<int, std::vector<double>> regionTrust;
+        std::map<int, Positions> track[2];
         if (useFlow) {
             for (int f = sub.firstKey; f < sub.lastKey; ++f) {
                 flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
@@ -627,8 +632,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
             base.flowBackward = &flowBackward;
             base.flowWeight = o.flowWeight;
             base.flowLoss = o.flowLossScale * scale;
-            const std::map<int, Positions> track[2] = {flowTrack(shot, sub, flowForward, 0),
-                                                       flowTrack(shot, sub, flowBackward, 1)};
+            track[0] = flowTrack(shot, sub, flowForward, 0);
+            track[1] = flowTrack(shot, sub, flowBackward, 1);
             flowTrust = flowLoopTrust(shot, sub, track, o.flowLoopTolerance * scale);
             base.flowTrust = &flowTrust;
             if (in.centers && o.flowCheckCentres) {
@@ -764,33 +769,65 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         std::vector<double> sigmas = fromInit ? std::vector<double>{o.blurSigmas.empty() ? 0.0 : o.blurSigmas.back()}
                                               : o.blurSigmas;
         if (sigmas.empty()) sigmas.push_back(0.0);
+        // The space-time solve from one start; returns the cost the starts are compared by.
         auto spaceTime = [&](Blocks& b, std::vector<StageReport>& stages) {
+            double pickCost = 0;
             for (double sigma : sigmas) {
                 TermConfig cfg = base;
                 cfg.fields = &data.fields(sigma * scale, o.interpolation);
                 cfg.appearance = refsFor(sigma * scale, true, true);
                 BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg);
                 stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
+                pickCost = stages.back().finalCost;
+                // The starts differ where the centres and the images disagree, so the centres cannot be
+                // the judge: their (robustified) share of the final cost is left out of the comparison.
+                if (o.pickWithoutCentres && !bp.ids[kRegion].empty()) {
+                    ceres::Problem::EvaluateOptions eo;
+                    eo.residual_blocks = bp.ids[kRegion];
+                    double centresCost = 0;
+                    bp.problem->Evaluate(eo, &centresCost, nullptr, nullptr, nullptr);
+                    pickCost -= centresCost;
+                }
             }
-            return stages.back().finalCost;
+            return pickCost;
         };
-        std::vector<StageReport> seqStages;
-        const double seqCost = spaceTime(blocks, seqStages);
+        struct Start {
+            std::string name;
+            Blocks blocks;
+            std::vector<StageReport> stages;
+            double cost = 0;
+        };
+        std::vector<Start> starts;
+        starts.push_back({"sequential", blocks, {}, 0});
         if (multiStart) {
-            // Two starts, one energy: the space-time solve from the centre-driven start too, and the lower
-            // final cost wins (the sequential start can lose a fast part that the centres place well).
-            std::vector<StageReport> cStages;
-            const double cCost = spaceTime(centreStartBlocks, cStages);
-            const bool useCentres = cCost < seqCost;
+            // The centre-driven start too (the sequential start can lose a fast part that the centres
+            // place well), and the flow tracks blended in time (they hold a part the centres lost).
+            starts.push_back({"centres", centreStartBlocks, {}, 0});
+            if (useFlow && o.flowStart) {
+                Start flowStartPoint{"flow", blocks, {}, 0};
+                for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+                    const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
+                    for (int p = 0; p < np; ++p)
+                        if (!pinned.count({f, p}))
+                            flowStartPoint.blocks.set(f, p, track[0].at(f)[static_cast<size_t>(p)] * (1 - s) +
+                                                                track[1].at(f)[static_cast<size_t>(p)] * s);
+                }
+                starts.push_back(std::move(flowStartPoint));
+            }
+        }
+        size_t best = 0;
+        for (size_t i = 0; i < starts.size(); ++i) {
+            starts[i].cost = spaceTime(starts[i].blocks, starts[i].stages);
+            if (starts[i].cost < starts[best].cost) best = i;  // ties keep the earlier start
+        }
+        if (multiStart) {
             StageReport pick;
-            pick.name = useCentres ? "start: centres" : "start: sequential";
+            pick.name = "start: " + starts[best].name;
             pick.termination = "CONVERGENCE";
             rep.stages.push_back(pick);
-            if (useCentres) blocks = centreStartBlocks;
-            for (const auto& st : useCentres ? cStages : seqStages) rep.stages.push_back(st);
-        } else {
-            for (const auto& st : seqStages) rep.stages.push_back(st);
         }
+        blocks = starts[best].blocks;
+        for (const auto& st : starts[best].stages) rep.stages.push_back(st);
     }
     for (const StageReport& s : rep.stages) rep.iterations += s.iterations;
     rep.termination = rep.stages.empty() ? "NO_INTERMEDIATE_FRAMES" : rep.stages.back().termination;

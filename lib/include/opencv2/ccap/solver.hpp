@@ -112,6 +112,8 @@ struct SolveOptions {
     double flowLoopTolerance = 5.0;  //!< a point's flow weight is exp(-(miss / this)^2), miss: how far the flow carries it off the other key (px)
     bool flowCheckCentres = true;    //!< with the flow term: discount a centre far from where both flow tracks put its part
     double flowCheckTolerance = 8.0; //!< ... at least this far (px; more where the two tracks disagree)
+    bool flowStart = true;           //!< with the flow term: a third start, the two flow tracks blended in time
+    bool pickWithoutCentres = true;  //!< starts compared by their final energy less the centres' (region) term
     bool edgeFromKeys = true;        //!< edge samples weighted by how much they lie on a line on the keys
     double keyLineNear = 2.0;        //!< a key's chord sample within this of an edge counts fully (px)
     double keyLineFar = 5.0;         //!< ... and beyond this not at all (px)
