@@ -547,17 +547,16 @@ private:
     std::map<double, std::map<int, ImageSampler>> imageCache_;
 };
 
-SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o) {
-    const auto t0 = std::chrono::steady_clock::now();
+//! The start of a subsequence: the keys' interpolation, or the last solution with --init (fromInit).
+Blocks startBlocks(const SolveInputs& in, const Subsequence& sub, bool& fromInit) {
     const Shot& shot = *in.shot;
-    const Rig& rig = shot.rig;
-    const int np = rig.numPoints();
+    const int np = shot.rig.numPoints();
     Blocks blocks(sub.firstKey, sub.numFrames(), np);
     for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
         const Positions start = shot.interpolate(f);
         for (int p = 0; p < np; ++p) blocks.set(f, p, start[static_cast<size_t>(p)]);
     }
-    bool fromInit = false;
+    fromInit = false;
     if (in.init)
         for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
             auto it = in.init->frames.find(f);
@@ -567,6 +566,12 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
             for (int p = 0; p < np; ++p) blocks.set(f, p, it->second.xy[static_cast<size_t>(p)]);
             fromInit = true;
         }
+    return blocks;
+}
+
+//! The pins on the subsequence's intermediate frames, placed in @p blocks (hard constraints, 2.2.3).
+std::set<std::pair<int, int>> placePins(const SolveInputs& in, const Subsequence& sub, Blocks& blocks) {
+    const int np = in.shot->rig.numPoints();
     std::set<std::pair<int, int>> pinned;
     for (const Pin& pin : in.pins) {
         if (!sub.isIntermediate(pin.frame)) continue;
@@ -574,6 +579,285 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         pinned.insert({pin.frame, pin.point});
         blocks.set(pin.frame, pin.point, pin.xy);
     }
+    return pinned;
+}
+
+/** The improved mode's solve of one subsequence (docs/solve.md, items 1-12): the image evidence is
+built once (flow, key lines, key colours), then the starts (centres, sequential, flow) and the
+space-time stages from each, and the start with the lowest judged cost is kept. Holds pointers into
+itself (the TermConfig), so it is neither copied nor moved. */
+class ImprovedSolve {
+public:
+    ImprovedSolve(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o, StageData& data,
+                  const std::map<int, cv::Mat>& plates, const std::set<std::pair<int, int>>& pinned,
+                  const TermConfig& paperCfg, bool useAppearance, bool useFlow)
+        : in_(in), shot_(*in.shot), sub_(sub), o_(o), data_(data), plates_(plates), pinned_(pinned),
+          useAppearance_(useAppearance), useFlow_(useFlow),
+          scale_(shot_.imageSize.height > 0 ? shot_.imageSize.height / 540.0 : 1.0) {
+        base_ = paperCfg;
+        base_.edgeKind = EdgeResidualKind::PerSample;
+        base_.edgeLoss = o.edgeLossScale * scale_;
+        base_.regionLoss = o.regionLossScale * scale_;
+        base_.velocityLoss = o.velocityLossScale * scale_;
+        base_.confidence = o.confidenceWeights;
+        base_.localCurvature = o.localCurvature;
+        base_.weights.velocity = o.improvedVelocityWeight;
+        base_.weights.region = o.improvedRegionWeight;
+        base_.shape.weight = o.shapeWeight;
+        base_.shape.loss = o.shapeLossScale * scale_;
+        if (useFlow_) buildFlowEvidence();
+        if (o.edgeFromKeys) buildKeyLines();
+        if (useAppearance_) sampleKeyColours();
+    }
+    ImprovedSolve(const ImprovedSolve&) = delete;
+    ImprovedSolve& operator=(const ImprovedSolve&) = delete;
+
+    void run(Blocks& blocks, bool fromInit, std::vector<StageReport>& stages) {
+        if (o_.centreStart && !fromInit && in_.centers) {
+            TermConfig cfg = base_;
+            cfg.edge = false;
+            BuiltProblem bp = buildProblem(shot_, sub_, blocks, in_.centers, pinned_, cfg);
+            stages.push_back(runStage(bp, o_, "centres"));
+        }
+        const Blocks centreStart = blocks;
+        const bool multiStart = o_.sequentialStart && !fromInit && sub_.numFrames() >= 3;
+        if (multiStart) stages.push_back(sequentialStart(blocks));
+        // A re-solve from --init starts where the last ended: only the fine stage.
+        sigmas_ = fromInit ? std::vector<double>{o_.blurSigmas.empty() ? 0.0 : o_.blurSigmas.back()} : o_.blurSigmas;
+        if (sigmas_.empty()) sigmas_.push_back(0.0);
+        std::vector<Start> starts;
+        starts.push_back({"sequential", blocks, {}, 0});
+        if (multiStart) {
+            // The centre-driven start too (the sequential start can lose a fast part that the centres
+            // place well), and the flow tracks blended in time (they hold a part the centres lost).
+            starts.push_back({"centres", centreStart, {}, 0});
+            if (useFlow_ && o_.flowStart) starts.push_back({"flow", flowStart(blocks), {}, 0});
+        }
+        size_t best = 0;
+        for (size_t i = 0; i < starts.size(); ++i) {
+            starts[i].cost = spaceTime(starts[i].blocks, starts[i].stages);
+            if (starts[i].cost < starts[best].cost) best = i;  // ties keep the earlier start
+        }
+        if (multiStart) {
+            StageReport pick;
+            pick.name = "start: " + starts[best].name;
+            pick.termination = "CONVERGENCE";
+            stages.push_back(pick);
+        }
+        blocks = starts[best].blocks;
+        for (const auto& st : starts[best].stages) stages.push_back(st);
+    }
+
+private:
+    struct Start {
+        std::string name;
+        Blocks blocks;
+        std::vector<StageReport> stages;
+        double cost = 0;
+    };
+
+    void buildFlowEvidence() {
+        for (int f = sub_.firstKey; f < sub_.lastKey; ++f) {
+            flowForward_[f] = FlowSampler(denseFlow(plates_.at(f), plates_.at(f + 1)));
+            flowBackward_[f] = FlowSampler(denseFlow(plates_.at(f + 1), plates_.at(f)));
+        }
+        base_.flowForward = &flowForward_;
+        base_.flowBackward = &flowBackward_;
+        base_.flowWeight = o_.flowWeight;
+        base_.flowLoss = o_.flowLossScale * scale_;
+        track_[0] = flowTrack(shot_, sub_, flowForward_, 0);
+        track_[1] = flowTrack(shot_, sub_, flowBackward_, 1);
+        flowTrust_ = flowLoopTrust(shot_, sub_, track_, o_.flowLoopTolerance * scale_);
+        base_.flowTrust = &flowTrust_;
+        if (in_.centers && o_.flowCheckCentres) {
+            regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, track_, flowTrust_, o_.flowCheckTolerance * scale_, 2.0);
+            base_.regionTrust = &regionTrust_;
+        }
+    }
+
+    void buildKeyLines() {
+        for (int k = 0; k < 2; ++k) {
+            const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
+            const DistanceSampler keyField(in_.fields(key), FieldInterpolation::Paper, o_.outsidePenalty);
+            const Positions& xy = shot_.keyPositions.at(key);
+            for (const Segment& seg : shot_.rig.segments())
+                keyLine_[k].push_back(keyLineWeights(keyField, xy[static_cast<size_t>(seg.a)], xy[static_cast<size_t>(seg.b)],
+                                                     o_.edgeSamples, o_.keyLineNear * scale_, o_.keyLineFar * scale_));
+            base_.keyLine[k] = &keyLine_[k];
+        }
+    }
+
+    //! Appearance samples of every part on both keys (their colours re-read per blur level in refsFor).
+    void sampleKeyColours() {
+        for (int k = 0; k < 2; ++k) {
+            const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
+            for (const Part& part : shot_.rig.parts())
+                keySamples_[k].push_back(
+                    appearanceSamples(plates_.at(key), partPolygon(part, shot_.keyPositions.at(key)), o_.appearanceSamples));
+        }
+    }
+
+    AppearanceRefs refsFor(double sigma, bool first, bool last) {
+        AppearanceRefs r;
+        if (!useAppearance_) return r;
+        r.images = &data_.images(sigma);
+        r.weight = o_.appearanceWeight;
+        r.robust = o_.appearanceRobust;
+        for (int k = 0; k < 2; ++k) {
+            if (!coloured_[k].count(sigma)) {
+                const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
+                for (const auto& smp : keySamples_[k]) coloured_[k][sigma].push_back(recolour(smp, r.images->at(key)));
+            }
+        }
+        r.first = first ? &coloured_[0][sigma] : nullptr;
+        r.last = last ? &coloured_[1][sigma] : nullptr;
+        return r;
+    }
+
+    /** Sequential start: track frame by frame from each key (small steps stay in the right basin), then
+    blend the two passes by distance to their key. */
+    StageReport sequentialStart(Blocks& blocks) {
+        const int np = shot_.rig.numPoints();
+        const Blocks start = blocks;
+        Blocks pass[2] = {blocks, blocks};
+        int iterations = 0;
+        for (int dir = 0; dir < 2; ++dir) {
+            Blocks& b = pass[dir];
+            const int step = dir == 0 ? 1 : -1;
+            const int from = dir == 0 ? sub_.firstKey : sub_.lastKey;
+            for (int f = from + step; sub_.isIntermediate(f); f += step) {
+                // Start from the previous frame moved by the interpolation's per-frame step.
+                for (int p = 0; p < np; ++p)
+                    if (!pinned_.count({f, p})) b.set(f, p, b.xy(f - step, p) + (start.xy(f, p) - start.xy(f - step, p)));
+                const int lo = dir == 0 ? std::max(sub_.firstKey, f - 2) : f;
+                const int hi = dir == 0 ? f : std::min(sub_.lastKey, f + 2);
+                for (double sigma : o_.sequentialSigmas) {
+                    TermConfig cfg = base_;
+                    cfg.fields = &data_.fields(sigma * scale_, o_.interpolation);
+                    cfg.appearance = refsFor(sigma * scale_, dir == 0, dir == 1);
+                    if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
+                    cfg.shape.first = dir == 0;
+                    cfg.shape.last = dir == 1;
+                    BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centers, pinned_, cfg, Window{lo, hi, f, f});
+                    SolveOptions so = o_;
+                    so.maxIterations = std::min(o_.maxIterations, o_.sequentialMaxIterations);
+                    iterations += runStage(bp, so, "").iterations;
+                }
+            }
+        }
+        blendPasses(pass, blocks);
+        StageReport st;
+        st.name = "sequential";
+        st.iterations = iterations;
+        st.termination = "CONVERGENCE";
+        return st;
+    }
+
+    /** The two sequential passes blended into @p blocks: by distance to each pass's key, and per part by
+    how well each pass still matches its key's appearance (a pass that lost a part, e.g. behind
+    another, gives way to the other). */
+    void blendPasses(const Blocks pass[2], Blocks& blocks) {
+        const Rig& rig = shot_.rig;
+        const int np = rig.numPoints();
+        const double fine = (o_.sequentialSigmas.empty() ? 0.0 : o_.sequentialSigmas.back()) * scale_;
+        for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f) {
+            const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
+            std::vector<double> wsum(static_cast<size_t>(np), 0.0), wf(static_cast<size_t>(np), 0.0);
+            for (int j = 0; j < rig.numParts(); ++j) {
+                double share[2] = {1 - s, s};
+                if (useAppearance_) {
+                    const AppearanceRefs refs = refsFor(fine, true, true);
+                    for (int d = 0; d < 2; ++d) {
+                        const AppearanceSamples& smp = (*(d == 0 ? refs.first : refs.last))[static_cast<size_t>(j)];
+                        if (smp.points.empty()) continue;
+                        std::unique_ptr<ceres::CostFunction> c(
+                            createAppearanceCost(refs.images->at(f), smp, o_.appearanceRobust, 1.0));
+                        std::vector<const double*> v;
+                        for (int p : rig.parts()[static_cast<size_t>(j)].points) v.push_back(pass[d].at(f, p));
+                        std::vector<double> r(static_cast<size_t>(c->num_residuals()));
+                        c->Evaluate(v.data(), r.data(), nullptr);
+                        double e = 0;
+                        for (double x : r) e += x * x;
+                        e /= static_cast<double>(r.size());
+                        share[d] /= e + 1e-4;
+                    }
+                }
+                const double total = share[0] + share[1];
+                for (int p : rig.parts()[static_cast<size_t>(j)].points) {
+                    wf[static_cast<size_t>(p)] += share[0] / total;
+                    wsum[static_cast<size_t>(p)] += 1;
+                }
+            }
+            for (int p = 0; p < np; ++p) {
+                if (pinned_.count({f, p})) continue;
+                const double a = wsum[static_cast<size_t>(p)] > 0 ? wf[static_cast<size_t>(p)] / wsum[static_cast<size_t>(p)] : 1 - s;
+                blocks.set(f, p, pass[0].xy(f, p) * a + pass[1].xy(f, p) * (1 - a));
+            }
+        }
+    }
+
+    //! The two flow tracks blended in time: (1 - s) forward + s backward; pins stay.
+    Blocks flowStart(const Blocks& like) const {
+        Blocks b = like;
+        for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f) {
+            const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
+            for (int p = 0; p < shot_.rig.numPoints(); ++p)
+                if (!pinned_.count({f, p}))
+                    b.set(f, p, track_[0].at(f)[static_cast<size_t>(p)] * (1 - s) + track_[1].at(f)[static_cast<size_t>(p)] * s);
+        }
+        return b;
+    }
+
+    //! The space-time solve from one start; returns the cost the starts are compared by.
+    double spaceTime(Blocks& b, std::vector<StageReport>& stages) {
+        double pickCost = 0;
+        for (double sigma : sigmas_) {
+            TermConfig cfg = base_;
+            cfg.fields = &data_.fields(sigma * scale_, o_.interpolation);
+            cfg.appearance = refsFor(sigma * scale_, true, true);
+            BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centers, pinned_, cfg);
+            stages.push_back(runStage(bp, o_, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
+            pickCost = stages.back().finalCost;
+            // The starts differ where the centres and the images disagree, so the centres cannot be
+            // the judge: their (robustified) share of the final cost is left out of the comparison.
+            if (o_.pickWithoutCentres && !bp.ids[kRegion].empty()) {
+                ceres::Problem::EvaluateOptions eo;
+                eo.residual_blocks = bp.ids[kRegion];
+                double centresCost = 0;
+                bp.problem->Evaluate(eo, &centresCost, nullptr, nullptr, nullptr);
+                pickCost -= centresCost;
+            }
+        }
+        return pickCost;
+    }
+
+    const SolveInputs& in_;
+    const Shot& shot_;
+    const Subsequence& sub_;
+    const SolveOptions& o_;
+    StageData& data_;
+    const std::map<int, cv::Mat>& plates_;
+    const std::set<std::pair<int, int>>& pinned_;
+    const bool useAppearance_, useFlow_;
+    const double scale_;  // lengths in the options are at 540 lines
+    TermConfig base_;
+    std::vector<double> sigmas_;
+    std::map<int, FlowSampler> flowForward_, flowBackward_;
+    std::map<int, Positions> track_[2];
+    std::vector<double> flowTrust_;
+    std::map<int, std::vector<double>> regionTrust_;
+    std::vector<std::vector<double>> keyLine_[2];
+    std::vector<AppearanceSamples> keySamples_[2];
+    std::map<double, std::vector<AppearanceSamples>> coloured_[2];
+};
+
+SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Shot& shot = *in.shot;
+    const int np = shot.rig.numPoints();
+    bool fromInit = false;
+    Blocks blocks = startBlocks(in, sub, fromInit);
+    const std::set<std::pair<int, int>> pinned = placePins(in, sub, blocks);
 
     SubResult res;
     SubsequenceReport& rep = res.report;
@@ -607,227 +891,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
         rep.stages.push_back(runStage(bp, o, "paper"));
     } else if (sub.numFrames() >= 3) {
-        const double scale = shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0;
-        TermConfig base = paperCfg;
-        base.edgeKind = EdgeResidualKind::PerSample;
-        base.edgeLoss = o.edgeLossScale * scale;
-        base.regionLoss = o.regionLossScale * scale;
-        base.velocityLoss = o.velocityLossScale * scale;
-        base.confidence = o.confidenceWeights;
-        base.localCurvature = o.localCurvature;
-        base.weights.velocity = o.improvedVelocityWeight;
-        base.weights.region = o.improvedRegionWeight;
-        base.shape.weight = o.shapeWeight;
-        base.shape.loss = o.shapeLossScale * scale;
-        std::map<int, FlowSampler> flowForward, flowBackward;
-        std::vector<double> flowTrust;
-        std::map<int, std::vector<double>> regionTrust;
-        std::map<int, Positions> track[2];
-        if (useFlow) {
-            for (int f = sub.firstKey; f < sub.lastKey; ++f) {
-                flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
-                flowBackward[f] = FlowSampler(denseFlow(plates.at(f + 1), plates.at(f)));
-            }
-            base.flowForward = &flowForward;
-            base.flowBackward = &flowBackward;
-            base.flowWeight = o.flowWeight;
-            base.flowLoss = o.flowLossScale * scale;
-            track[0] = flowTrack(shot, sub, flowForward, 0);
-            track[1] = flowTrack(shot, sub, flowBackward, 1);
-            flowTrust = flowLoopTrust(shot, sub, track, o.flowLoopTolerance * scale);
-            base.flowTrust = &flowTrust;
-            if (in.centers && o.flowCheckCentres) {
-                regionTrust = flowCheckedTrust(shot, sub, *in.centers, track, flowTrust, o.flowCheckTolerance * scale, 2.0);
-                base.regionTrust = &regionTrust;
-            }
-        }
-        std::vector<std::vector<double>> keyLine[2];
-        if (o.edgeFromKeys)
-            for (int k = 0; k < 2; ++k) {
-                const int key = k == 0 ? sub.firstKey : sub.lastKey;
-                const DistanceSampler keyField(in.fields(key), FieldInterpolation::Paper, o.outsidePenalty);
-                const Positions& xy = shot.keyPositions.at(key);
-                for (const Segment& seg : rig.segments())
-                    keyLine[k].push_back(keyLineWeights(keyField, xy[static_cast<size_t>(seg.a)], xy[static_cast<size_t>(seg.b)],
-                                                        o.edgeSamples, o.keyLineNear * scale, o.keyLineFar * scale));
-                base.keyLine[k] = &keyLine[k];
-            }
-
-        // Appearance samples of every part on both keys (colours re-read per blur level).
-        std::vector<AppearanceSamples> keySamples[2];
-        if (useAppearance)
-            for (int k = 0; k < 2; ++k) {
-                const int key = k == 0 ? sub.firstKey : sub.lastKey;
-                for (const Part& part : rig.parts())
-                    keySamples[k].push_back(appearanceSamples(plates.at(key), partPolygon(part, shot.keyPositions.at(key)),
-                                                              o.appearanceSamples));
-            }
-        std::map<double, std::vector<AppearanceSamples>> coloured[2];
-        auto refsFor = [&](double sigma, bool first, bool last) {
-            AppearanceRefs r;
-            if (!useAppearance) return r;
-            r.images = &data.images(sigma);
-            r.weight = o.appearanceWeight;
-            r.robust = o.appearanceRobust;
-            for (int k = 0; k < 2; ++k) {
-                if (!coloured[k].count(sigma)) {
-                    const int key = k == 0 ? sub.firstKey : sub.lastKey;
-                    for (const auto& smp : keySamples[k]) coloured[k][sigma].push_back(recolour(smp, r.images->at(key)));
-                }
-            }
-            r.first = first ? &coloured[0][sigma] : nullptr;
-            r.last = last ? &coloured[1][sigma] : nullptr;
-            return r;
-        };
-
-        if (o.centreStart && !fromInit && in.centers) {
-            TermConfig cfg = base;
-            cfg.edge = false;
-            BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
-            rep.stages.push_back(runStage(bp, o, "centres"));
-        }
-
-        // Sequential start: track frame by frame from each key (small steps stay in the right basin),
-        // then blend the two passes by distance to their key.
-        Blocks centreStartBlocks = blocks;
-        bool multiStart = false;
-        if (o.sequentialStart && !fromInit && sub.numFrames() >= 3) {
-            multiStart = true;
-            const Blocks start = blocks;
-            Blocks pass[2] = {blocks, blocks};
-            int iterations = 0;
-            for (int dir = 0; dir < 2; ++dir) {
-                Blocks& b = pass[dir];
-                const int step = dir == 0 ? 1 : -1;
-                const int from = dir == 0 ? sub.firstKey : sub.lastKey;
-                for (int f = from + step; sub.isIntermediate(f); f += step) {
-                    // Start from the previous frame moved by the interpolation's per-frame step.
-                    for (int p = 0; p < np; ++p)
-                        if (!pinned.count({f, p}))
-                            b.set(f, p, b.xy(f - step, p) + (start.xy(f, p) - start.xy(f - step, p)));
-                    const int lo = dir == 0 ? std::max(sub.firstKey, f - 2) : f;
-                    const int hi = dir == 0 ? f : std::min(sub.lastKey, f + 2);
-                    for (double sigma : o.sequentialSigmas) {
-                        TermConfig cfg = base;
-                        cfg.fields = &data.fields(sigma * scale, o.interpolation);
-                        cfg.appearance = refsFor(sigma * scale, dir == 0, dir == 1);
-                        if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
-                        cfg.shape.first = dir == 0;
-                        cfg.shape.last = dir == 1;
-                        BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg, Window{lo, hi, f, f});
-                        SolveOptions so = o;
-                        so.maxIterations = std::min(o.maxIterations, o.sequentialMaxIterations);
-                        iterations += runStage(bp, so, "").iterations;
-                    }
-                }
-            }
-            // Blend: by distance to each pass's key, and per part by how well each pass still matches its
-            // key's appearance (a pass that lost a part, e.g. behind another, gives way to the other).
-            const double fine = (o.sequentialSigmas.empty() ? 0.0 : o.sequentialSigmas.back()) * scale;
-            for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
-                const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
-                std::vector<double> wsum(static_cast<size_t>(np), 0.0), wf(static_cast<size_t>(np), 0.0);
-                for (int j = 0; j < rig.numParts(); ++j) {
-                    double share[2] = {1 - s, s};
-                    if (useAppearance) {
-                        const AppearanceRefs refs = refsFor(fine, true, true);
-                        for (int d = 0; d < 2; ++d) {
-                            const AppearanceSamples& smp = (*(d == 0 ? refs.first : refs.last))[static_cast<size_t>(j)];
-                            if (smp.points.empty()) continue;
-                            std::unique_ptr<ceres::CostFunction> c(
-                                createAppearanceCost(refs.images->at(f), smp, o.appearanceRobust, 1.0));
-                            std::vector<const double*> v;
-                            for (int p : rig.parts()[static_cast<size_t>(j)].points) v.push_back(pass[d].at(f, p));
-                            std::vector<double> r(static_cast<size_t>(c->num_residuals()));
-                            c->Evaluate(v.data(), r.data(), nullptr);
-                            double e = 0;
-                            for (double x : r) e += x * x;
-                            e /= static_cast<double>(r.size());
-                            share[d] /= e + 1e-4;
-                        }
-                    }
-                    const double total = share[0] + share[1];
-                    for (int p : rig.parts()[static_cast<size_t>(j)].points) {
-                        wf[static_cast<size_t>(p)] += share[0] / total;
-                        wsum[static_cast<size_t>(p)] += 1;
-                    }
-                }
-                for (int p = 0; p < np; ++p) {
-                    if (pinned.count({f, p})) continue;
-                    const double a = wsum[static_cast<size_t>(p)] > 0 ? wf[static_cast<size_t>(p)] / wsum[static_cast<size_t>(p)] : 1 - s;
-                    blocks.set(f, p, pass[0].xy(f, p) * a + pass[1].xy(f, p) * (1 - a));
-                }
-            }
-            StageReport st;
-            st.name = "sequential";
-            st.iterations = iterations;
-            st.termination = "CONVERGENCE";
-            rep.stages.push_back(st);
-        }
-
-        // A re-solve from --init starts where the last ended: only the fine stage.
-        std::vector<double> sigmas = fromInit ? std::vector<double>{o.blurSigmas.empty() ? 0.0 : o.blurSigmas.back()}
-                                              : o.blurSigmas;
-        if (sigmas.empty()) sigmas.push_back(0.0);
-        // The space-time solve from one start; returns the cost the starts are compared by.
-        auto spaceTime = [&](Blocks& b, std::vector<StageReport>& stages) {
-            double pickCost = 0;
-            for (double sigma : sigmas) {
-                TermConfig cfg = base;
-                cfg.fields = &data.fields(sigma * scale, o.interpolation);
-                cfg.appearance = refsFor(sigma * scale, true, true);
-                BuiltProblem bp = buildProblem(shot, sub, b, in.centers, pinned, cfg);
-                stages.push_back(runStage(bp, o, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
-                pickCost = stages.back().finalCost;
-                // The starts differ where the centres and the images disagree, so the centres cannot be
-                // the judge: their (robustified) share of the final cost is left out of the comparison.
-                if (o.pickWithoutCentres && !bp.ids[kRegion].empty()) {
-                    ceres::Problem::EvaluateOptions eo;
-                    eo.residual_blocks = bp.ids[kRegion];
-                    double centresCost = 0;
-                    bp.problem->Evaluate(eo, &centresCost, nullptr, nullptr, nullptr);
-                    pickCost -= centresCost;
-                }
-            }
-            return pickCost;
-        };
-        struct Start {
-            std::string name;
-            Blocks blocks;
-            std::vector<StageReport> stages;
-            double cost = 0;
-        };
-        std::vector<Start> starts;
-        starts.push_back({"sequential", blocks, {}, 0});
-        if (multiStart) {
-            // The centre-driven start too (the sequential start can lose a fast part that the centres
-            // place well), and the flow tracks blended in time (they hold a part the centres lost).
-            starts.push_back({"centres", centreStartBlocks, {}, 0});
-            if (useFlow && o.flowStart) {
-                Start flowStartPoint{"flow", blocks, {}, 0};
-                for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
-                    const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
-                    for (int p = 0; p < np; ++p)
-                        if (!pinned.count({f, p}))
-                            flowStartPoint.blocks.set(f, p, track[0].at(f)[static_cast<size_t>(p)] * (1 - s) +
-                                                                track[1].at(f)[static_cast<size_t>(p)] * s);
-                }
-                starts.push_back(std::move(flowStartPoint));
-            }
-        }
-        size_t best = 0;
-        for (size_t i = 0; i < starts.size(); ++i) {
-            starts[i].cost = spaceTime(starts[i].blocks, starts[i].stages);
-            if (starts[i].cost < starts[best].cost) best = i;  // ties keep the earlier start
-        }
-        if (multiStart) {
-            StageReport pick;
-            pick.name = "start: " + starts[best].name;
-            pick.termination = "CONVERGENCE";
-            rep.stages.push_back(pick);
-        }
-        blocks = starts[best].blocks;
-        for (const auto& st : starts[best].stages) rep.stages.push_back(st);
+        ImprovedSolve solve(in, sub, o, data, plates, pinned, paperCfg, useAppearance, useFlow);
+        solve.run(blocks, fromInit, rep.stages);
     }
     for (const StageReport& s : rep.stages) rep.iterations += s.iterations;
     rep.termination = rep.stages.empty() ? "NO_INTERMEDIATE_FRAMES" : rep.stages.back().termination;
