@@ -105,12 +105,6 @@ SolveOptions paperOptions() {
     return o;
 }
 
-std::map<int, Positions> linearStart(const Shot& shot, const Subsequence& sub) {
-    std::map<int, Positions> out;
-    for (int f = sub.firstKey; f <= sub.lastKey; ++f) out[f] = shot.interpolate(f);
-    return out;
-}
-
 namespace {
 
 enum Term { kLength, kCurvature, kArea, kVelocity, kEdge, kRegion, kNumTerms };

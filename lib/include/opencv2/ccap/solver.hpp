@@ -149,9 +149,6 @@ the given positions (@p frames must hold every frame of it). Pins do not change 
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
                                  const Centers* centers, const FieldLoader& fields, const SolveOptions& options);
 
-//! The starting positions of a subsequence's intermediate frames: linear interpolation between keys.
-std::map<int, Positions> linearStart(const Shot& shot, const Subsequence& sub);
-
 }  // namespace ccap
 }  // namespace cv
 
