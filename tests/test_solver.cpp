@@ -505,3 +505,69 @@ TEST(SolverStarts, TheFlowStartHoldsAPartWhoseCentresWereFoundOnALookAlike) {
     EXPECT_LT(now, 2.5);
     EXPECT_LT(now, 0.5 * old);
 }
+
+// The evidence is what a person reads to know where to look: a part pinned off its drawing must be
+// flagged on that frame (its outline leaves the ink, its vertex mean leaves its centre), and a clean
+// solve of a drawn shot flags nothing.
+TEST(SolverEvidence, APartPinnedOffItsDrawingIsFlaggedAndACleanSolveIsNot) {
+    const FixtureShot s = makeFixtureShot(smallShot());
+    const Solved clean = solveShot(synthInputs(s), SolveOptions());
+    const int parts = s.shot.rig.numParts();
+    for (const auto& [f, sf] : clean.frames) {
+        if (s.shot.isKey(f)) {
+            EXPECT_TRUE(sf.evidence.empty()) << "key " << f;
+            continue;
+        }
+        ASSERT_EQ(static_cast<int>(sf.evidence.size()), parts) << "frame " << f;
+        for (int j = 0; j < parts; ++j) {
+            const PartEvidence& e = sf.evidence[static_cast<size_t>(j)];
+            EXPECT_FALSE(e.flagged) << "frame " << f << " part " << j << " edge " << e.edge << " centre " << e.centre;
+            EXPECT_GT(e.edge, 0.6) << "frame " << f << " part " << j;  // 0.71-1.0 measured
+            EXPECT_GE(e.centre, 0.0);
+        }
+    }
+    SolveInputs in = synthInputs(s);
+    const int frame = 1004, forearm = 3;
+    for (int p : {15, 16}) in.pins.push_back({frame, p, clean.frames.at(frame).xy[static_cast<size_t>(p)] + cv::Point2d(30, 25)});
+    const Solved pinned = solveShot(in, SolveOptions());
+    const PartEvidence& off = pinned.frames.at(frame).evidence[forearm];
+    std::printf("forearm pinned off: edge %.2f centre %.1f px (clean: edge %.2f centre %.1f)\n", off.edge, off.centre,
+                clean.frames.at(frame).evidence[forearm].edge, clean.frames.at(frame).evidence[forearm].centre);
+    EXPECT_TRUE(off.flagged);
+    EXPECT_LT(off.edge, clean.frames.at(frame).evidence[forearm].edge - 0.2);
+    EXPECT_GT(off.centre, 8.0);
+    for (int f = 1009; f <= 1016; ++f) {  // the other subsequence is not touched
+        if (s.shot.isKey(f)) continue;
+        for (int j = 0; j < parts; ++j) EXPECT_FALSE(pinned.frames.at(f).evidence[static_cast<size_t>(j)].flagged) << f;
+    }
+    // A paper-mode solve reports no evidence (it is the paper's method, unchanged).
+    EXPECT_TRUE(solveShot(synthInputs(s), paperOptions()).frames.at(frame).evidence.empty());
+}
+
+TEST(SolvedFile, EvidenceOutOfRangeIsRefusedWithItsPointer) {
+    std::string dir = ::testing::TempDir();
+    if (!dir.empty() && dir.back() == '/') dir.pop_back();
+    const std::string path = dir + "/ccap_solved_evidence.json";
+    auto write = [&](const std::string& evidence) {
+        std::FILE* f = std::fopen(path.c_str(), "wb");
+        ASSERT_NE(f, nullptr);
+        std::fprintf(f, "{\"ccap\": \"solved\", \"version\": 1, \"shot\": \"SHOT.json\", \"options\": {}, \"subsequences\": [], "
+                        "\"frames\": {\"1004\": {\"xy\": [[1, 2]], \"state\": [\"solved\"], \"evidence\": %s}}}", evidence.c_str());
+        std::fclose(f);
+    };
+    write("[{\"edge\": 0.5, \"centre\": 3.25, \"flow\": -1, \"flagged\": true}]");
+    const Solved ok = readSolvedFile(path);
+    ASSERT_EQ(ok.frames.at(1004).evidence.size(), 1u);
+    EXPECT_EQ(ok.frames.at(1004).evidence[0].centre, 3.25);
+    EXPECT_TRUE(ok.frames.at(1004).evidence[0].flagged);
+    write("[{\"edge\": 1.5, \"centre\": 3.25, \"flow\": -1, \"flagged\": true}]");
+    try {
+        readSolvedFile(path);
+        ADD_FAILURE() << "accepted an edge share of 1.5";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("/frames/1004/evidence/0/edge"), std::string::npos) << e.what();
+    }
+    write("[{\"edge\": 0.5, \"centre\": 3.25, \"flow\": -1}]");
+    EXPECT_THROW(readSolvedFile(path), InputError);
+    std::remove(path.c_str());
+}

@@ -52,9 +52,20 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
             drawMarker(canvas, centre, Marker::Dot, colour, 1.5 * lw, lw);
             drawPolyline(canvas, {centre, target}, false, colour, std::max(1.0, 0.5 * lw));
         }
+    // Flagged parts (SOLVED.json evidence): outlined again in red with a "?" at their centre.
+    int flagged = 0;
+    for (size_t j = 0; j < sf.evidence.size(); ++j) {
+        if (!sf.evidence[j].flagged) continue;
+        const std::vector<cv::Point2d> poly = partPolygon(shot.rig.parts()[j], sf.xy);
+        drawPolyline(canvas, poly, true, cv::Scalar(40, 40, 255), 2 * lw);
+        drawLabel(canvas, "? " + shot.rig.parts()[j].name, vertexMean(poly), cv::Scalar(40, 40, 255),
+                  styleFontScale(canvas, style));
+        ++flagged;
+    }
     std::string title = "ccap-solve " + mode + "  frame " + std::to_string(frame);
     title += shot.isKey(frame) ? "  key" : "  cross: centre target, dot: solved centre";
     if (pins) title += ", white circle: pin (" + std::to_string(pins) + ")";
+    if (flagged) title += ", red ?: flagged part (" + std::to_string(flagged) + ")";
     drawTitle(canvas, title);
     return canvas;
 }
@@ -283,7 +294,14 @@ int main(int argc, char** argv) {
         if (!noTiming) writeJsonAtomic(timingSidecarPath(outPath), solvedTimingJson(solved));
 
         double before = 0, after = 0, seconds = 0;
-        int iterations = 0, frames = 0;
+        int iterations = 0, frames = 0, partFrames = 0, flagged = 0;
+        std::string firstFlag;
+        for (const auto& [f, sf] : solved.frames)
+            for (size_t j = 0; j < sf.evidence.size(); ++j) {
+                ++partFrames;
+                if (!sf.evidence[j].flagged) continue;
+                if (!flagged++) firstFlag = " (first: frame " + std::to_string(f) + " " + shot.rig.parts()[j].name + ")";
+            }
         for (const auto& r : solved.subsequences) {
             before += r.before.total;
             after += r.after.total;
@@ -296,6 +314,9 @@ int main(int argc, char** argv) {
                                     " -> " + fmt(after, 0) + ", " + std::to_string(iterations) + " iterations, " +
                                     fmt(frames ? 1000 * seconds / frames : 0, 1) + " ms per frame (" +
                                     energyModeName(opt.mode) + ")");
+        if (partFrames)
+            ccap_tool::info(common, std::to_string(flagged) + " of " + std::to_string(partFrames) +
+                                        " part-frames flagged for a look" + firstFlag + "; see frames/F/evidence in " + outPath);
 
         if (plates) {
             ccap_tool::Progress progress(common, "overlay");

@@ -74,6 +74,8 @@ Json SolveOptions::toJson() const {
             j["flowStart"] = flowStart;
         }
         j["pickWithoutCentres"] = pickWithoutCentres;
+        j["flagCentreDistance"] = flagCentreDistance;
+        j["flagEdgeShare"] = flagEdgeShare;
         j["edgeFromKeys"] = edgeFromKeys;
         if (edgeFromKeys) {
             j["keyLineNear"] = keyLineNear;
@@ -606,6 +608,57 @@ public:
     ImprovedSolve(const ImprovedSolve&) = delete;
     ImprovedSolve& operator=(const ImprovedSolve&) = delete;
 
+    /** Per intermediate frame and part, the evidence at the solution @p blocks: the edge share uses the
+    unblurred field and the key-line weights of item 10 (all 1 without them), on a line = within 2 px
+    (fully) to 5 px (not at all) at 540 lines; the flow distance is given where the part's points'
+    mean loop trust is at least one half. */
+    std::map<int, std::vector<PartEvidence>> evidence(const Blocks& blocks) {
+        const Rig& rig = shot_.rig;
+        const double near = 2.0 * scale_, far = 5.0 * scale_;
+        std::map<std::pair<int, int>, size_t> segmentIndex;
+        for (size_t i = 0; i < rig.segments().size(); ++i) {
+            const Segment& seg = rig.segments()[i];
+            segmentIndex[{std::min(seg.a, seg.b), std::max(seg.a, seg.b)}] = i;
+        }
+        const std::map<int, DistanceSampler>& sharp = data_.fields(0, FieldInterpolation::Paper);
+        std::map<int, std::vector<PartEvidence>> out;
+        for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f) {
+            const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
+            const auto centres = in_.centers ? in_.centers->frames.find(f) : std::map<int, std::vector<PartCenter>>::const_iterator();
+            for (int j = 0; j < rig.numParts(); ++j) {
+                const std::vector<int>& pts = rig.parts()[static_cast<size_t>(j)].points;
+                const double n = static_cast<double>(pts.size());
+                PartEvidence e;
+                double onLine = 0, total = 0;
+                cv::Point2d mean(0, 0), flowMean(0, 0);
+                double trust = 0;
+                for (size_t i = 0; i < pts.size(); ++i) {
+                    const int a = pts[i], b = pts[(i + 1) % pts.size()];
+                    const cv::Point2d pa = blocks.xy(f, a), pb = blocks.xy(f, b);
+                    mean += pa * (1.0 / n);
+                    const std::vector<double> here = keyLineWeights(sharp.at(f), pa, pb, o_.edgeSamples, near, far);
+                    const size_t seg = segmentIndex.at({std::min(a, b), std::max(a, b)});
+                    for (size_t k = 0; k < here.size(); ++k) {
+                        const double w = base_.keyLine[0] ? (1 - s) * (*base_.keyLine[0])[seg][k] + s * (*base_.keyLine[1])[seg][k] : 1.0;
+                        onLine += w * here[k];
+                        total += w;
+                    }
+                    if (useFlow_) {
+                        flowMean += (track_[0].at(f)[static_cast<size_t>(a)] * (1 - s) + track_[1].at(f)[static_cast<size_t>(a)] * s) * (1.0 / n);
+                        trust += flowTrust_[static_cast<size_t>(a)] / n;
+                    }
+                }
+                e.edge = total > 0 ? onLine / total : 1.0;
+                if (useFlow_ && trust >= 0.5) e.flow = cv::norm(mean - flowMean);
+                if (in_.centers && centres != in_.centers->frames.end() && j < static_cast<int>(centres->second.size()))
+                    e.centre = cv::norm(mean - centres->second[static_cast<size_t>(j)].xy);
+                e.flagged = e.edge < o_.flagEdgeShare || e.centre > o_.flagCentreDistance * scale_;
+                out[f].push_back(e);
+            }
+        }
+        return out;
+    }
+
     void run(Blocks& blocks, bool fromInit, std::vector<StageReport>& stages) {
         if (o_.centreStart && !fromInit && in_.centers) {
             TermConfig cfg = base_;
@@ -887,6 +940,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
     } else if (sub.numFrames() >= 3) {
         ImprovedSolve solve(in, sub, o, data, plates, pinned, paperCfg, useAppearance, useFlow);
         solve.run(blocks, fromInit, rep.stages);
+        for (auto& [f, e] : solve.evidence(blocks)) res.frames[f].evidence = std::move(e);
     }
     for (const StageReport& s : rep.stages) rep.iterations += s.iterations;
     rep.termination = rep.stages.empty() ? "NO_INTERMEDIATE_FRAMES" : rep.stages.back().termination;
@@ -1038,6 +1092,13 @@ Json solvedToJson(const Solved& s, const std::string& solvedPath) {
         Json states = Json::array();
         for (PointState st : sf.state) states.push_back(pointStateName(st));
         frames[std::to_string(f)] = {{"xy", positionsToJson(sf.xy)}, {"state", states}};
+        if (!sf.evidence.empty()) {
+            auto r3 = [](double v) { return std::round(v * 1000.0) / 1000.0; };
+            Json ev = Json::array();
+            for (const PartEvidence& e : sf.evidence)
+                ev.push_back({{"edge", r3(e.edge)}, {"centre", r3(e.centre)}, {"flow", r3(e.flow)}, {"flagged", e.flagged}});
+            frames[std::to_string(f)]["evidence"] = ev;
+        }
     }
     j["frames"] = frames;
     return j;
@@ -1079,6 +1140,28 @@ Solved readSolvedFile(const std::string& path) {
         for (const Json& st : fr.at("state")) sf.state.push_back(parseState(st.get<std::string>(), path, where + "/state"));
         require(sf.state.size() == sf.xy.size(), path, where + "/xy",
                 "has " + std::to_string(sf.xy.size()) + " points, /state has " + std::to_string(sf.state.size()));
+        if (fr.contains("evidence")) {
+            const Json& ev = fr.at("evidence");
+            require(ev.is_array(), path, where + "/evidence", "is not an array");
+            for (size_t i = 0; i < ev.size(); ++i) {
+                const std::string at = where + "/evidence/" + std::to_string(i);
+                const Json& e = ev[i];
+                require(e.is_object(), path, at, "is not an object");
+                auto number = [&](const char* name, double lo, double hi) {
+                    require(e.contains(name) && e[name].is_number(), path, at + "/" + name, "missing or not a number");
+                    const double v = e[name].get<double>();
+                    require(v >= lo && v <= hi, path, at + "/" + name, "is out of range");
+                    return v;
+                };
+                PartEvidence pe;
+                pe.edge = number("edge", 0, 1);
+                pe.centre = number("centre", -1, 1e7);
+                pe.flow = number("flow", -1, 1e7);
+                require(e.contains("flagged") && e["flagged"].is_boolean(), path, at + "/flagged", "missing or not true/false");
+                pe.flagged = e["flagged"].get<bool>();
+                sf.evidence.push_back(pe);
+            }
+        }
         s.frames[frame] = sf;
     }
     return s;

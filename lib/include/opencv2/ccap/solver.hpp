@@ -22,9 +22,18 @@ enum class PointState { Key, Pin, Solved };
 std::string pointStateName(PointState s);
 
 //! SOLVED.json, version 1.
+/** How well one part's solution is supported on one intermediate frame (improved mode), so a person
+or a script can see where the result is a guess. Lengths in px. */
+struct PartEvidence {
+    double edge = 1;    //!< share of the part's outline samples that lie on a line on this frame (0..1; samples off the keys' lines left out)
+    double centre = -1; //!< distance from the part's vertex mean to its centre in CENTERS.json; -1: no centres
+    double flow = -1;   //!< distance from the part's vertex mean to where the flow tracks put it; -1: the flow is not trusted for this part
+    bool flagged = false;  //!< worth a look: edge below SolveOptions::flagEdgeShare or centre beyond flagCentreDistance
+};
 struct SolvedFrame {
     Positions xy;
     std::vector<PointState> state;
+    std::vector<PartEvidence> evidence;  //!< per part on intermediate frames of an improved solve; else empty
 };
 //! The paper's energy terms (Eqs. 2-9), unweighted; total = sum of weight * term (Eq. 1).
 struct TermEnergies {
@@ -114,6 +123,8 @@ struct SolveOptions {
     double flowCheckTolerance = 8.0; //!< ... at least this far (px; more where the two tracks disagree)
     bool flowStart = true;           //!< with the flow term: a third start, the two flow tracks blended in time
     bool pickWithoutCentres = true;  //!< starts compared by their final energy less the centres' (region) term
+    double flagCentreDistance = 8.0; //!< a part this far from its centre in CENTERS.json is flagged (px)
+    double flagEdgeShare = 0.7;      //!< ... and one with less of its outline on a line than this
     bool edgeFromKeys = true;        //!< edge samples weighted by how much they lie on a line on the keys
     double keyLineNear = 2.0;        //!< a key's chord sample within this of an edge counts fully (px)
     double keyLineFar = 5.0;         //!< ... and beyond this not at all (px)
