@@ -2,7 +2,7 @@
 # docs/benchmarks.md); ccap-bench-kernels holds Google Benchmark microbenchmarks of the hot kernels.
 add_library(ccap_bench_core STATIC metrics.cpp baselines.cpp process.cpp truth.cpp report.cpp)
 target_include_directories(ccap_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ccap_bench_core PUBLIC ccap PRIVATE ccap_warnings)
+target_link_libraries(ccap_bench_core PUBLIC ccap ccap_synth PRIVATE ccap_warnings)
 
 add_executable(ccap-bench ccap_bench.cpp)
 target_link_libraries(ccap-bench PRIVATE ccap_bench_core CLI11::CLI11 OpenImageIO::OpenImageIO ccap_warnings)
@@ -18,7 +18,7 @@ if(benchmark_FOUND)
   # Other modules may add their own kernels as bench/bench_<module>.cpp (no main()).
   file(GLOB module_kernels CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
   add_executable(ccap-bench-kernels kernels.cpp ${module_kernels})
-  target_link_libraries(ccap-bench-kernels PRIVATE ccap benchmark::benchmark ccap_warnings)
+  target_link_libraries(ccap-bench-kernels PRIVATE ccap ccap_synth benchmark::benchmark ccap_warnings)
   add_dependencies(ccap-bench ccap-bench-kernels)
 else()
   message(STATUS "Google Benchmark not found: ccap-bench-kernels is not built")

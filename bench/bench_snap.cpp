@@ -48,7 +48,7 @@ void BM_SnapFrame_Edge(benchmark::State& s) {
 }
 void BM_SnapFrame_OpenCV(benchmark::State& s) {
     SnapParams p;
-    p.engine = "opencv";
+    p.engine = SnapEngine::OpenCV;
     snapFrameBench(s, p);
 }
 void BM_Mattes(benchmark::State& state) {

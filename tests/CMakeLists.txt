@@ -4,7 +4,9 @@ include(GoogleTest)
 # One test binary per library header (tests/test_<module>.cpp) plus tool end-to-end tests
 # (tests/test_tool_<name>.cpp). Shared fixtures live in tests/support.*.
 add_library(ccap_test_support STATIC support.cpp)
-target_link_libraries(ccap_test_support PUBLIC ccap GTest::gtest OpenImageIO::OpenImageIO Ceres::ceres)
+target_link_libraries(ccap_test_support PUBLIC ccap ccap_synth GTest::gtest OpenImageIO::OpenImageIO Ceres::ceres)
+# Tests of internals include the library's private headers (lib/src/...).
+target_include_directories(ccap_test_support PUBLIC ${PROJECT_SOURCE_DIR}/lib/src)
 target_compile_definitions(ccap_test_support PUBLIC
   CCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CCAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
@@ -24,7 +26,7 @@ foreach(src ${test_sources})
     add_dependencies(${name} ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth)
   endif()
   if(name STREQUAL "test_tool_bad_inputs" AND CCAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-    # The same false -Wmaybe-uninitialized in libstdc++'s <regex> under ASan as lib/src/files.cpp.
+    # The same false -Wmaybe-uninitialized in libstdc++'s <regex> under ASan as lib/src/io/json_file.cpp.
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
   endif()
   if(name STREQUAL "test_tool_bad_inputs")

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <opencv2/ccap.hpp>
+#include <opencv2/ccap/synth.hpp>
 
 namespace ccap_test {
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/pretrack.hpp>
@@ -9,6 +10,7 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "pretrack/pretrack_internal.hpp"
 #include "support.hpp"
 #include "support_pretrack.hpp"
 
@@ -195,11 +197,15 @@ TEST(Pretrack, RobustFollowsPathThatCurvesFarFromTheLineBetweenKeys) {
 
 TEST(Pretrack, ResultDoesNotDependOnThreadCount) {
     const ArcShot arc;
-    const Shot shot = arc.shot();
+    const Shot plain = arc.shot();
+    // With layers the tracks and the reconciliation also count the pixels under parts in front (the hidden cost).
+    Shot layered = plain;
+    std::vector<int> nearer(size_t(plain.rig.numParts()));
+    std::iota(nearer.begin(), nearer.end(), 0);
+    for (int key : layered.keys) layered.keyLayers[key] = nearer;
     const auto loader = [&](int f) { return arc.frame(f); };
-    PretrackParams hidden;  // the optional hidden-by-parts-in-front cost too
-    hidden.hiddenDiff = 60;
-    for (const PretrackParams& params : {PretrackParams{}, hidden}) {
+    const PretrackParams params;
+    for (const Shot& shot : {plain, layered}) {
         const int before = cv::getNumThreads();
         cv::setNumThreads(1);
         const Centers one = pretrackShot(shot, loader, params);
@@ -209,7 +215,7 @@ TEST(Pretrack, ResultDoesNotDependOnThreadCount) {
         ccap_test::ScratchDir dir("pretrack_threads");
         writeCentersFile(dir / "a.json", one);
         writeCentersFile(dir / "b.json", four);
-        EXPECT_EQ(ccap_test::readFile(dir / "a.json"), ccap_test::readFile(dir / "b.json")) << params.hiddenDiff;
+        EXPECT_EQ(ccap_test::readFile(dir / "a.json"), ccap_test::readFile(dir / "b.json")) << shot.keyLayers.size();
     }
 }
 
@@ -267,20 +273,30 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
 
 TEST(Pretrack, ParametersSetByNameAreTheOnesCentersJsonRecords) {
     PretrackParams p;
-    const Json before = p.toJson();
-    // Every recorded robust-mode parameter can be set by its name and reads back as set.
+    const Json before = p.write();
+    // Every recorded improved-mode parameter can be set by its name and reads back as set; the removed switches
+    // are still recorded at the value they always had, and refuse any other.
     for (const auto& [name, value] : before.items()) {
         if (name == "mode") continue;
+        if (name == "hidden_diff" || name == "limb_free_search" || name == "cross_tracks") {
+            EXPECT_NO_THROW(p.set(name, value.dump())) << name;
+            EXPECT_THROW(p.set(name, value.is_boolean() ? "true" : "60"), InputError) << name;
+            continue;
+        }
         if (value.is_boolean()) {
             p.set(name, value.get<bool>() ? "false" : "true");
-            EXPECT_EQ(p.toJson()[name], !value.get<bool>()) << name;
+            EXPECT_EQ(p.write()[name], !value.get<bool>()) << name;
         } else {
             const double v = value.get<double>() <= 0 ? 3 : value.get<double>() * 2;
             p.set(name, std::to_string(v));
-            EXPECT_DOUBLE_EQ(p.toJson()[name].get<double>(), v) << name;
+            EXPECT_DOUBLE_EQ(p.write()[name].get<double>(), v) << name;
         }
     }
-    EXPECT_EQ(before.size(), p.toJson().size());
+    EXPECT_EQ(before.size(), p.write().size());
+    // read() is write()'s inverse.
+    PretrackParams back;
+    back.read(p.write(), "centers.json");
+    EXPECT_EQ(back.write(), p.write());
     EXPECT_THROW(p.set("child_weight", "0.3x"), InputError);
     EXPECT_THROW(p.set("no_such", "1"), InputError);
     EXPECT_THROW(p.set("window", "2.5"), InputError);

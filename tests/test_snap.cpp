@@ -87,7 +87,7 @@ TEST(Snap, EndpointsNeverMove) {
     const Scene scene = makeScene(cv::Size(640, 360), 3.0, 0.02, 3, 2);
     std::vector<SnapParams> variants(4);
     variants[1].feature = SnapFeature::Edge;
-    variants[2].engine = "opencv";
+    variants[2].engine = SnapEngine::OpenCV;
     variants[3].side = SnapSide::Left;
     for (const auto& params : variants) {
         const auto snapper = Snapper::create(params);
@@ -202,7 +202,7 @@ TEST(Snap, DISABLED_Report) {
     for (auto weights : {SnapWeights::Paper, SnapWeights::MortensenBarrett})
         for (bool sub : {false, true}) {
             SnapParams p;
-            p.engine = "opencv";
+            p.engine = SnapEngine::OpenCV;
             p.weights = weights;
             p.subpixel = sub;
             vs.push_back({"", false, p});
@@ -229,7 +229,7 @@ TEST(Snap, DISABLED_Report) {
             }
             std::string name = "chord";
             if (!v.chord) {
-                name = v.p.engine == "opencv" ? std::string("opencv") : "band/" + snapFeatureName(v.p.feature);
+                name = v.p.engine == SnapEngine::OpenCV ? std::string("opencv") : "band/" + snapFeatureName(v.p.feature);
                 name += "/" + snapWeightsName(v.p.weights) + (v.p.subpixel ? "/subpixel" : "/pixel");
             }
             std::printf("%-34s %8.3f %7.1f%% %5d/%d\n", name.c_str(),
@@ -359,7 +359,7 @@ TEST(SnapFile, SnappedJsonRoundTrip) {
     s.shotPath = (dir / "SHOT.json").string();
     s.plates = (dir / "plates" / "shot.####.png").string();
     s.imageSize = scene.grey.size();
-    s.options = snapParamsToJson(SnapParams{});
+    s.options = SnapParams{}.write();
     s.partNames = {"body", "arm"};
     for (const auto& sg : scene.rig.segments()) s.segments.push_back({sg.a, sg.b});
     s.frames[1001] = snapFrame(*Snapper::create(), scene.grey, scene.rig, scene.xy);
@@ -458,8 +458,8 @@ TEST(Snap, DISABLED_SynthReport) {
         edit(p);
         vs.push_back({name, false, p});
     };
-    add("opencv IntelligentScissorsMB, mb weights", [](SnapParams& p) { p.engine = "opencv"; p.weights = SnapWeights::MortensenBarrett; p.subpixel = false; });
-    add("opencv IntelligentScissorsMB, paper weights", [](SnapParams& p) { p.engine = "opencv"; p.subpixel = false; });
+    add("opencv IntelligentScissorsMB, mb weights", [](SnapParams& p) { p.engine = SnapEngine::OpenCV; p.weights = SnapWeights::MortensenBarrett; p.subpixel = false; });
+    add("opencv IntelligentScissorsMB, paper weights", [](SnapParams& p) { p.engine = SnapEngine::OpenCV; p.subpixel = false; });
     add("band edge, paper weights", [](SnapParams& p) { p.feature = SnapFeature::Edge; p.subpixel = false; });
     add("band edge, mb weights", [](SnapParams& p) { p.feature = SnapFeature::Edge; p.weights = SnapWeights::MortensenBarrett; p.subpixel = false; });
     add("band ridge, paper weights", [](SnapParams& p) { p.subpixel = false; });

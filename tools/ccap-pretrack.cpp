@@ -73,6 +73,57 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
     return canvas;
 }
 
+//! Per frame the plate with the interpolated polygons and the found centres, and a contact sheet per subsequence.
+void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centers& centers, const std::string& overlayDir,
+                   const ccap_tool::CommonOptions& common) {
+    ccap_tool::Progress progress(common, "overlay");
+    const int n = shot.numFrames();
+    std::vector<cv::Mat> images(static_cast<size_t>(n));
+    std::atomic<int> done{0};
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+        for (int i = r.start; i < r.end; ++i) {
+            const int frame = shot.firstFrame + i;
+            images[size_t(i)] = drawFrame(plates, shot, centers, frame);
+            writeImageAtomic(framePngPath(overlayDir, "pretrack", frame), images[size_t(i)]);
+            progress.report(++done, n, "frame " + std::to_string(frame));
+        }
+    });
+    for (const auto& sub : shot.subsequences()) {
+        std::vector<cv::Mat> sheet;
+        std::vector<std::string> captions;
+        for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+            sheet.push_back(images[size_t(f - shot.firstFrame)]);
+            std::string cap = std::to_string(f);
+            if (shot.isKey(f)) cap += " key";
+            else {
+                int nf = 0;
+                for (const auto& pc : centers.frames.at(f)) nf += pc.flagged;
+                if (nf) cap += "  " + std::to_string(nf) + " flagged";
+            }
+            captions.push_back(cap);
+        }
+        writeImageAtomic((fs::path(overlayDir) / ("pretrack.sheet." + std::to_string(sub.firstKey) + "-" +
+                                                  std::to_string(sub.lastKey) + ".png"))
+                             .string(),
+                         contactSheet(sheet, captions, 4, 480));
+    }
+}
+
+//! The existing CENTERS.json at @p path, whose edits a re-run keeps; false when there is none.
+bool readPreviousEdits(const std::string& path, const Shot& shot, Centers& previous) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return false;
+    try {
+        previous = readCentersFile(path);
+    } catch (const InputError& e) {
+        throw InputError(e.file(), e.where(), e.message() + " (existing output; --overwrite-edits replaces it)");
+    }
+    std::vector<std::string> names;
+    for (const auto& p : shot.rig.parts()) names.push_back(p.name);
+    require(previous.partNames == names, path, "/parts", "existing output was made for other parts; --overwrite-edits replaces it");
+    return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -122,9 +173,7 @@ int main(int argc, char** argv) {
         const Shot shot = readShotFile(shotPath);
         PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace, shot.colorConfig);
         plates.checkAll();
-        require(plates.size() == shot.imageSize, shotPath, "/image",
-                "plates are " + std::to_string(plates.size().width) + "x" + std::to_string(plates.size().height) +
-                    ", SHOT.json says " + std::to_string(shot.imageSize.width) + "x" + std::to_string(shot.imageSize.height));
+        requirePlateSize(plates, shot.imageSize, shotPath, "/image");
 
         std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", shotPath}};
         for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back({"plate", plates.framePath(f)});
@@ -137,47 +186,16 @@ int main(int argc, char** argv) {
         ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         // Edits in an existing output are read (and its problems reported) before anything is written.
         Centers previous;
-        bool havePrevious = false;
-        std::error_code ec;
-        if (!overwriteEdits && fs::exists(outPath, ec)) {
-            try {
-                previous = readCentersFile(outPath);
-            } catch (const InputError& e) {
-                throw InputError(e.file(), e.where(), e.message() + " (existing output; --overwrite-edits replaces it)");
-            }
-            std::vector<std::string> names;
-            for (const auto& p : shot.rig.parts()) names.push_back(p.name);
-            require(previous.partNames == names, outPath, "/parts",
-                    "existing output was made for other parts; --overwrite-edits replaces it");
-            havePrevious = true;
-        }
+        const bool havePrevious = !overwriteEdits && readPreviousEdits(outPath, shot, previous);
         ensureDirectory(fieldsDir);
         if (!overlayDir.empty()) ensureDirectory(overlayDir);
         // Fields, overlays and CENTERS.json are one unit: all renamed into place at the end, CENTERS.json last.
         ccap_tool::prepareOutputFolder(outPath);
         OutputBatch batch;
-        const std::string fieldsAbs = fs::absolute(fieldsDir).lexically_normal().string();
 
-        // Distance fields, one frame per task.
         {
             ccap_tool::Progress progress(common, "fields");
-            std::atomic<int> done{0};
-            const int n = shot.numFrames();
-            ImageMetadata meta = edgeParamsMetadata(ep);
-            cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
-                for (int i = r.start; i < r.end; ++i) {
-                    const int frame = shot.firstFrame + i;
-                    const cv::Mat img = plates.readWorking(frame);
-                    const cv::Mat edges = detectEdges(img, ep);
-                    ImageMetadata m = meta;
-                    // Relative to the fields folder: the same shot elsewhere gives the same bytes.
-                    m["ccap:plate"] = fs::path(plates.framePath(frame)).lexically_relative(fieldsAbs).string();
-                    m["ccap:frame"] = std::to_string(frame);
-                    writeDistanceField(distanceFieldPath(fieldsDir, frame), l1DistanceField(edges), m);
-                    if (writeEdges) writeImageAtomic(edgeMapPath(fieldsDir, frame), edges, m);
-                    progress.report(++done, n, "frame " + std::to_string(frame));
-                }
-            });
+            writeDistanceFields(plates, ep, fieldsDir, writeEdges, progress.callback());
         }
 
         Centers centers;
@@ -209,46 +227,14 @@ int main(int argc, char** argv) {
         ccap_tool::info(common, std::to_string(total) + " centres on " + std::to_string(centers.frames.size()) +
                                     " intermediate frames (" + centers.mode + "), " + std::to_string(flagged) +
                                     " flagged for review; fields in " + fieldsDir +
-                                    (centers.mode == "robust" ? (shot.keyLayers.empty() ? "; no layers in the shot" : "; layers from the shot") : ""));
+                                    (pp.mode == SearchMode::Improved ? (shot.keyLayers.empty() ? "; no layers in the shot" : "; layers from the shot") : ""));
         if (havePrevious)
             ccap_tool::info(common, "kept " + std::to_string(kept) + " edited centre" + (kept == 1 ? "" : "s") +
                                         " from " + outPath + (dropped ? "; dropped " + std::to_string(dropped) +
                                                                             " on frames that are no longer intermediate"
                                                                       : ""));
 
-        if (!overlayDir.empty()) {
-            ccap_tool::Progress progress(common, "overlay");
-            const int n = shot.numFrames();
-            std::vector<cv::Mat> images(static_cast<size_t>(n));
-            std::atomic<int> done{0};
-            cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
-                for (int i = r.start; i < r.end; ++i) {
-                    const int frame = shot.firstFrame + i;
-                    images[size_t(i)] = drawFrame(plates, shot, centers, frame);
-                    writeImageAtomic(framePngPath(overlayDir, "pretrack", frame), images[size_t(i)]);
-                    progress.report(++done, n, "frame " + std::to_string(frame));
-                }
-            });
-            for (const auto& sub : shot.subsequences()) {
-                std::vector<cv::Mat> sheet;
-                std::vector<std::string> captions;
-                for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
-                    sheet.push_back(images[size_t(f - shot.firstFrame)]);
-                    std::string cap = std::to_string(f);
-                    if (shot.isKey(f)) cap += " key";
-                    else {
-                        int nf = 0;
-                        for (const auto& pc : centers.frames.at(f)) nf += pc.flagged;
-                        if (nf) cap += "  " + std::to_string(nf) + " flagged";
-                    }
-                    captions.push_back(cap);
-                }
-                writeImageAtomic((fs::path(overlayDir) / ("pretrack.sheet." + std::to_string(sub.firstKey) + "-" +
-                                                          std::to_string(sub.lastKey) + ".png"))
-                                     .string(),
-                                 contactSheet(sheet, captions, 4, 480));
-            }
-        }
+        if (!overlayDir.empty()) writeOverlays(plates, shot, centers, overlayDir, common);
         batch.commit(outPath);
         if (!overlayDir.empty()) ccap_tool::info(common, "overlays in " + overlayDir);
         return ccap_tool::kOk;

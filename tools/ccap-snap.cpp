@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     SnapParams params;
     weights = snapWeightsName(params.weights);
     feature = snapFeatureName(params.feature);
-    engine = params.engine;
+    engine = snapEngineName(params.engine);
     side = snapSideName(params.side);
     bool noSubpixel = false;
     int supersample = 4;
@@ -71,42 +71,24 @@ int main(int argc, char** argv) {
         params.weights = parseSnapWeights(weights);
         params.feature = parseSnapFeature(feature);
         params.side = parseSnapSide(side);
-        params.engine = engine;
         params.subpixel = !noSubpixel;
         const OutlineSide outlineSide = parseOutlineSide(outline);
+        params.engine = parseSnapEngine(engine);
         const auto snapper = Snapper::create(params);
 
         // Validate every input before writing anything.
-        const Solved solved = readSolvedFile(solvedPath);
+        Solved solved = readSolvedFile(solvedPath);
         require(!solved.shotPath.empty(), solvedPath, "/shot", "the solve does not name its SHOT.json");
         const Shot shot = readShotFile(solved.shotPath);
         const Rig& rig = shot.rig;
-        require(!solved.frames.empty(), solvedPath, "/frames", "no solved frames");
+        solved = readSolvedFile(solvedPath, shot);
         std::map<int, Positions> positions;
-        // A frame missing inside the solve's range would be a hole in every output.
-        for (int f = solved.frames.begin()->first; f <= solved.frames.rbegin()->first; ++f)
-            require(solved.frames.count(f) == 1, solvedPath, "/frames/" + std::to_string(f),
-                    "missing: the solve covers frames " + std::to_string(solved.frames.begin()->first) + ".." +
-                        std::to_string(solved.frames.rbegin()->first));
-        for (const auto& [frame, sf] : solved.frames) {
-            const std::string where = "/frames/" + std::to_string(frame);
-            require(frame >= shot.firstFrame && frame <= shot.lastFrame, solvedPath, where,
-                    "frame is outside the shot " + std::to_string(shot.firstFrame) + ".." + std::to_string(shot.lastFrame));
-            require(static_cast<int>(sf.xy.size()) == rig.numPoints(), solvedPath, where + "/xy",
-                    "has " + std::to_string(sf.xy.size()) + " positions; the rig has " + std::to_string(rig.numPoints()));
-            for (size_t i = 0; i < sf.xy.size(); ++i)
-                require(std::isfinite(sf.xy[i].x) && std::isfinite(sf.xy[i].y), solvedPath,
-                        where + "/xy/" + std::to_string(i), "non-finite coordinate");
-            positions[frame] = sf.xy;
-        }
+        for (const auto& [frame, sf] : solved.frames) positions[frame] = sf.xy;
         const PlateSequence plates(shot.plates, solved.frames.begin()->first, solved.frames.rbegin()->first,
                                    shot.colorSpace, shot.colorConfig);
         plates.checkAll();
-        const cv::Size size = plates.size();
-        require(size == shot.imageSize, shot.plates, "", "plates are " + std::to_string(size.width) + "x" +
-                                                            std::to_string(size.height) + ", SHOT.json says " +
-                                                            std::to_string(shot.imageSize.width) + "x" +
-                                                            std::to_string(shot.imageSize.height));
+        requirePlateSize(plates, shot.imageSize, shot.plates, "");
+        const cv::Size size = shot.imageSize;
 
         std::vector<ccap_tool::NamedPath> inputs = {{"SOLVED.json", solvedPath}, {"SHOT.json", solved.shotPath}};
         std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
@@ -164,7 +146,7 @@ int main(int argc, char** argv) {
         out.shotPath = solved.shotPath;
         out.plates = shot.plates;
         out.imageSize = size;
-        out.options = snapParamsToJson(params);
+        out.options = params.write();
         out.options["outline"] = outlineSideName(outlineSide);
         out.options["supersample"] = supersample;
         out.options["holdout"] = !noHoldout;

@@ -61,19 +61,6 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
 
 }  // namespace
 
-namespace {
-// Within kPlateSizes plate widths (heights) of the plate on every side.
-constexpr double kPlateSizes = 4;
-void requireNearPlate(cv::Point2d xy, cv::Size plate, const std::string& file, const std::string& where) {
-    const double w = plate.width, h = plate.height;
-    require(xy.x >= -kPlateSizes * w && xy.x <= (1 + kPlateSizes) * w && xy.y >= -kPlateSizes * h &&
-                xy.y <= (1 + kPlateSizes) * h,
-            file, where,
-            cv::format("[%g, %g] is more than %g plate sizes off the %dx%d plate", xy.x, xy.y, kPlateSizes, plate.width,
-                       plate.height));
-}
-}  // namespace
-
 int main(int argc, char** argv) {
     CLI::App app("Tracks the control points on every intermediate frame by minimising the paper's space-time energy "
                  "(Levenberg-Marquardt, keys and pins fixed) and writes SOLVED.json.",
@@ -180,26 +167,12 @@ int main(int argc, char** argv) {
         in.shot = &shot;
         in.centers = &centers;
         if (!pinsPath.empty()) in.pins = readPinsFile(pinsPath, shot);
-        // A centre or pin far off the plate is a typo or a broken script, never a position.
-        for (const auto& [frame, parts] : centers.frames)
-            for (size_t j = 0; j < parts.size(); ++j)
-                requireNearPlate(parts[j].xy, shot.imageSize, centersPath,
-                                 "/frames/" + std::to_string(frame) + "/" + std::to_string(j) + "/xy");
-        for (size_t i = 0; i < in.pins.size(); ++i)
-            requireNearPlate(in.pins[i].xy, shot.imageSize, pinsPath, "/pins/" + std::to_string(i) + "/xy");
         Solved init;
         if (!initPath.empty()) {
             init = readSolvedFile(initPath);
             require(init.shotPath.empty() || ccap_tool::sameFile(init.shotPath, shotPath), initPath, "/shot",
                     "was solved for " + init.shotPath + ", not for " + shotPath);
-            for (const auto& [f, sf] : init.frames) {
-                require(f >= shot.firstFrame && f <= shot.lastFrame, initPath, "/frames/" + std::to_string(f),
-                        "frame is outside the shot");
-                require(static_cast<int>(sf.xy.size()) == shot.rig.numPoints(), initPath,
-                        "/frames/" + std::to_string(f) + "/xy",
-                        "has " + std::to_string(sf.xy.size()) + " points, the shot has " +
-                            std::to_string(shot.rig.numPoints()));
-            }
+            init = readSolvedFile(initPath, shot);
             in.init = &init;
             in.initFile = initPath;
         }

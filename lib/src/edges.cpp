@@ -2,34 +2,32 @@
 #include <opencv2/ccap/edges.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <opencv2/ccap/error.hpp>
 
+#include "util/params_io.hpp"
+
 namespace cv {
 namespace ccap {
 
-std::string prefilterName(Prefilter p) {
-    switch (p) {
-        case Prefilter::MeanShift: return "meanshift";
-        case Prefilter::MeanShiftPyramid: return "meanshift-pyramid";
-        case Prefilter::Bilateral: return "bilateral";
-        case Prefilter::None: return "none";
-    }
-    return "none";
-}
+namespace {
+const detail::EnumSpelling<Prefilter> kPrefilters[] = {{Prefilter::MeanShift, "meanshift"},
+                                                       {Prefilter::MeanShiftPyramid, "meanshift-pyramid"},
+                                                       {Prefilter::Bilateral, "bilateral"},
+                                                       {Prefilter::None, "none"}};
+}  // namespace
 
-Prefilter parsePrefilter(const std::string& name) {
-    for (Prefilter p : {Prefilter::MeanShift, Prefilter::MeanShiftPyramid, Prefilter::Bilateral, Prefilter::None})
-        if (prefilterName(p) == name) return p;
-    throw InputError("--prefilter", "", "unknown prefilter '" + name +
-                                            "' (meanshift, meanshift-pyramid, bilateral, none)");
-}
+std::string prefilterName(Prefilter p) { return detail::enumName(kPrefilters, p); }
+
+Prefilter parsePrefilter(const std::string& name) { return detail::parseEnum(kPrefilters, name, "--prefilter", "prefilter"); }
 
 cv::Mat prefilterFrame(const cv::Mat& bgr, const EdgeParams& params) {
     CV_Assert(bgr.type() == CV_8UC3);
@@ -156,6 +154,29 @@ double paperDistance(const cv::Mat& field, double x, double y, double outsidePen
     const double d01 = field.at<float>(y1, xi) + xf + (1 - yf);
     const double d11 = field.at<float>(y1, x1) + (1 - xf) + (1 - yf);
     return std::min(std::min(d00, d10), std::min(d01, d11)) + outside;
+}
+
+void writeDistanceFields(const PlateSequence& plates, const EdgeParams& params, const std::string& fieldsDir,
+                         bool writeEdges, const ProgressFn& progress) {
+    namespace fs = std::filesystem;
+    std::atomic<int> done{0};
+    const int n = plates.lastFrame() - plates.firstFrame() + 1;
+    const ImageMetadata meta = edgeParamsMetadata(params);
+    const std::string fieldsAbs = fs::absolute(fieldsDir).lexically_normal().string();
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+        for (int i = r.start; i < r.end; ++i) {
+            const int frame = plates.firstFrame() + i;
+            const cv::Mat img = plates.readWorking(frame);
+            const cv::Mat edges = detectEdges(img, params);
+            ImageMetadata m = meta;
+            m["ccap:plate"] = fs::path(plates.framePath(frame)).lexically_relative(fieldsAbs).string();
+            m["ccap:frame"] = std::to_string(frame);
+            writeDistanceField(distanceFieldPath(fieldsDir, frame), l1DistanceField(edges), m);
+            if (writeEdges) writeImageAtomic(edgeMapPath(fieldsDir, frame), edges, m);
+            const int finished = ++done;
+            if (progress) progress(finished, n, "frame " + std::to_string(frame));
+        }
+    });
 }
 
 }  // namespace ccap

@@ -308,6 +308,13 @@ cv::Size PlateSequence::size() const {
     return size_;
 }
 
+void requirePlateSize(const PlateSequence& plates, cv::Size expected, const std::string& file, const std::string& where) {
+    const cv::Size size = plates.size();
+    require(size == expected, file, where,
+            "plates are " + std::to_string(size.width) + "x" + std::to_string(size.height) + ", SHOT.json says " +
+                std::to_string(expected.width) + "x" + std::to_string(expected.height));
+}
+
 void PlateSequence::checkAll() const {
     int lo = 0, hi = 0;
     if (patternFrameRange(pattern_, &lo, &hi))

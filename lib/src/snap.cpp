@@ -18,54 +18,69 @@
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/render.hpp>
 
+#include "util/params_io.hpp"
+
 namespace cv {
 namespace ccap {
 
 // ---------------------------------------------------------------------------------------------
-// Names
+// Names and parameters
 
-std::string snapWeightsName(SnapWeights w) { return w == SnapWeights::Paper ? "paper" : "mb"; }
-SnapWeights parseSnapWeights(const std::string& name) {
-    if (name == "paper") return SnapWeights::Paper;
-    if (name == "mb" || name == "mortensen-barrett") return SnapWeights::MortensenBarrett;
-    throw InputError("--weights", "", "unknown weighting '" + name + "' (paper, mb)");
+namespace {
+using detail::EnumSpelling;
+const EnumSpelling<SnapWeights> kWeights[] = {
+    {SnapWeights::Paper, "paper"}, {SnapWeights::MortensenBarrett, "mb"}, {SnapWeights::MortensenBarrett, "mortensen-barrett"}};
+const EnumSpelling<SnapFeature> kFeatures[] = {{SnapFeature::Edge, "edge"}, {SnapFeature::Ridge, "ridge"}};
+const EnumSpelling<SnapSide> kSides[] = {
+    {SnapSide::Centre, "centre"}, {SnapSide::Centre, "center"}, {SnapSide::Left, "left"}, {SnapSide::Right, "right"}};
+const EnumSpelling<SnapEngine> kEngines[] = {{SnapEngine::Band, "band"}, {SnapEngine::OpenCV, "opencv"}};
+const EnumSpelling<OutlineSide> kOutlines[] = {
+    {OutlineSide::Centre, "centre"}, {OutlineSide::Centre, "center"}, {OutlineSide::Outer, "outer"}, {OutlineSide::Inner, "inner"}};
+
+//! SnapParams by their SNAPPED.json names, in the order SNAPPED.json records them.
+const detail::ParamTable<SnapParams>& snapFields() {
+    using P = SnapParams;
+    static const detail::ParamTable<P> table = detail::ParamTable<P>()
+        .choice("engine", &P::engine, kEngines, "snap engine")
+        .choice("feature", &P::feature, kFeatures, "feature")
+        .choice("weights", &P::weights, kWeights, "weighting")
+        .real("lineWidth", &P::lineWidth)
+        .real("bandPx", &P::bandPx)
+        .real("bandRel", &P::bandRel)
+        .real("bandMaxPx", &P::bandMaxPx)
+        .flag("subpixel", &P::subpixel)
+        .choice("side", &P::side, kSides, "side")
+        .real("maxDeviation", &P::maxDeviation)
+        .real("minContrast", &P::minContrast)
+        .real("minSupport", &P::minSupport);
+    return table;
 }
-std::string snapFeatureName(SnapFeature f) { return f == SnapFeature::Edge ? "edge" : "ridge"; }
-SnapFeature parseSnapFeature(const std::string& name) {
-    if (name == "edge") return SnapFeature::Edge;
-    if (name == "ridge") return SnapFeature::Ridge;
-    throw InputError("--feature", "", "unknown feature '" + name + "' (edge, ridge)");
-}
-std::string snapSideName(SnapSide s) {
-    switch (s) {
-        case SnapSide::Left: return "left";
-        case SnapSide::Right: return "right";
-        default: return "centre";
-    }
-}
-SnapSide parseSnapSide(const std::string& name) {
-    if (name == "centre" || name == "center") return SnapSide::Centre;
-    if (name == "left") return SnapSide::Left;
-    if (name == "right") return SnapSide::Right;
-    throw InputError("--side", "", "unknown side '" + name + "' (centre, left, right)");
+}  // namespace
+
+std::string snapWeightsName(SnapWeights w) { return detail::enumName(kWeights, w); }
+SnapWeights parseSnapWeights(const std::string& name) { return detail::parseEnum(kWeights, name, "--weights", "weighting"); }
+std::string snapFeatureName(SnapFeature f) { return detail::enumName(kFeatures, f); }
+SnapFeature parseSnapFeature(const std::string& name) { return detail::parseEnum(kFeatures, name, "--feature", "feature"); }
+std::string snapSideName(SnapSide s) { return detail::enumName(kSides, s); }
+SnapSide parseSnapSide(const std::string& name) { return detail::parseEnum(kSides, name, "--side", "side"); }
+std::string snapEngineName(SnapEngine e) { return detail::enumName(kEngines, e); }
+SnapEngine parseSnapEngine(const std::string& name) { return detail::parseEnum(kEngines, name, "--engine", "snap engine"); }
+std::string outlineSideName(OutlineSide s) { return detail::enumName(kOutlines, s); }
+OutlineSide parseOutlineSide(const std::string& name) { return detail::parseEnum(kOutlines, name, "--outline", "outline"); }
+
+void SnapParams::validate() const {
+    require(bandPx > 0 && bandRel >= 0 && bandMaxPx >= bandPx, "--band", "",
+            "band half-width must be positive and --band-max (bandMaxPx) at least --band (bandPx)");
+    require(maxDeviation > 0, "--max-deviation", "", "must be positive");
 }
 
-Json snapParamsToJson(const SnapParams& p) {
+Json SnapParams::write() const {
     Json j;
-    j["engine"] = p.engine;
-    j["feature"] = snapFeatureName(p.feature);
-    j["weights"] = snapWeightsName(p.weights);
-    j["lineWidth"] = p.lineWidth;
-    j["bandPx"] = p.bandPx;
-    j["bandRel"] = p.bandRel;
-    j["bandMaxPx"] = p.bandMaxPx;
-    j["subpixel"] = p.subpixel;
-    j["side"] = snapSideName(p.side);
-    j["maxDeviation"] = p.maxDeviation;
-    j["minContrast"] = p.minContrast;
-    j["minSupport"] = p.minSupport;
+    snapFields().write(*this, j);
     return j;
 }
+
+void SnapParams::read(const Json& j, const std::string& file) { snapFields().read(*this, j, file); }
 
 double snapLineWidth(const SnapParams& params, int imageHeight) {
     if (params.lineWidth > 0) return params.lineWidth;
@@ -386,10 +401,7 @@ Crossing crossLine(const cv::Mat& img, cv::Point2d p, cv::Point2d nL, double hal
 class SnapperImpl : public Snapper {
 public:
     explicit SnapperImpl(const SnapParams& p) : p_(p) {
-        require(p.engine == "band" || p.engine == "opencv", "--engine", "", "unknown snap engine '" + p.engine + "' (band, opencv)");
-        require(p.bandPx > 0 && p.bandRel >= 0 && p.bandMaxPx >= p.bandPx, "--band", "",
-                "band half-width must be positive and --band-max (bandMaxPx) at least --band (bandPx)");
-        require(p.maxDeviation > 0, "--max-deviation", "", "must be positive");
+        p.validate();
     }
     const SnapParams& params() const override { return p_; }
 
@@ -426,7 +438,7 @@ public:
         mask.at<uchar>(t) = 1;
 
         std::vector<cv::Point> pix;
-        if (p_.engine == "opencv") {
+        if (p_.engine == SnapEngine::OpenCV) {
             pix = opencvPath(crop, s, t);
         } else {
             const Features f = p_.feature == SnapFeature::Edge ? edgeFeatures(crop, mask)
@@ -542,16 +554,6 @@ cv::Ptr<Snapper> Snapper::create(const SnapParams& params) { return cv::makePtr<
 // ---------------------------------------------------------------------------------------------
 // Frames and outlines
 
-std::string outlineSideName(OutlineSide s) {
-    return s == OutlineSide::Outer ? "outer" : s == OutlineSide::Inner ? "inner" : "centre";
-}
-OutlineSide parseOutlineSide(const std::string& name) {
-    if (name == "centre" || name == "center") return OutlineSide::Centre;
-    if (name == "outer") return OutlineSide::Outer;
-    if (name == "inner") return OutlineSide::Inner;
-    throw InputError("--outline", "", "unknown outline '" + name + "' (centre, outer, inner)");
-}
-
 std::vector<cv::Point2d> partOutline(const Rig& rig, int part, const std::vector<SegmentSnap>& segments,
                                      OutlineSide side, const Positions* xy) {
     const auto& pts = rig.parts().at(part).points;
@@ -665,112 +667,6 @@ cv::Mat snapOverlay(const cv::Mat& plate, const Rig& rig, const Positions& xy, c
     for (const auto& q : xy) drawMarker(canvas, q, Marker::Dot, cv::Scalar(255, 255, 255), 1.5 * w, w);
     drawTitle(canvas, title + cv::format("  |  %zu segments, %d fell back to the chord (red)", frame.segments.size(), fallbacks));
     return canvas;
-}
-
-// ---------------------------------------------------------------------------------------------
-// SNAPPED.json
-
-namespace {
-double round3(double v) { return std::round(v * 1000.0) / 1000.0; }
-Json polyToJson(const std::vector<cv::Point2d>& pts) {
-    Json a = Json::array();
-    for (const auto& p : pts) a.push_back(Json::array({round3(p.x), round3(p.y)}));
-    return a;
-}
-std::vector<cv::Point2d> polyFromJson(const Json& j) {
-    std::vector<cv::Point2d> pts;
-    for (const auto& p : j) pts.emplace_back(p.at(0).get<double>(), p.at(1).get<double>());
-    return pts;
-}
-}  // namespace
-
-Json snappedToJson(const Snapped& s, const std::string& path) {
-    Json j;
-    j["ccap"] = "snapped";
-    j["version"] = kSnappedVersion;
-    j["solved"] = relativeTo(path, s.solvedPath);
-    j["shot"] = relativeTo(path, s.shotPath);
-    j["plates"] = relativeTo(path, s.plates);
-    j["image"] = Json{{"width", s.imageSize.width}, {"height", s.imageSize.height}};
-    if (!s.mattes.empty()) j["mattes"] = relativeTo(path, s.mattes);
-    if (!s.svg.empty()) j["svg"] = relativeTo(path, s.svg);
-    if (!s.overlay.empty()) j["overlay"] = relativeTo(path, s.overlay);
-    j["options"] = s.options.is_null() ? Json::object() : s.options;
-    j["parts"] = s.partNames;
-    Json segs = Json::array();
-    for (const auto& sg : s.segments) segs.push_back(Json::array({sg[0], sg[1]}));
-    j["segments"] = segs;
-    Json fallbacks = Json::array();
-    Json frames = Json::object();
-    for (const auto& [frame, f] : s.frames) {
-        Json fj;
-        Json sj = Json::array();
-        for (size_t i = 0; i < f.segments.size(); ++i) {
-            const auto& sg = f.segments[i];
-            Json e;
-            e["path"] = polyToJson(sg.path);
-            e["fallback"] = sg.fallback;
-            if (sg.fallback) {
-                e["reason"] = sg.reason;
-                fallbacks.push_back(Json{{"frame", frame}, {"segment", i}, {"reason", sg.reason}});
-            }
-            e["deviation"] = std::round(sg.deviation * 100.0) / 100.0;
-            e["support"] = std::round(sg.support * 1000.0) / 1000.0;
-            sj.push_back(e);
-        }
-        fj["segments"] = sj;
-        Json pj = Json::array();
-        for (size_t p = 0; p < f.outlines.size(); ++p)
-            pj.push_back(Json{{"name", p < s.partNames.size() ? s.partNames[p] : std::string()},
-                              {"outline", polyToJson(f.outlines[p])}});
-        fj["parts"] = pj;
-        frames[std::to_string(frame)] = fj;
-    }
-    j["fallbacks"] = fallbacks;
-    j["frames"] = frames;
-    return j;
-}
-
-void writeSnappedFile(const std::string& path, const Snapped& snapped) {
-    writeJsonAtomic(path, snappedToJson(snapped, path));
-}
-
-Snapped readSnappedFile(const std::string& path) {
-    const Json j = readJsonFile(path, "snapped", kSnappedVersion);
-    Snapped s;
-    s.solvedPath = resolveRelativeTo(path, j.at("solved").get<std::string>());
-    s.shotPath = resolveRelativeTo(path, j.at("shot").get<std::string>());
-    s.plates = resolveRelativeTo(path, j.at("plates").get<std::string>());
-    s.imageSize = cv::Size(j.at("image").at("width").get<int>(), j.at("image").at("height").get<int>());
-    if (j.contains("mattes")) s.mattes = resolveRelativeTo(path, j["mattes"].get<std::string>());
-    if (j.contains("svg")) s.svg = resolveRelativeTo(path, j["svg"].get<std::string>());
-    if (j.contains("overlay")) s.overlay = resolveRelativeTo(path, j["overlay"].get<std::string>());
-    s.options = j.at("options");
-    s.partNames = j.at("parts").get<std::vector<std::string>>();
-    for (const auto& sg : j.at("segments")) s.segments.push_back({sg.at(0).get<int>(), sg.at(1).get<int>()});
-    for (const auto& [key, fj] : j.at("frames").items()) {
-        const std::string where = "/frames/" + key;
-        const int frame = parseFrameKey(key, path, where);
-        SnappedFrame f;
-        require(fj.at("segments").size() == s.segments.size(), path, where + "/segments",
-                "has " + std::to_string(fj.at("segments").size()) + " segments; the file lists " +
-                    std::to_string(s.segments.size()));
-        for (const auto& e : fj.at("segments")) {
-            SegmentSnap sg;
-            sg.path = polyFromJson(e.at("path"));
-            sg.fallback = e.at("fallback").get<bool>();
-            sg.reason = e.value("reason", std::string());
-            sg.deviation = e.value("deviation", 0.0);
-            sg.support = e.value("support", 0.0);
-            f.segments.push_back(std::move(sg));
-        }
-        require(fj.at("parts").size() == s.partNames.size(), path, where + "/parts",
-                "has " + std::to_string(fj.at("parts").size()) + " parts; the file lists " +
-                    std::to_string(s.partNames.size()));
-        for (const auto& pj : fj.at("parts")) f.outlines.push_back(polyFromJson(pj.at("outline")));
-        s.frames.emplace(frame, std::move(f));
-    }
-    return s;
 }
 
 }  // namespace ccap

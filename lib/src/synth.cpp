@@ -25,6 +25,8 @@
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/sequence.hpp>
 
+#include "util/round.hpp"
+
 namespace cv {
 namespace ccap {
 
@@ -42,8 +44,7 @@ double bump(double t, double a, double b) {
     const double s = std::sin(kPi * (t - a) / (b - a));
     return s * s;
 }
-double round3(double v) { return std::round(v * 1000.0) / 1000.0; }
-cv::Point2d round3(cv::Point2d p) { return {round3(p.x), round3(p.y)}; }
+using detail::round3;
 cv::Point2d unit(cv::Point2d v) {
     const double n = std::hypot(v.x, v.y);
     return n > 1e-12 ? v * (1.0 / n) : cv::Point2d(1, 0);

@@ -17,6 +17,5 @@
 #include <opencv2/ccap/mattes.hpp>
 #include <opencv2/ccap/render.hpp>
 #include <opencv2/ccap/svg.hpp>
-#include <opencv2/ccap/synth.hpp>
 
 #endif

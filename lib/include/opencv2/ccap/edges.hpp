@@ -6,6 +6,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <opencv2/ccap/progress.hpp>
 #include <opencv2/ccap/sequence.hpp>
 
 namespace cv {
@@ -53,6 +54,11 @@ std::string distanceFieldPath(const std::string& dir, int frame);
 std::string edgeMapPath(const std::string& dir, int frame);
 //! Writes one float one-channel EXR ("D") with metadata naming the plate and the parameters.
 void writeDistanceField(const std::string& path, const cv::Mat& field, const ImageMetadata& metadata);
+/** @brief The distance fields D_i of every frame of @p plates into @p fieldsDir (distanceFieldPath), one
+frame per task (cv::parallel_for_); with @p writeEdges also the edge maps (edgeMapPath). Each file's metadata
+names its plate relative to the fields folder, so the same shot elsewhere gives the same bytes. */
+void writeDistanceFields(const PlateSequence& plates, const EdgeParams& params, const std::string& fieldsDir,
+                         bool writeEdges, const ProgressFn& progress = {});
 //! Reads a distance field; InputError if missing, not one channel, or not of @p expectedSize.
 cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize);
 

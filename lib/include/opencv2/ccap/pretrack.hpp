@@ -75,44 +75,14 @@ the source polygon and inside the image; the remaining pixels take the colour of
 coloured pixel (cv::distanceTransform with DIST_LABEL_PIXEL). Both polygons have the same vertex
 count.
 
-Beyond the paper (robust mode): @p ring > 0 grows both polygons by that many pixels, so the template
+Beyond the paper (improved mode): @p ring > 0 grows both polygons by that many pixels, so the template
 holds the whole ink outline, and pixels within @p ring of the outline get weight @p edgeWeight in
 the search instead of 1. Where @p sourceDoubt (CV_8U, the size of @p source) is non-zero at T p, the weight
-is multiplied by @p doubtWeight (robust mode: pixels covered by other parts on the key). ring = 0 and
+is multiplied by @p doubtWeight (improved mode: pixels covered by other parts on the key). ring = 0 and
 no doubt is Algorithm 1 exactly. */
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
                              const std::vector<cv::Point2d>& targetPolygon, int ring = 0, double edgeWeight = 1.0,
                              const cv::Mat& sourceDoubt = cv::Mat(), double doubtWeight = 1.0);
-
-/** @brief Robust mode, beyond the paper: the pixels of @p templ whose colour is in doubt (its `doubted`) take
-@p other's colour and weight where @p other is not in doubt. Both are colourings of the same target polygon
-with the same ring (from the two key frames): a part half hidden on one key and seen whole on the other is
-matched whole. Returns the number of pixels taken. */
-int fillDoubted(ColouredPolygon& templ, const ColouredPolygon& other);
-
-/** @brief Where each part is covered by another on a key frame: pixels of its polygon that another
-polygon overlaps and whose colour is nearer that part's fill than its own (fill: the per-channel
-median of the pixels only the part covers, dark ink left out). A part with no such pixels of its
-own is taken as covered wherever another overlaps it. Two parts of one colour (fills closer than
-kDistinctFill, a sleeve and its shirt) are told apart by the ink instead: a part at least half inside the
-other, whose outline is inked along less than kHiddenOutlineInk of where it runs inside the other (and
-the other's less so inside it), is behind it there. One CV_8U mask (255 = covered) per polygon,
-the size of @p key (CV_8UC3). Robust mode weights these template pixels by doubtWeight. */
-std::vector<cv::Mat> coveredOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
-
-//! Fills closer than this (8-bit BGR distance) are one colour to depthOnKey and coveredOnKey (a sleeve and its shirt).
-constexpr double kDistinctFill = 20.0;
-//! coveredOnKey: between parts of one colour, a part whose outline is inked along less than this share of where
-//! it runs inside the other is behind the other.
-constexpr double kHiddenOutlineInk = 0.3;
-//! ... when at least this share of it lies inside the other (a seam at a joint is left to the colours).
-constexpr double kHiddenOverlap = 0.5;
-
-/** @brief Depth order of the parts on a key, [j][k]: 1 when k is in front of j, -1 when behind, 0 when their
-polygons do not overlap (a shared seam is no overlap) or the overlap cannot tell (fills of one colour, no
-colour dominating). In the overlap, the fill (as coveredOnKey) that at least twice as many pixels are nearer
-to, and at least 30 % of them, is in front; a part with no fill of its own is behind. Antisymmetric. */
-std::vector<std::vector<int>> depthOnKey(const cv::Mat& key, const std::vector<std::vector<cv::Point2d>>& polygons);
 
 //! One position tried by the search.
 struct Match {
@@ -121,48 +91,29 @@ struct Match {
     bool atBorder = false;  //!< the minimum lies on the border of the search window
 };
 
-/** @brief Masked SSD map (cv::matchTemplate TM_SQDIFF with mask) of @p templ placed with its centre
-at every integer offset (dx, dy), |dx|, |dy| <= radius, from @p around (rounded). cost(r + dy, r + dx)
-is the mean squared colour difference per pixel. Parts of the frame outside the image are
-replicated from the border. */
-cv::Mat matchCostMap(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius);
-
-/** @brief matchCostMap where the frame pixels under @p hidden (CV_8U, the frame's size; empty: none) are hidden
-by a part in front: a template pixel landing on one costs @p hiddenCost (squared colour difference, summed
-over B, G, R) instead of its own difference. Same as matchCostMap where nothing is hidden. */
-cv::Mat matchCostMapHidden(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point around, int radius,
-                           const cv::Mat& hidden, double hiddenCost);
-
 //! Best position of @p templ within +-radius of @p around (sub-pixel by a parabola through the minimum).
 Match searchCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d around, int radius);
-
-//! Cost of @p templ with its centre at @p centre (rounded to the nearest pixel).
-double matchCost(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d centre);
-
-/** @brief Final alignment of a found centre (robust mode, beyond the paper): @p templ, placed with its centre
-at @p centre, aligned to @p frame by a full affine map (cv::findTransformECC, masked to the template's
-weighted pixels), so squash, shear and sub-pixel shifts the pose search cannot express move the centre
-too. Returns the template centre's image under that map, or @p centre when the alignment fails, folds the
-template, moves the centre more than @p maxShift pixels or does not lower the weighted colour difference. */
-cv::Point2d alignCentre(const cv::Mat& frame, const ColouredPolygon& templ, cv::Point2d centre, double maxShift);
 
 // ---------------------------------------------------------------------------------------------
 // The pretrack of a whole shot.
 
+/** The centre search. The files and ccap-pretrack --mode spell Improved "robust" (CENTERS.json "mode"), as
+they always have; the code calls it Improved, as the solve does (EnergyMode::Improved). */
 enum class SearchMode {
-    Paper,  //!< the paper: one window around the linearly interpolated centre, better of two keys
-    Robust  //!< propagation from each key with prediction, pyramid, rig order, reconciliation
+    Paper,    //!< the paper: one window around the linearly interpolated centre, better of two keys
+    Improved  //!< ccap's: propagation from each key with prediction, pyramid, rig order, reconciliation
 };
+//! "paper" or "robust" (the file and command-line name of Improved).
 std::string searchModeName(SearchMode m);
-//! "paper" or "robust"; InputError otherwise.
+//! "paper", "robust" (or "improved"); InputError otherwise.
 SearchMode parseSearchMode(const std::string& name);
 
 struct PretrackParams {
-    SearchMode mode = SearchMode::Robust;
+    SearchMode mode = SearchMode::Improved;
     /** Search window side in pixels (paper: 100 x 100). 0: the paper's 100 px scaled with the plate
     height, taken as 480 lines for the paper's footage (112 px at 540 lines, 225 at 1080). */
     int window = 0;
-    // Robust mode.
+    // Improved mode.
     int pyramidLevels = -1;         //!< coarse levels above full resolution; -1: so the coarse height is >= 120 px
     double coarseRadius = 0.25;     //!< coarse search radius as a fraction of the plate height
     double priorSigma = 0.08;       //!< spread of the motion prior as a fraction of the plate height
@@ -186,10 +137,6 @@ struct PretrackParams {
     double jointSlack = 0.02;       //!< a limb may sit this far (fraction of plate height) from its parent's joint
     double ring = 0.006;            //!< outline ring of the templates, fraction of plate height (3 px at 540 lines)
     double edgeWeight = 2.0;        //!< weight of the outline band against the fill
-    bool limbFreeSearch = false;    //!< also search limbs freely (not hung from the parent) at every turn: ~2x slower
-    /** Also track forward with the last key's templates and backward with the first's (four tracks, not two),
-    as more candidates for the reconciliation: ~2x slower. */
-    bool crossTracks = false;
     //! Reconciliation: a key's colour cost counts (1 + this x the frame's distance from it, 0 at the key, 1 at the other).
     double farKeyHandicap = 1.0;
     /** Template pixels another part covers on the key they are coloured from take the other key's colour
@@ -205,15 +152,10 @@ struct PretrackParams {
     double agreeTolerance = 0.006;  //!< forward and backward agree within this fraction of the plate height
     double truncate = 60;           //!< reconciliation: a pixel's colour difference counts up to this (8-bit units per channel); 0: off
     double doubtWeight = 0.0;       //!< template weight of pixels another part covers on the key (coveredOnKey: their colour is that part's); 1: off
-    /** Where a part already placed on the frame is in front of this one (the shot's layers where they order the
-    two, else depthOnKey on either key; a limb takes its parent's order where it does not overlap on the keys),
-    in the tracks and the reconciliation a template pixel counts as this per-channel
-    colour difference (8-bit units) instead of its own. 0: off, the default (measured no better, docs/pretrack.md). */
-    double hiddenDiff = 0.0;
     /** When the shot gives layers (SHOT.json "layers": the depth order a person knows), the reconciliation's
     colour cost counts a template pixel under a part in front of this one (by those layers) as this per-channel
     difference (the truncation is 60: hidden costs less than a full mismatch), and with layeredTracks so do the
-    tracks; 0: off. Ignored when hiddenDiff is on. No effect on shots without layers. */
+    tracks; 0: off. No effect on shots without layers. */
     double layeredHiddenDiff = 45.0;
     //! With layers, the forward and backward tracks count hidden pixels as layeredHiddenDiff too (false: only the reconciliation).
     bool layeredTracks = true;
@@ -232,15 +174,18 @@ struct PretrackParams {
     double childWeight = 0.8;
     double childTurnRange = 96.0;   //!< degrees: a child is tried this far either side of its parent's turn
     double childTurnStep = 12.0;    //!< degrees between those turns
-    double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in robust
+    double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in improved
 
     //! flagBelow, or the mode's default when it is negative.
     double flagThreshold() const;
 
     //! Window side in pixels for plates of this size.
     int windowFor(cv::Size imageSize) const;
-    //! The parameters as CENTERS.json records them ("parameters"); robust-mode ones only in that mode.
-    Json toJson() const;
+    //! The parameters as CENTERS.json records them ("parameters"); improved-mode ones only in that mode.
+    Json write() const;
+    /** @brief Takes every parameter @p j (a CENTERS.json "parameters" object) holds: the inverse of write().
+    InputError(@p file, "/name") on a wrong type or value. */
+    void read(const Json& j, const std::string& file);
     /** @brief Sets one parameter by its CENTERS.json name (e.g. "child_weight", "0.3"; booleans take
     true/false). InputError(file "option", field "--set") for an unknown name or a bad value. */
     void set(const std::string& name, const std::string& value);
@@ -254,11 +199,6 @@ empty). Subsequences and search directions run in parallel with cv::parallel_for
 not depend on the thread count. */
 Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
                      const ProgressFn& progress = {});
-
-/** @brief The order in which robust mode places parts and the parent of each: breadth first over
-parts sharing control points, starting from the part with the largest key-frame area. parent[j] is
--1 for a root. */
-void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& parent);
 
 }  // namespace ccap
 }  // namespace cv

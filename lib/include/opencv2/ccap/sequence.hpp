@@ -76,6 +76,10 @@ private:
     const void* processorFor(const std::string& space, const std::string& option) const;
 };
 
+/** @brief InputError(@p file, @p where) unless @p plates are @p expected in size (the image size a SHOT.json
+records): "plates are WxH, SHOT.json says WxH". */
+void requirePlateSize(const PlateSequence& plates, cv::Size expected, const std::string& file, const std::string& where);
+
 //! Attributes written into an image header (string values).
 using ImageMetadata = std::map<std::string, std::string>;
 

@@ -49,15 +49,20 @@ enum class SnapSide { Centre, Left, Right };
 std::string snapSideName(SnapSide s);
 SnapSide parseSnapSide(const std::string& name);  //!< "centre", "left", "right"
 
+/** How a segment's path is searched. */
+enum class SnapEngine {
+    Band,   //!< "band": ccap's banded Dijkstra over a capsule around the chord (default)
+    OpenCV  //!< "opencv": cv::segmentation::IntelligentScissorsMB on an ROI crop (the library's own features; the reference)
+};
+std::string snapEngineName(SnapEngine e);
+SnapEngine parseSnapEngine(const std::string& name);  //!< "band" or "opencv"
+
 /** Parameters of segment snapping. The defaults are the measured best on synthetic shots with
 exact drawn curves (docs/snap.md). */
 struct SnapParams {
     SnapFeature feature = SnapFeature::Ridge;
     SnapWeights weights = SnapWeights::Paper;
-    /** "band": ccap's banded Dijkstra over a capsule around the chord (default).
-    "opencv": cv::segmentation::IntelligentScissorsMB (zero crossings, the library's own features)
-    on an ROI crop around the segment; kept as the faithful reference. */
-    std::string engine = "band";
+    SnapEngine engine = SnapEngine::Band;
     double lineWidth = 0;      //!< ink line width in px; 0: 3 px per 540 lines of image height
     double bandPx = 6;         //!< band half-width = bandPx + bandRel * chord length, at most bandMaxPx
     double bandRel = 0.25;
@@ -69,6 +74,13 @@ struct SnapParams {
     double maxDeviation = 0.75;
     double minContrast = 0.06; //!< an ink line is at least this much darker than its surround (grey 0..1)
     double minSupport = 0.5;   //!< share of the path on an ink line below which it falls back
+
+    //! InputError naming the option (--band, --max-deviation) unless the values make a band to search in.
+    void validate() const;
+    //! The parameters as SNAPPED.json records them ("options", camelCase names).
+    Json write() const;
+    //! Takes every parameter @p j holds: the inverse of write(). InputError(@p file, "/name") on a bad value.
+    void read(const Json& j, const std::string& file);
 };
 
 //! The snapped form of one segment.
@@ -141,9 +153,6 @@ constexpr int kSnappedVersion = 1;
 Json snappedToJson(const Snapped& snapped, const std::string& path);
 void writeSnappedFile(const std::string& path, const Snapped& snapped);
 Snapped readSnappedFile(const std::string& path);
-
-//! SnapParams as JSON (for the record in SNAPPED.json).
-Json snapParamsToJson(const SnapParams& params);
 
 /** @brief Snaps many frames in parallel (cv::parallel_for_); results are per-frame slots, so
 the output does not depend on the thread count. @p loadImage returns a frame's image (anything

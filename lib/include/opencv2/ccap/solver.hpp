@@ -54,7 +54,11 @@ struct Solved {
     std::vector<SubsequenceReport> subsequences;
 };
 constexpr int kSolvedVersion = 1;
+//! Reads without checking against a shot (still schema-validated).
 Solved readSolvedFile(const std::string& path);
+/** @brief Reads and checks against @p shot: at least one frame and no frame missing between the first and the
+last, every frame inside the shot, one finite position per rig point. */
+Solved readSolvedFile(const std::string& path, const Shot& shot);
 void writeSolvedFile(const std::string& path, const Solved& solved);
 Json solvedToJson(const Solved& solved, const std::string& solvedPath);
 //! Wall times per subsequence for the sidecar SOLVED.timing.json (kept out of SOLVED.json so that

@@ -1,3 +1,4 @@
+// ccap's JSON files in general: parsing, schemas, versions, atomic writes and output batches, paths.
 #include <opencv2/ccap/files.hpp>
 
 #include <algorithm>
@@ -22,6 +23,8 @@
 #include <valijson/validator.hpp>
 
 #include <opencv2/ccap/error.hpp>
+
+#include "io/io_internal.hpp"
 
 namespace fs = std::filesystem;
 
@@ -500,167 +503,18 @@ Positions positionsFromJson(const Json& j) {
     return out;
 }
 
-namespace {
+namespace detail {
 
-//! RIG.json / SHOT.json "layers": {"frame": [layer per part]}.
-Json layersToJson(const std::map<int, std::vector<int>>& layers) {
-    Json out = Json::object();
-    for (const auto& kv : layers) out[std::to_string(kv.first)] = kv.second;
-    return out;
+void requireNearPlate(cv::Point2d xy, cv::Size plate, const std::string& file, const std::string& where) {
+    const double w = plate.width, h = plate.height;
+    require(xy.x >= -kPlateSizes * w && xy.x <= (1 + kPlateSizes) * w && xy.y >= -kPlateSizes * h &&
+                xy.y <= (1 + kPlateSizes) * h,
+            file, where,
+            cv::format("[%g, %g] is more than %g plate sizes off the %dx%d plate", xy.x, xy.y, kPlateSizes, plate.width,
+                       plate.height));
 }
 
-Rig rigFromJson(const Json& doc, const std::string& file) {
-    std::vector<std::string> names;
-    for (const auto& p : doc.at("points")) names.push_back(p.value("name", std::string()));
-    std::vector<Part> parts;
-    for (const auto& p : doc.at("parts")) parts.push_back(Part{p.at("name").get<std::string>(), p.at("points").get<std::vector<int>>()});
-    return Rig(std::move(names), std::move(parts), file);
-}
-
-void rigToJson(const Rig& rig, Json& doc) {
-    Json points = Json::array();
-    for (const auto& n : rig.pointNames()) {
-        Json p = Json::object();
-        if (!n.empty()) p["name"] = n;
-        points.push_back(p);
-    }
-    doc["points"] = points;
-    Json parts = Json::array();
-    for (const auto& p : rig.parts()) parts.push_back(Json{{"name", p.name}, {"points", p.points}});
-    doc["parts"] = parts;
-}
-
-}  // namespace
-
-namespace {
-// The fields RIG.json and SHOT.json share; rig and positions only when @p withLabels.
-RigLabels labelsFromJson(const Json& doc, const std::string& path, bool withLabels) {
-    RigLabels labels;
-    labels.path = path;
-    labels.plates = doc.at("plates").get<std::string>();
-    labels.firstFrame = doc.at("frames").at(0).get<int>();
-    labels.lastFrame = doc.at("frames").at(1).get<int>();
-    // Before anything is done per frame (plates opened, fields allocated).
-    require(static_cast<long long>(labels.lastFrame) - labels.firstFrame < kMaxShotFrames, path, "/frames",
-            "frames " + std::to_string(labels.firstFrame) + ".." + std::to_string(labels.lastFrame) +
-                "; ccap reads shots of at most " + std::to_string(kMaxShotFrames) + " frames");
-    labels.keys = doc.at("keys").get<std::vector<int>>();
-    if (!withLabels) return labels;
-    labels.rig = rigFromJson(doc, path);
-    for (const auto& kv : doc.at("positions").items())
-        labels.positions[parseFrameKey(kv.key(), path, "/positions/" + kv.key())] = positionsFromJson(kv.value());
-    if (doc.contains("layers"))
-        for (const auto& kv : doc.at("layers").items())
-            labels.layers[parseFrameKey(kv.key(), path, "/layers/" + kv.key())] = kv.value().get<std::vector<int>>();
-    return labels;
-}
-}  // namespace
-
-RigLabels readRigHeader(const std::string& path) {
-    RigLabels labels = labelsFromJson(readJsonFile(path, "rig", 1), path, false);
-    labels.path = fs::absolute(path).lexically_normal().string();
-    return labels;
-}
-
-RigLabels readRigFile(const std::string& path) {
-    const Json doc = readJsonFile(path, "rig", 1);
-    for (const char* field : {"points", "parts", "positions"})
-        require(doc.contains(field), path, std::string("/") + field, "missing");
-    RigLabels labels = labelsFromJson(doc, path, true);
-    labels.path = fs::absolute(path).lexically_normal().string();
-    return labels;
-}
-
-Json rigToJson(const RigLabels& labels) {
-    Json doc = {{"ccap", "rig"}, {"version", 1}, {"plates", labels.plates},
-                {"frames", {labels.firstFrame, labels.lastFrame}}, {"keys", labels.keys}};
-    rigToJson(labels.rig, doc);
-    Json positions = Json::object();
-    for (const auto& kv : labels.positions) positions[std::to_string(kv.first)] = positionsToJson(kv.second);
-    doc["positions"] = positions;
-    if (!labels.layers.empty()) doc["layers"] = layersToJson(labels.layers);
-    return doc;
-}
-
-Json shotToJson(const Shot& shot, const std::string& shotPath) {
-    Json doc = {{"ccap", "shot"}, {"version", kShotVersion}};
-    doc["rig"] = relativeTo(shotPath, shot.rigPath);
-    doc["plates"] = relativeTo(shotPath, shot.plates);
-    doc["colorspace"] = shot.colorSpace;
-    if (!shot.colorConfig.empty()) doc["colorconfig"] = relativeTo(shotPath, shot.colorConfig);
-    doc["image"] = {{"width", shot.imageSize.width}, {"height", shot.imageSize.height}};
-    doc["frames"] = {shot.firstFrame, shot.lastFrame};
-    doc["keys"] = shot.keys;
-    rigToJson(shot.rig, doc);
-    Json segments = Json::array();
-    for (const auto& s : shot.rig.segments()) segments.push_back({s.a, s.b});
-    doc["segments"] = segments;
-    Json neighbours = Json::array();
-    for (const auto& n : shot.rig.curvatureNeighbours()) neighbours.push_back({n[0], n[1]});
-    doc["curvature_neighbours"] = neighbours;
-    Json subs = Json::array();
-    for (const auto& s : shot.subsequences())
-        subs.push_back({{"index", s.index}, {"first", s.firstKey}, {"last", s.lastKey}});
-    doc["subsequences"] = subs;
-    Json positions = Json::object();
-    for (const auto& kv : shot.keyPositions) positions[std::to_string(kv.first)] = positionsToJson(kv.second);
-    doc["positions"] = positions;
-    if (!shot.keyLayers.empty()) doc["layers"] = layersToJson(shot.keyLayers);
-    return doc;
-}
-
-void writeShotFile(const std::string& path, const Shot& shot) { writeJsonAtomic(path, shotToJson(shot, path)); }
-
-Shot readShotFile(const std::string& path) {
-    const Json doc = readJsonFile(path, "shot", kShotVersion);
-    const RigLabels labels = labelsFromJson(doc, path, true);
-    for (int k : labels.keys)
-        require(labels.positions.count(k) == 1, path, "/positions/" + std::to_string(k),
-                "missing: a SHOT.json holds positions for every key frame");
-    const cv::Size size(doc.at("image").at("width").get<int>(), doc.at("image").at("height").get<int>());
-    Shot shot = makeShot(labels, resolveRelativeTo(path, labels.plates), size, doc.at("colorspace").get<std::string>());
-    shot.rigPath = resolveRelativeTo(path, doc.at("rig").get<std::string>());
-    if (doc.contains("colorconfig")) shot.colorConfig = resolveRelativeTo(path, doc.at("colorconfig").get<std::string>());
-    shot.path = fs::absolute(path).lexically_normal().string();
-    // The derived fields are there for scripts; a mismatch means a hand edit of the topology.
-    const Json derived = shotToJson(shot, path);
-    for (const char* field : {"segments", "curvature_neighbours", "subsequences"})
-        require(doc.at(field) == derived.at(field), path, std::string("/") + field,
-                "does not match the parts and keys (derived field; re-run ccap-label)");
-    return shot;
-}
-
-std::vector<Pin> readPinsFile(const std::string& path, const Shot& shot) {
-    const Json doc = readJsonFile(path, "pins", 1);
-    std::vector<Pin> pins;
-    std::set<std::pair<int, int>> seen;
-    const auto& arr = doc.at("pins");
-    for (size_t i = 0; i < arr.size(); ++i) {
-        const std::string w = "/pins/" + std::to_string(i);
-        Pin pin;
-        pin.frame = arr[i].at("frame").get<int>();
-        pin.point = arr[i].at("point").get<int>();
-        pin.xy = cv::Point2d(arr[i].at("xy").at(0).get<double>(), arr[i].at("xy").at(1).get<double>());
-        require(pin.frame >= shot.firstFrame && pin.frame <= shot.lastFrame, path, w + "/frame",
-                "frame " + std::to_string(pin.frame) + " is outside the shot " + std::to_string(shot.firstFrame) + ".." +
-                    std::to_string(shot.lastFrame));
-        require(!shot.isKey(pin.frame), path, w + "/frame",
-                "frame " + std::to_string(pin.frame) + " is a key frame; move key points in the RIG.json instead");
-        require(pin.point >= 0 && pin.point < shot.rig.numPoints(), path, w + "/point",
-                "point " + std::to_string(pin.point) + " is not in the rig (0.." + std::to_string(shot.rig.numPoints() - 1) + ")");
-        require(std::isfinite(pin.xy.x) && std::isfinite(pin.xy.y), path, w + "/xy", "is not finite");
-        require(seen.insert({pin.frame, pin.point}).second, path, w,
-                "pins " + shot.rig.pointLabel(pin.point) + " on frame " + std::to_string(pin.frame) + " twice");
-        pins.push_back(pin);
-    }
-    return pins;
-}
-
-void writePinsFile(const std::string& path, const std::vector<Pin>& pins) {
-    Json arr = Json::array();
-    for (const auto& p : pins) arr.push_back({{"frame", p.frame}, {"point", p.point}, {"xy", {p.xy.x, p.xy.y}}});
-    writeJsonAtomic(path, Json{{"ccap", "pins"}, {"version", 1}, {"pins", arr}});
-}
+}  // namespace detail
 
 }  // namespace ccap
 }  // namespace cv
