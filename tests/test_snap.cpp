@@ -68,6 +68,29 @@ Score score(const Snapper* snapper, const Scene& scene) {
 
 }  // namespace
 
+TEST(Snap, ParamsWriteAndReadBackEveryField) {
+    SnapParams p;
+    p.engine = SnapEngine::OpenCV;
+    p.feature = SnapFeature::Edge;
+    p.weights = SnapWeights::MortensenBarrett;
+    p.side = SnapSide::Left;
+    p.bandPx = 9;
+    p.subpixel = false;
+    const Json j = p.write();
+    EXPECT_EQ(j.at("engine"), "opencv");  // SNAPPED.json spells the engine as it always did
+    EXPECT_EQ(j.at("weights"), "mb");
+    SnapParams back;
+    back.read(j, "snapped.json");
+    EXPECT_EQ(back.write(), j);
+    EXPECT_EQ(SnapParams{}.write().at("engine"), "band");
+    Json bad = j;
+    bad["side"] = "up";
+    EXPECT_THROW(back.read(bad, "snapped.json"), InputError);
+    EXPECT_EQ(parseSnapSide("center"), SnapSide::Centre);  // the other spelling is still read
+    EXPECT_EQ(snapSideName(SnapSide::Centre), "centre");
+    EXPECT_THROW(parseSnapEngine("scissors"), InputError);
+}
+
 TEST(Snap, FollowsDrawnCurveWithinOnePixel) {
     const Scene scene = makeScene(cv::Size(640, 360), 3.0, 0.01, 7, 2);
     const auto snapper = Snapper::create();

@@ -19,6 +19,70 @@ namespace ccap {
 
 using namespace detail;
 
+namespace {
+
+//! Where a part is expected on the next frame of a track, and the turns and squashes to try there.
+struct Prediction {
+    cv::Point2d interpC;                              // the interpolated polygon's vertex mean
+    double thetaPred = 0;                             // predicted turn
+    std::vector<cv::Point2d> hyps;                    // position predictions the motion prior pulls towards
+    int parent = -1;                                  // the part a limb hangs from (-1: a root)
+    cv::Point2d joint, jointRel;                      // the parent's joint now; the limb's joint from its vertex mean
+    std::vector<std::pair<double, double>> squashes;  // (squash, axis) to try
+};
+
+/** The prediction for part @p j on frame @p fi, the track's step @p s from its key: own velocity and turn rate (the
+interpolation's on the first step), standing still, the interpolation, the parent's motion and its joint. */
+Prediction predict(const SubseqData& d, const PretrackParams& params, const RigInfo& rig,
+                   const std::vector<std::vector<Pose>>& settled, const std::vector<std::vector<Pose>>& pose, int j, int fi,
+                   int dir, int s) {
+    const int prev = fi - dir;
+    const double H = d.frames[0].rows;
+    const Polygon& target = d.interp[size_t(fi)][size_t(j)];
+    const cv::Point2d interpC = vertexMean(target);
+    const Pose last = pose[size_t(j)][size_t(prev)];
+    cv::Point2d vel;
+    double omega = 0;
+    if (s >= 2) {
+        vel = last.c - pose[size_t(j)][size_t(prev - dir)].c;
+        omega = last.theta - pose[size_t(j)][size_t(prev - dir)].theta;
+    } else {
+        vel = interpC - last.c;  // no measured velocity yet: the interpolation's
+    }
+    const double thetaPred = last.theta + 0.7 * omega;
+    std::vector<cv::Point2d> hyps{last.c + vel, last.c, interpC};
+    const int pj = rig.parent[size_t(j)];
+    cv::Point2d joint, jointRel;
+    // A limb takes its parent's squash (squash and stretch deforms the whole character); a root tries a fan.
+    std::vector<std::pair<double, double>> squashes{{1.0, CV_PI / 2}};
+    if (pj >= 0) {
+        // The parent as reconciled from both keys when it is settled, else as this track found it.
+        const auto& pp = settled[size_t(pj)].empty() ? pose[size_t(pj)] : settled[size_t(pj)];
+        const cv::Point2d pm = pp[size_t(fi)].c - pp[size_t(prev)].c;
+        hyps.push_back(last.c + pm);
+        const Polygon parentNow =
+            posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c, pp[size_t(fi)].squash, pp[size_t(fi)].axis);
+        joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
+        jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
+        // ... or none (a limb is not always squashed with the body).
+        if (pp[size_t(fi)].squash != 1.0) squashes.insert(squashes.begin(), {pp[size_t(fi)].squash, pp[size_t(fi)].axis});
+    } else if (params.squashRange > 0 && params.squashStep > 0) {
+        // Squash and stretch against the ground (vertical), stretch along the motion.
+        const int S = int(std::lround(params.squashRange / params.squashStep));
+        for (int k = 1; k <= S; ++k) {
+            squashes.push_back({std::exp(k * params.squashStep), CV_PI / 2});
+            squashes.push_back({std::exp(-k * params.squashStep), CV_PI / 2});
+        }
+        const double speed = std::hypot(vel.x, vel.y);
+        const double motionAxis = std::atan2(vel.y, vel.x);
+        if (speed > 0.01 * H && std::abs(std::sin(motionAxis)) < 0.97)
+            for (int k = 1; k <= S; ++k) squashes.push_back({std::exp(k * params.squashStep), motionAxis});
+    }
+    return {interpC, thetaPred, hyps, pj, joint, jointRel, squashes};
+}
+
+}  // namespace
+
 namespace detail {
 
 void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams& params, const RigInfo& rig, int levels,
@@ -39,50 +103,17 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
     }
     for (int s = 1; s < n - 1; ++s) {
         const int fi = keyIdx + dir * s;
-        const int prev = fi - dir;
         const cv::Mat& frame = d.frames[size_t(fi)];
         for (int j : rig.order) {
             if (only >= 0 && j != only) continue;
             const Polygon& target = d.interp[size_t(fi)][size_t(j)];
-            const cv::Point2d interpC = vertexMean(target);
-            const Pose last = pose[size_t(j)][size_t(prev)];
-            cv::Point2d vel;
-            double omega = 0;
-            if (s >= 2) {
-                vel = last.c - pose[size_t(j)][size_t(prev - dir)].c;
-                omega = last.theta - pose[size_t(j)][size_t(prev - dir)].theta;
-            } else {
-                vel = interpC - last.c;  // no measured velocity yet: the interpolation's
-            }
-            const double thetaPred = last.theta + 0.7 * omega;
-            std::vector<cv::Point2d> hyps{last.c + vel, last.c, interpC};
-            const int pj = rig.parent[size_t(j)];
-            cv::Point2d joint, jointRel;
-            // A limb takes its parent's squash (squash and stretch deforms the whole character); a root tries a fan.
-            std::vector<std::pair<double, double>> squashes{{1.0, CV_PI / 2}};
-            if (pj >= 0) {
-                // The parent as reconciled from both keys when it is settled, else as this track found it.
-                const auto& pp = settled[size_t(pj)].empty() ? pose[size_t(pj)] : settled[size_t(pj)];
-                const cv::Point2d pm = pp[size_t(fi)].c - pp[size_t(prev)].c;
-                hyps.push_back(last.c + pm);
-                const Polygon parentNow =
-                    posed(d.interp[size_t(fi)][size_t(pj)], pp[size_t(fi)].theta, pp[size_t(fi)].c, pp[size_t(fi)].squash, pp[size_t(fi)].axis);
-                joint = meanOf(parentNow, rig.jointParent[size_t(j)]);
-                jointRel = meanOf(target, rig.jointChild[size_t(j)]) - interpC;
-                // ... or none (a limb is not always squashed with the body).
-                if (pp[size_t(fi)].squash != 1.0) squashes.insert(squashes.begin(), {pp[size_t(fi)].squash, pp[size_t(fi)].axis});
-            } else if (params.squashRange > 0 && params.squashStep > 0) {
-                // Squash and stretch against the ground (vertical), stretch along the motion.
-                const int S = int(std::lround(params.squashRange / params.squashStep));
-                for (int k = 1; k <= S; ++k) {
-                    squashes.push_back({std::exp(k * params.squashStep), CV_PI / 2});
-                    squashes.push_back({std::exp(-k * params.squashStep), CV_PI / 2});
-                }
-                const double speed = std::hypot(vel.x, vel.y);
-                const double motionAxis = std::atan2(vel.y, vel.x);
-                if (speed > 0.01 * H && std::abs(std::sin(motionAxis)) < 0.97)
-                    for (int k = 1; k <= S; ++k) squashes.push_back({std::exp(k * params.squashStep), motionAxis});
-            }
+            const Prediction pr = predict(d, params, rig, settled, pose, j, fi, dir, s);
+            const cv::Point2d& interpC = pr.interpC;
+            const double thetaPred = pr.thetaPred;
+            std::vector<cv::Point2d> hyps = pr.hyps;
+            const int pj = pr.parent;
+            const cv::Point2d joint = pr.joint, jointRel = pr.jointRel;
+            const std::vector<std::pair<double, double>>& squashes = pr.squashes;
             auto hungAt = [&](double theta, const std::pair<double, double>& sq) {
                 return joint - turnSquash(jointRel, theta, sq.first, sq.second);
             };
