@@ -120,11 +120,6 @@ Solved readSolvedFile(const std::string& path) {
 Solved readSolvedFile(const std::string& path, const Shot& shot) {
     Solved s = readSolvedFile(path);
     require(!s.frames.empty(), path, "/frames", "no solved frames");
-    // A frame missing inside the solve's range would be a hole in every output.
-    for (int f = s.frames.begin()->first; f <= s.frames.rbegin()->first; ++f)
-        require(s.frames.count(f) == 1, path, "/frames/" + std::to_string(f),
-                "missing: the solve covers frames " + std::to_string(s.frames.begin()->first) + ".." +
-                    std::to_string(s.frames.rbegin()->first));
     for (const auto& [frame, sf] : s.frames) {
         const std::string where = "/frames/" + std::to_string(frame);
         require(frame >= shot.firstFrame && frame <= shot.lastFrame, path, where,
@@ -135,6 +130,11 @@ Solved readSolvedFile(const std::string& path, const Shot& shot) {
             require(std::isfinite(sf.xy[i].x) && std::isfinite(sf.xy[i].y), path, where + "/xy/" + std::to_string(i),
                     "non-finite coordinate");
     }
+    // A frame missing inside the solve's range would be a hole in every output.
+    for (int f = s.frames.begin()->first; f <= s.frames.rbegin()->first; ++f)
+        require(s.frames.count(f) == 1, path, "/frames/" + std::to_string(f),
+                "missing: the solve covers frames " + std::to_string(s.frames.begin()->first) + ".." +
+                    std::to_string(s.frames.rbegin()->first));
     return s;
 }
 

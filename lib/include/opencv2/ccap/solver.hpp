@@ -56,8 +56,8 @@ struct Solved {
 constexpr int kSolvedVersion = 1;
 //! Reads without checking against a shot (still schema-validated).
 Solved readSolvedFile(const std::string& path);
-/** @brief Reads and checks against @p shot: at least one frame and no frame missing between the first and the
-last, every frame inside the shot, one finite position per rig point. */
+/** @brief Reads and checks against @p shot: at least one frame, every frame inside the shot with one finite
+position per rig point, and no frame missing between the first and the last. */
 Solved readSolvedFile(const std::string& path, const Shot& shot);
 void writeSolvedFile(const std::string& path, const Solved& solved);
 Json solvedToJson(const Solved& solved, const std::string& solvedPath);
