@@ -20,7 +20,16 @@ target_include_directories(ccap_fuzz_core PUBLIC ${PROJECT_SOURCE_DIR}/lib/inclu
 target_compile_options(ccap_fuzz_core PRIVATE ${fuzz_flags} -fsanitize=fuzzer-no-link)
 target_link_libraries(ccap_fuzz_core PUBLIC ${OpenCV_LIBS} nlohmann_json::nlohmann_json valijson Ceres::ceres)
 
-add_executable(fuzz_json_readers fuzz_json_readers.cpp)
-target_compile_options(fuzz_json_readers PRIVATE ${fuzz_flags} -fsanitize=fuzzer)
-target_link_options(fuzz_json_readers PRIVATE -fsanitize=fuzzer,address,undefined)
-target_link_libraries(fuzz_json_readers PRIVATE ccap_fuzz_core)
+# The SVG import and the image path (OpenImageIO, which is not instrumented: findings there are
+# found through ccap's calls, coverage guides only ccap's own code).
+add_library(ccap_fuzz_more STATIC ${lib}/svg.cpp ${lib}/render.cpp ${lib}/sequence.cpp ${lib}/edges.cpp)
+target_compile_options(ccap_fuzz_more PRIVATE ${fuzz_flags} -fsanitize=fuzzer-no-link)
+target_link_libraries(ccap_fuzz_more PUBLIC ccap_fuzz_core OpenImageIO::OpenImageIO)
+
+# .ci/fuzz runs every target listed here.
+foreach(target fuzz_json_readers fuzz_svg_readers fuzz_image_headers)
+  add_executable(${target} ${target}.cpp)
+  target_compile_options(${target} PRIVATE ${fuzz_flags} -fsanitize=fuzzer)
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(${target} PRIVATE ccap_fuzz_more)
+endforeach()

@@ -3,13 +3,12 @@
 // sanitizer report is a finding.
 #include <algorithm>
 #include <cstdint>
-#include <cstdio>
 #include <string>
-
-#include <unistd.h>
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/files.hpp>
+
+#include "temp_input.hpp"
 
 using namespace cv::ccap;
 
@@ -41,11 +40,8 @@ const Shot& pinsShot() {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    static const std::string path = "/tmp/ccap-fuzz-" + std::to_string(::getpid()) + ".json";
-    if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
-        std::fwrite(data, 1, size, f);
-        std::fclose(f);
-    }
+    const TempInput file(data, size, ".json");
+    const std::string& path = file.path();
     const std::string text(reinterpret_cast<const char*>(data), size);
     Json doc;
     try {

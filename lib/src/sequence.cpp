@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -109,9 +110,14 @@ FrameToken findFrameToken(const std::string& pattern) {
 
 std::string displayLabel(int frame) { return "frame " + std::to_string(frame); }
 
-bool isSceneLinearFormat(const std::string& path) {
+std::string lowerExtension(const std::string& path) {
     std::string ext = fs::path(path).extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ext;
+}
+
+bool isSceneLinearFormat(const std::string& path) {
+    const std::string ext = lowerExtension(path);
     return ext == ".exr" || ext == ".hdr" || ext == ".sxr" || ext == ".mxr";
 }
 
@@ -125,9 +131,6 @@ void requireSize(cv::Size got, cv::Size expected, int firstFrame, const std::str
 // libpng prints its own "libpng error: ..." on stderr before OpenImageIO reports a truncated file;
 // a PNG ends with the 12-byte IEND chunk, so a cut file is refused here first, in ccap's one line.
 void requireCompletePng(const std::string& path, const std::string& where) {
-    std::string ext = fs::path(path).extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    if (ext != ".png") return;
     static const unsigned char iend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
     unsigned char tail[12] = {0};
     bool ok = false;
@@ -136,6 +139,66 @@ void requireCompletePng(const std::string& path, const std::string& where) {
         std::fclose(f);
     }
     require(ok, path, where, "truncated or damaged PNG (it does not end with an IEND chunk)");
+}
+
+// OpenEXR allocates each header attribute at the size the file claims before reading it (a 300-byte
+// file claiming a 1.7 GB string, found by fuzz/fuzz_image_headers), so the header's attributes
+// (name, type, size, value; an empty name ends a header, an empty header ends a multi-part file)
+// are walked here first and each size checked against the bytes the file holds.
+void requireSaneExrHeader(const std::string& path, const std::string& where) {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return;  // OpenImageIO reports it
+    std::string problem;
+    unsigned char head[8];
+    std::error_code ec;
+    const long long bytes = static_cast<long long>(fs::file_size(path, ec));
+    static const unsigned char magic[4] = {0x76, 0x2f, 0x31, 0x01};
+    if (ec || std::fread(head, 1, 8, f) != 8 || std::memcmp(head, magic, 4) != 0) {
+        std::fclose(f);
+        return;  // not an EXR: OpenImageIO says what it is
+    }
+    const bool multiPart = (head[5] & 0x10) != 0;  // version flags, bit 12
+    // A null-terminated name of at most 255 characters; false at end of file or when longer.
+    auto readName = [&](std::string& name) {
+        name.clear();
+        for (int c; (c = std::fgetc(f)) != 0;) {
+            if (c == EOF || name.size() >= 255) return false;
+            name += static_cast<char>(c);
+        }
+        return true;
+    };
+    for (bool more = true; more && problem.empty();) {
+        int attributes = 0;
+        for (std::string name, type; problem.empty();) {
+            if (!readName(name)) {
+                problem = "header ends early";
+                break;
+            }
+            if (name.empty()) break;  // end of this header
+            unsigned char sz[4];
+            if (!readName(type) || std::fread(sz, 1, 4, f) != 4) {
+                problem = "attribute '" + name + "' is cut";
+                break;
+            }
+            const long long size = static_cast<long long>(static_cast<int32_t>(sz[0] | sz[1] << 8 | sz[2] << 16 |
+                                                                               static_cast<uint32_t>(sz[3]) << 24));
+            const long long at = std::ftell(f);
+            if (size < 0 || at < 0 || size > bytes - at || std::fseek(f, static_cast<long>(size), SEEK_CUR) != 0)
+                problem = "attribute '" + name + "' claims " + std::to_string(size) + " bytes; the file holds " +
+                          std::to_string(bytes);
+            ++attributes;
+        }
+        more = multiPart && attributes > 0;
+    }
+    std::fclose(f);
+    require(problem.empty(), path, where, "damaged EXR header (" + problem + ")");
+}
+
+// Checks of the file's structure that keep hostile or cut files away from the decoders.
+void requireSaneContainer(const std::string& path, const std::string& where) {
+    const std::string ext = lowerExtension(path);
+    if (ext == ".png") requireCompletePng(path, where);
+    requireSaneExrHeader(path, where);  // by magic: OpenImageIO opens an EXR under any name
 }
 
 // Hostile headers (100000x100000) are refused before any allocation; both windows count.
@@ -160,7 +223,7 @@ void requireSaneSpec(const OIIO::ImageSpec& spec, const std::string& path, const
 OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (" + who + ")");
-    requireCompletePng(path, where);
+    requireSaneContainer(path, where);
     auto in = OIIO::ImageInput::open(path);
     auto fail = [&](std::string err) {
         std::replace(err.begin(), err.end(), '\n', ' ');
@@ -190,7 +253,7 @@ cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const
                         int firstFrame) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (plate of pattern " + pattern + ")");
-    requireCompletePng(path, where);
+    requireSaneContainer(path, where);
     auto in = OIIO::ImageInput::open(path);
     if (!in) return {};  // the general path reports the error
     const OIIO::ImageSpec& spec = in->spec();
@@ -295,6 +358,7 @@ cv::Size PlateSequence::size() const {
     const std::string path = framePath(first_);
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, displayLabel(first_), "missing plate (pattern " + pattern_ + ")");
+    requireSaneContainer(path, displayLabel(first_));
     auto in = OIIO::ImageInput::open(path);
     if (!in) {
         std::string err = OIIO::geterror();
@@ -319,7 +383,7 @@ void PlateSequence::checkAll() const {
         const std::string path = framePath(f);
         std::error_code ec;
         if (!fs::exists(path, ec)) throw InputError(path, displayLabel(f), "missing plate (pattern " + pattern_ + ")");
-        requireCompletePng(path, displayLabel(f));
+        requireSaneContainer(path, displayLabel(f));
         auto in = OIIO::ImageInput::open(path);
         if (!in) {
             std::string err = OIIO::geterror();

@@ -154,9 +154,14 @@ private:
         }
         return out;
     }
-    Element parseElement() {
+    // Elements nest at most this deep: the reader (and collect) recurse per level, so a hostile
+    // file of nested <g> would otherwise overflow the stack.
+    static constexpr int kMaxDepth = 256;
+
+    Element parseElement(int depth = 1) {
         Element el;
         el.line = lineAt(pos_);
+        if (depth > kMaxDepth) fail("elements nested deeper than " + std::to_string(kMaxDepth) + " levels");
         ++pos_;  // '<'
         el.name = parseName();
         while (true) {
@@ -202,7 +207,7 @@ private:
                 ++pos_;
                 return el;
             } else {
-                el.children.push_back(parseElement());
+                el.children.push_back(parseElement(depth + 1));
             }
         }
     }
@@ -504,7 +509,14 @@ void collect(const Element& el, const Affine& parent, const std::string& file, s
         SvgShape s;
         s.id = id;
         s.label = attr("inkscape:label");
-        for (const auto& p : pts) s.vertices.push_back(m.apply(p) - cv::Point2d(0.5, 0.5));
+        for (const auto& p : pts) {
+            const cv::Point2d q = m.apply(p) - cv::Point2d(0.5, 0.5);
+            // Within JSON's bounds, so that what is read here can be written to (and read back from) RIG/SHOT.json.
+            if (!(std::abs(q.x) <= kMaxJsonNumber && std::abs(q.y) <= kMaxJsonNumber))
+                throw InputError(file, "line " + std::to_string(el.line),
+                                 "shape '" + id + "' has a vertex beyond +-1e15 or not finite (after its transforms)");
+            s.vertices.push_back(q);
+        }
         out.push_back(std::move(s));
         return;
     }
@@ -598,6 +610,8 @@ RigLabels rigFromSvg(const std::vector<std::pair<int, std::string>>& keyFrameSvg
     for (auto& s : readSvgShapes(firstFile))
         if (!s.id.empty()) first.push_back(std::move(s));
     require(!first.empty(), firstFile, "", "no shape with an id (one closed path or polygon per part, id = part name)");
+    require(first.size() <= static_cast<size_t>(kMaxRigParts), firstFile, "",
+            std::to_string(first.size()) + " shapes with an id; ccap reads rigs of at most " + std::to_string(kMaxRigParts) + " parts");
     std::set<std::string> ids;
     for (const auto& s : first) {
         require(ids.insert(s.id).second, firstFile, "#" + s.id, "id used by more than one shape");
@@ -636,6 +650,10 @@ RigLabels rigFromSvg(const std::vector<std::pair<int, std::string>>& keyFrameSvg
                 occ[best].push_back({p, v});
                 part.points.push_back(best);
             } else {
+                // Checked while merging: the merge is quadratic in the points, a hostile file must not make it long.
+                require(seed.size() < static_cast<size_t>(kMaxRigPoints), firstFile, "#" + part.name,
+                        "more than " + std::to_string(kMaxRigPoints) + " points; ccap reads rigs of at most " +
+                            std::to_string(kMaxRigPoints));
                 part.points.push_back(static_cast<int>(seed.size()));
                 seed.push_back(q);
                 occ.push_back({{p, v}});
