@@ -17,9 +17,13 @@ using namespace cv::ccap;
 
 namespace ccap_test {
 
+namespace {
+// Every test process (ctest runs each test in its own) makes its scratch folders under this one.
+fs::path scratchBase() { return fs::temp_directory_path() / ("ccap-test-" + std::to_string(::getpid())); }
+}  // namespace
+
 ScratchDir::ScratchDir(const std::string& name) {
-    const fs::path base = fs::temp_directory_path() / ("ccap-test-" + std::to_string(::getpid()));
-    path_ = (base / name).string();
+    path_ = (scratchBase() / name).string();
     fs::remove_all(path_);
     fs::create_directories(path_);
 }
@@ -27,6 +31,9 @@ ScratchDir::ScratchDir(const std::string& name) {
 ScratchDir::~ScratchDir() {
     std::error_code ec;
     fs::remove_all(path_, ec);
+    // The process's folder too once its last scratch folder is gone (remove refuses a non-empty one);
+    // left behind, one empty folder per test run piled up in /tmp.
+    fs::remove(scratchBase(), ec);
 }
 
 std::string readFile(const std::string& path) {

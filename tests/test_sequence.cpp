@@ -223,3 +223,36 @@ TEST(Sequence, WriteImageRoundTripWithChannelNamesAndMetadata) {
     }
     EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{"m.exr"}));
 }
+
+// Found by fuzz/fuzz_image_headers: OpenEXR allocates a header attribute at the size the file claims
+// (here 2 GB in a file of a few hundred bytes) before reading it. The header is walked first.
+TEST(Sequence, ExrHeaderClaimingMoreThanTheFileHoldsIsRefusedBeforeOpenExrReadsIt) {
+    ScratchDir dir("seq_exr_header");
+    writeImageAtomic(dir / "f.exr", cv::Mat(6, 8, CV_32FC1, cv::Scalar(2.0f)), {{"ccap:note", "abc"}}, {"D"});
+    ASSERT_EQ(readImageFloat(dir / "f.exr").at<float>(3, 4), 2.0f);  // the walk accepts what OpenImageIO writes
+    std::string bytes = ccap_test::readFile(dir / "f.exr");
+    const std::string attr("ccap:note\0string\0", 17);
+    const size_t at = bytes.find(attr);
+    ASSERT_NE(at, std::string::npos);
+    const unsigned char huge[4] = {0x00, 0xff, 0xff, 0x7f};  // 2147483392, little-endian
+    bytes.replace(at + attr.size(), 4, reinterpret_cast<const char*>(huge), 4);
+    ccap_test::writeFile(dir / "f.exr", bytes);
+    const std::string err = inputErrorOf([&] { readImageFloat(dir / "f.exr"); });
+    EXPECT_NE(err.find("f.exr: damaged EXR header (attribute 'ccap:note' claims 2147483392 bytes; the file holds "),
+              std::string::npos)
+        << err;
+    // Cut inside the header.
+    ccap_test::writeFile(dir / "f.exr", bytes.substr(0, at + 5));
+    EXPECT_NE(inputErrorOf([&] { readImageFloat(dir / "f.exr"); }).find("damaged EXR header"), std::string::npos);
+}
+
+// A cut first plate was opened for its size before the IEND check, so libpng printed its own line.
+TEST(Sequence, TruncatedFirstPlateIsRefusedBeforeTheDecoderSeesIt) {
+    ScratchDir dir("seq_cut_first");
+    writeImageAtomic(dir / "s.0001.png", cv::Mat(20, 30, CV_8UC3, cv::Scalar::all(9)));
+    const std::string whole = ccap_test::readFile(dir / "s.0001.png");
+    ccap_test::writeFile(dir / "s.0001.png", whole.substr(0, whole.size() / 2));
+    PlateSequence seq(dir / "s.####.png", 1, 1);
+    EXPECT_NE(inputErrorOf([&] { seq.size(); }).find("s.0001.png: frame 1: truncated or damaged PNG"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { seq.checkAll(); }).find("frame 1: truncated or damaged PNG"), std::string::npos);
+}

@@ -14,6 +14,7 @@
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/sequence.hpp>
 
+#include "support.hpp"
 #include "support_snap.hpp"
 
 using namespace cv::ccap;
@@ -241,15 +242,6 @@ TEST(Snap, DISABLED_Report) {
 
 // ---- frames, outlines, mattes, files ----------------------------------------------------------
 
-namespace {
-std::filesystem::path tempDir(const std::string& name) {
-    const auto d = std::filesystem::temp_directory_path() / ("ccap_test_snap_" + name + "_" + std::to_string(::getpid()));
-    std::filesystem::remove_all(d);
-    std::filesystem::create_directories(d);
-    return d;
-}
-}  // namespace
-
 TEST(SnapFrame, OutlinesFollowTheDrawnPartContours) {
     const auto scene = snaptest::makeRigScene(cv::Size(640, 360), {0, 0}, 3.0, 0.01, 3);
     const SnappedFrame f = snapFrame(*Snapper::create(), scene.grey, scene.rig, scene.xy);
@@ -321,7 +313,8 @@ TEST(SnapMatte, MultiChannelExrReadsBackWithPartNames) {
     ASSERT_EQ(mattes.channels(), 3);
     const auto names = matteChannelNames(scene.rig);
     EXPECT_EQ(names, (std::vector<std::string>{"A", "body.A", "arm.A"}));
-    const auto dir = tempDir("exr");
+    const ccap_test::ScratchDir scratch("snap-exr");  // removed also when an assertion fails
+    const std::filesystem::path dir = scratch.path();
     const std::string path = (dir / "matte.0001.exr").string();
     cv::Mat half;
     mattes.convertTo(half, CV_16F);
@@ -348,12 +341,12 @@ TEST(SnapMatte, MultiChannelExrReadsBackWithPartNames) {
     }
     // The union covers both parts once: body + arm - overlap (they only share an edge).
     EXPECT_NEAR(cv::sum(in[0])[0], cv::sum(in[1])[0] + cv::sum(in[2])[0], 0.01 * cv::sum(in[0])[0]);
-    std::filesystem::remove_all(dir);
 }
 
 TEST(SnapFile, SnappedJsonRoundTrip) {
     const auto scene = snaptest::makeRigScene(cv::Size(400, 300), {0, 0}, 3.0, 0.0, 5);
-    const auto dir = tempDir("json");
+    const ccap_test::ScratchDir scratch("snap-json");  // removed also when an assertion fails
+    const std::filesystem::path dir = scratch.path();
     Snapped s;
     s.solvedPath = (dir / "solve" / "SOLVED.json").string();
     s.shotPath = (dir / "SHOT.json").string();
@@ -400,7 +393,6 @@ TEST(SnapFile, SnappedJsonRoundTrip) {
     b1 << f1.rdbuf();
     b2 << f2.rdbuf();
     EXPECT_EQ(b1.str(), b2.str());
-    std::filesystem::remove_all(dir);
 }
 
 TEST(SnapFrames, IdenticalForAnyThreadCount) {

@@ -1,4 +1,6 @@
 // Solver tests: pins, re-solve, determinism, accuracy on a synthetic shot with ground truth.
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -456,4 +458,26 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
         copy.shotPath = dir + "/SHOT.json";
         writeSolvedFile(out, copy);
     }
+}
+
+// The library side of a failed minimisation: an energy that overflows a double at the start (absurd
+// weights) leaves Ceres nothing to minimise, and the stage says FAILURE instead of passing for a result.
+TEST(Solver, MinimisationThatCannotStartIsReportedAsFailure) {
+    FixtureParams p = smallShot();
+    p.frames = 9;
+    const FixtureShot s = makeFixtureShot(p);
+    SolveOptions o;
+    o.weights = {1e308, 1e308, 1e308, 1e308, 1e308, 1e308};  // as ccap-solve --weights sets them
+    o.improvedVelocityWeight = 1e308;
+    o.improvedRegionWeight = 1e308;
+    const Solved r = solveShot(synthInputs(s), o);
+    ASSERT_FALSE(r.subsequences.empty());
+    for (const auto& sub : r.subsequences) {
+        const bool failed = std::any_of(sub.stages.begin(), sub.stages.end(),
+                                        [](const StageReport& st) { return st.termination == "FAILURE"; });
+        EXPECT_TRUE(failed) << sub.index;
+    }
+    // The same shot with the default weights converges: the failure is the weights', not the shot's.
+    for (const auto& sub : solveShot(synthInputs(s), SolveOptions()).subsequences)
+        for (const auto& st : sub.stages) EXPECT_NE(st.termination, "FAILURE") << sub.index << " " << st.name;
 }

@@ -9,17 +9,12 @@
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/rig.hpp>
 
+#include "support.hpp"
+
 using namespace cv::ccap;
 namespace fs = std::filesystem;
 
 namespace {
-
-fs::path tempDir(const std::string& name) {
-    const fs::path d = fs::temp_directory_path() / ("ccap_test_svg_" + name + "_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
 
 void writeText(const fs::path& p, const std::string& text) {
     std::ofstream(p) << text;
@@ -41,7 +36,8 @@ void expectNear(const std::vector<cv::Point2d>& got, const std::vector<cv::Point
 }  // namespace
 
 TEST(Svg, WrittenOutlinesReadBackIdentically) {
-    const fs::path dir = tempDir("roundtrip");
+    const ccap_test::ScratchDir scratch("svg-roundtrip");  // removed also when an assertion fails
+    const fs::path dir = scratch.path();
     std::vector<std::string> ids{"head", "upper arm & <hand>"};
     std::vector<std::vector<cv::Point2d>> outlines{{{10.25, 20.5}, {100.125, 22.0}, {60.0, 80.75}},
                                                    {{0, 0}, {5.5, 0}, {5.5, 7.25}, {0, 7.25}, {-0.5, 3.0}}};
@@ -59,7 +55,6 @@ TEST(Svg, WrittenOutlinesReadBackIdentically) {
     EXPECT_NE(text.find("width=\"640\" height=\"360\" viewBox=\"0 0 640 360\""), std::string::npos);
     // Pixel centre (10.25, 20.5) is SVG (10.75, 21).
     EXPECT_NE(text.find("M 10.75,21 L"), std::string::npos);
-    fs::remove_all(dir);
 }
 
 TEST(Svg, PathCommandsAbsoluteRelativeAndCurves) {
@@ -117,7 +112,8 @@ TEST(Svg, MalformedInputNamesFileAndLine) {
 }
 
 TEST(Svg, KeyFrameLabelsMergeSharedVertices) {
-    const fs::path dir = tempDir("rig");
+    const ccap_test::ScratchDir scratch("svg-rig");  // removed also when an assertion fails
+    const fs::path dir = scratch.path();
     // Two squares sharing an edge (vertices off by a fraction of a pixel, as drawn by hand), and a
     // triangle touching nothing.
     auto doc = [](double dx, double jitter) {
@@ -145,11 +141,11 @@ TEST(Svg, KeyFrameLabelsMergeSharedVertices) {
     const int shared = rig.parts()[0].points[1];
     EXPECT_NEAR(k2[shared].x, 50 + 12 + 0.1 - 0.5, 1e-6);  // mean of 50 and 50.2, minus half a pixel
     EXPECT_NEAR(k2[shared].y, 9.5, 1e-6);
-    fs::remove_all(dir);
 }
 
 TEST(Svg, KeyFrameLayersAreTheShapesDocumentOrderWhenAsked) {
-    const fs::path dir = tempDir("layers");
+    const ccap_test::ScratchDir scratch("svg-layers");  // removed also when an assertion fails
+    const fs::path dir = scratch.path();
     const std::string a = "<polygon id=\"arm\" points=\"0,0 10,0 10,10\"/>";
     const std::string b = "<polygon id=\"body\" points=\"50,0 60,0 60,10\"/>";
     writeText(dir / "k1.svg", svgWrap(a + "\n" + b));
@@ -160,11 +156,11 @@ TEST(Svg, KeyFrameLayersAreTheShapesDocumentOrderWhenAsked) {
     ASSERT_EQ(labels.rig.parts()[0].name, "arm");
     EXPECT_EQ(labels.layers.at(1), (std::vector<int>{0, 1}));
     EXPECT_EQ(labels.layers.at(9), (std::vector<int>{1, 0}));
-    fs::remove_all(dir);
 }
 
 TEST(Svg, KeyFrameLabelsRefuseMismatches) {
-    const fs::path dir = tempDir("rigbad");
+    const ccap_test::ScratchDir scratch("svg-rigbad");  // removed also when an assertion fails
+    const fs::path dir = scratch.path();
     writeText(dir / "k1.svg", svgWrap("<polygon id=\"a\" points=\"0,0 10,0 10,10 0,10\"/>"
                                       "<polygon id=\"b\" points=\"10,0 20,0 10,10\"/>"));
     writeText(dir / "fewer.svg", svgWrap("<polygon id=\"a\" points=\"0,0 10,0 10,10\"/>"
@@ -187,5 +183,30 @@ TEST(Svg, KeyFrameLabelsRefuseMismatches) {
     expectError("missing.svg", "b");
     expectError("apart.svg", "b");
     EXPECT_THROW(rigFromSvg({{5, k1}, {1, k1}}, 1.0), InputError);
-    fs::remove_all(dir);
+}
+
+// Hostile SVGs found by fuzz/fuzz_svg_readers or written against its limits: each is one InputError,
+// never a stack overflow, a coordinate RIG/SHOT.json cannot hold, or minutes of merging.
+TEST(Svg, HostileInputIsRefusedWithinLimits) {
+    std::string deep = "<svg>";
+    for (int i = 0; i < 20000; ++i) deep += "<g>";  // overflowed the stack of the recursive reader
+    const std::string nested = ccap_test::inputErrorOf([&] { parseSvgShapes(deep, "deep.svg"); });
+    EXPECT_NE(nested.find("deep.svg: line 1: elements nested deeper than 256 levels"), std::string::npos) << nested;
+    std::string ok = "<svg>";
+    for (int i = 0; i < 250; ++i) ok += "<g>";
+    ok += "<polygon id=\"a\" points=\"0,0 10,0 10,10\"/>";
+    for (int i = 0; i < 250; ++i) ok += "</g>";
+    EXPECT_EQ(parseSvgShapes(ok + "</svg>", "ok.svg").size(), 1u);
+
+    const std::string far = ccap_test::inputErrorOf([&] {
+        parseSvgShapes("<svg><g transform=\"scale(1e300)\"><polygon id=\"a\" points=\"0,0 10,0 10,1e10\"/></g></svg>", "far.svg");
+    });
+    EXPECT_NE(far.find("far.svg: line 1: shape 'a' has a vertex beyond +-1e15 or not finite"), std::string::npos) << far;
+
+    ccap_test::ScratchDir scratch("svg-hostile");
+    std::string many = "<svg><polygon id=\"a\" points=\"";
+    for (int i = 0; i <= kMaxRigPoints; ++i) many += std::to_string(i) + "," + std::to_string(i % 2) + " ";
+    ccap_test::writeFile(scratch / "many.svg", many + "\"/></svg>");
+    const std::string points = ccap_test::inputErrorOf([&] { rigFromSvg({{1, scratch / "many.svg"}}); });
+    EXPECT_NE(points.find("many.svg: #a: more than 10000 points"), std::string::npos) << points;
 }

@@ -170,3 +170,21 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
     EXPECT_NE(r.err.find("1006"), std::string::npos) << r.err;
     EXPECT_FALSE(fileExists(out));
 }
+
+// A minimisation that fails is not a result. A real way there: weights so large that the energy at
+// the starting positions overflows a double (--weights takes any finite value >= 0), so Ceres'
+// Levenberg-Marquardt cannot start and reports FAILURE. Exit 1, one line saying so, nothing written.
+TEST(ToolSolve, FailedMinimisationExitsOneWithOneLineAndWritesNothing) {
+    ScratchDir dir("tool_solve_lm_failure");
+    const ShotOnDisk d(dir);
+    const std::string out = dir / "SOLVED.json";
+    const std::vector<std::string> before = listDir(dir.path());
+    ToolRun r = runTool("ccap-solve", plus(d.args(out), {"--weights", "1e308,1e308,1e308,1e308,1e308,1e308", "--overlay",
+                                                         dir / "ov"}));
+    EXPECT_EQ(r.status, 1) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_EQ(r.err.rfind("ccap-solve: error: subsequence 0 (1001..1005): Levenberg-Marquardt failed in stage '", 0), 0u)
+        << r.err;
+    EXPECT_NE(r.err.find("'; nothing written\n"), std::string::npos) << r.err;
+    EXPECT_EQ(listDir(dir.path()), before);  // no SOLVED.json, sidecar, overlay folder or temp file
+}

@@ -128,32 +128,69 @@ void requireSize(cv::Size got, cv::Size expected, int firstFrame, const std::str
                 " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
 }
 
-// libpng prints its own "libpng error: ..." on stderr before OpenImageIO reports a truncated file;
-// a PNG ends with the 12-byte IEND chunk, so a cut file is refused here first, in ccap's one line.
-void requireCompletePng(const std::string& path, const std::string& where) {
-    static const unsigned char iend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
-    unsigned char tail[12] = {0};
-    bool ok = false;
-    if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
-        ok = std::fseek(f, -12, SEEK_END) == 0 && std::fread(tail, 1, 12, f) == 12 && std::memcmp(tail, iend, 12) == 0;
-        std::fclose(f);
-    }
-    require(ok, path, where, "truncated or damaged PNG (it does not end with an IEND chunk)");
+// An image size within ccap's limits (both windows of a header count).
+void requireSaneSize(long long width, long long height, const std::string& path, const std::string& where) {
+    const std::string size = std::to_string(width) + "x" + std::to_string(height);
+    require(width > 0 && height > 0, path, where, "image is " + size + " (empty)");
+    require(width <= kMaxImageSide && height <= kMaxImageSide && width * height <= kMaxImagePixels, path, where,
+            "image is " + size + "; ccap reads images of at most " + std::to_string(kMaxImageSide) + " px per side and " +
+                std::to_string(kMaxImagePixels) + " pixels");
 }
 
-// OpenEXR allocates each header attribute at the size the file claims before reading it (a 300-byte
-// file claiming a 1.7 GB string, found by fuzz/fuzz_image_headers), so the header's attributes
-// (name, type, size, value; an empty name ends a header, an empty header ends a multi-part file)
-// are walked here first and each size checked against the bytes the file holds.
-void requireSaneExrHeader(const std::string& path, const std::string& where) {
-    std::FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) return;  // OpenImageIO reports it
-    std::string problem;
-    unsigned char head[8];
+uint32_t bigEndian32(const unsigned char* b) {
+    return static_cast<uint32_t>(b[0]) << 24 | static_cast<uint32_t>(b[1]) << 16 | static_cast<uint32_t>(b[2]) << 8 | b[3];
+}
+int32_t littleEndian32(const unsigned char* b) {
+    return static_cast<int32_t>(static_cast<uint32_t>(b[0]) | static_cast<uint32_t>(b[1]) << 8 |
+                                static_cast<uint32_t>(b[2]) << 16 | static_cast<uint32_t>(b[3]) << 24);
+}
+
+// libpng prints its own "libpng error: ..." on stderr before OpenImageIO reports a cut file, and
+// allocates a chunk at the length it claims (a 505-byte file claiming a 1.8 GB tEXt chunk took a
+// minute, found by fuzz/fuzz_image_headers). So the chunks are walked first (length, type, data,
+// CRC; seeks only): each must fit in the file, and the walk must reach IEND.
+void requireCompletePng(const std::string& path, const std::string& where) {
     std::error_code ec;
     const long long bytes = static_cast<long long>(fs::file_size(path, ec));
+    std::FILE* f = ec ? nullptr : std::fopen(path.c_str(), "rb");
+    if (!f) return;  // OpenImageIO reports it
+    std::string problem = "it does not end with an IEND chunk";
+    unsigned char head[8];
+    if (std::fread(head, 1, 8, f) == 8) {  // the signature: OpenImageIO judges it
+        for (long long at = 8; at + 12 <= bytes && std::fseek(f, static_cast<long>(at), SEEK_SET) == 0;) {
+            if (std::fread(head, 1, 8, f) != 8) break;
+            const long long length = bigEndian32(head);
+            const std::string type(reinterpret_cast<const char*>(head + 4), 4);
+            if (length > bytes - at - 12) {
+                problem = "chunk '" + type + "' at byte " + std::to_string(at) + " claims " + std::to_string(length) +
+                          " bytes; the file holds " + std::to_string(bytes);
+                break;
+            }
+            if (type == "IEND") {
+                problem.clear();
+                break;
+            }
+            at += 12 + length;
+        }
+    }
+    std::fclose(f);
+    require(problem.empty(), path, where, "truncated or damaged PNG (" + problem + ")");
+}
+
+// OpenEXR allocates each header attribute at the size the file claims before reading it (a 314-byte
+// file claiming a 1.7 GB string), and its line buffers at the data window's width while opening (a
+// 16 M px wide window took minutes); both found by fuzz/fuzz_image_headers. So the header's attributes
+// (name, type, size, value; an empty name ends a header, an empty header ends a multi-part file) are
+// walked here first: each size checked against the bytes the file holds, the windows and tile size
+// against ccap's limits.
+void requireSaneExrHeader(const std::string& path, const std::string& where) {
+    std::error_code ec;
+    const long long bytes = static_cast<long long>(fs::file_size(path, ec));
+    std::FILE* f = ec ? nullptr : std::fopen(path.c_str(), "rb");
+    if (!f) return;  // OpenImageIO reports it
+    unsigned char head[8];
     static const unsigned char magic[4] = {0x76, 0x2f, 0x31, 0x01};
-    if (ec || std::fread(head, 1, 8, f) != 8 || std::memcmp(head, magic, 4) != 0) {
+    if (std::fread(head, 1, 8, f) != 8 || std::memcmp(head, magic, 4) != 0) {
         std::fclose(f);
         return;  // not an EXR: OpenImageIO says what it is
     }
@@ -167,31 +204,43 @@ void requireSaneExrHeader(const std::string& path, const std::string& where) {
         }
         return true;
     };
+    std::string problem;
+    std::vector<long long> sizes;  // width, height of each window, tile sizes
     for (bool more = true; more && problem.empty();) {
         int attributes = 0;
-        for (std::string name, type; problem.empty();) {
+        for (std::string name, type; problem.empty(); ++attributes) {
+            unsigned char value[16];
             if (!readName(name)) {
                 problem = "header ends early";
                 break;
             }
             if (name.empty()) break;  // end of this header
-            unsigned char sz[4];
-            if (!readName(type) || std::fread(sz, 1, 4, f) != 4) {
+            if (!readName(type) || std::fread(value, 1, 4, f) != 4) {
                 problem = "attribute '" + name + "' is cut";
                 break;
             }
-            const long long size = static_cast<long long>(static_cast<int32_t>(sz[0] | sz[1] << 8 | sz[2] << 16 |
-                                                                               static_cast<uint32_t>(sz[3]) << 24));
+            const long long size = littleEndian32(value);
             const long long at = std::ftell(f);
-            if (size < 0 || at < 0 || size > bytes - at || std::fseek(f, static_cast<long>(size), SEEK_CUR) != 0)
+            if (size < 0 || at < 0 || size > bytes - at) {
                 problem = "attribute '" + name + "' claims " + std::to_string(size) + " bytes; the file holds " +
                           std::to_string(bytes);
-            ++attributes;
+            } else if (type == "box2i" && size == 16 && (name == "dataWindow" || name == "displayWindow")) {
+                if (std::fread(value, 1, 16, f) != 16) problem = "attribute '" + name + "' is cut";
+                sizes.push_back(static_cast<long long>(littleEndian32(value + 8)) - littleEndian32(value) + 1);
+                sizes.push_back(static_cast<long long>(littleEndian32(value + 12)) - littleEndian32(value + 4) + 1);
+            } else if (type == "tiledesc" && size == 9) {
+                if (std::fread(value, 1, 9, f) != 9) problem = "attribute '" + name + "' is cut";
+                sizes.push_back(static_cast<uint32_t>(littleEndian32(value)));
+                sizes.push_back(static_cast<uint32_t>(littleEndian32(value + 4)));
+            } else if (std::fseek(f, static_cast<long>(size), SEEK_CUR) != 0) {
+                problem = "attribute '" + name + "' is cut";
+            }
         }
         more = multiPart && attributes > 0;
     }
     std::fclose(f);
     require(problem.empty(), path, where, "damaged EXR header (" + problem + ")");
+    for (size_t i = 0; i + 1 < sizes.size(); i += 2) requireSaneSize(sizes[i], sizes[i + 1], path, where);
 }
 
 // Checks of the file's structure that keep hostile or cut files away from the decoders.
@@ -203,15 +252,8 @@ void requireSaneContainer(const std::string& path, const std::string& where) {
 
 // Hostile headers (100000x100000) are refused before any allocation; both windows count.
 void requireSaneSpec(const OIIO::ImageSpec& spec, const std::string& path, const std::string& where) {
-    for (const auto& wh : {std::make_pair(spec.width, spec.height), std::make_pair(spec.full_width, spec.full_height)}) {
-        const std::string size = std::to_string(wh.first) + "x" + std::to_string(wh.second);
-        require(wh.first > 0 && wh.second > 0, path, where, "image is " + size + " (empty)");
-        require(wh.first <= kMaxImageSide && wh.second <= kMaxImageSide &&
-                    static_cast<long long>(wh.first) * wh.second <= kMaxImagePixels,
-                path, where,
-                "image is " + size + "; ccap reads images of at most " + std::to_string(kMaxImageSide) +
-                    " px per side and " + std::to_string(kMaxImagePixels) + " pixels");
-    }
+    requireSaneSize(spec.width, spec.height, path, where);
+    requireSaneSize(spec.full_width, spec.full_height, path, where);
     require(spec.depth <= 1, path, where, "is a volume image (depth " + std::to_string(spec.depth) + ")");
     require(spec.nchannels >= 1 && spec.nchannels <= kMaxImageChannels, path, where,
             "has " + std::to_string(spec.nchannels) + " channels; ccap reads 1 to " + std::to_string(kMaxImageChannels));
