@@ -1,5 +1,5 @@
 // libFuzzer target: the SVG readers on arbitrary bytes, as ccap-label --from-svg uses them (the
-// shapes, then the rig built from one and from two key-frame SVGs, then the shot). A reader may
+// shapes, then the rig built from two key-frame SVGs (the same file twice), then the shot). A reader may
 // refuse its input only with cv::ccap::InputError (exit 2 in the tools); any other exception, a
 // crash or a sanitizer report is a finding.
 #include <cstdint>

@@ -206,6 +206,11 @@ void requireSaneExrHeader(const std::string& path, const std::string& where) {
     };
     std::string problem;
     std::vector<long long> sizes;  // width, height of each window, tile sizes
+    auto shown = [](std::string name) {  // a hostile name must not break the one-line message
+        for (char& c : name)
+            if (!std::isprint(static_cast<unsigned char>(c))) c = '?';
+        return name;
+    };
     for (bool more = true; more && problem.empty();) {
         int attributes = 0;
         for (std::string name, type; problem.empty(); ++attributes) {
@@ -216,24 +221,24 @@ void requireSaneExrHeader(const std::string& path, const std::string& where) {
             }
             if (name.empty()) break;  // end of this header
             if (!readName(type) || std::fread(value, 1, 4, f) != 4) {
-                problem = "attribute '" + name + "' is cut";
+                problem = "attribute '" + shown(name) + "' is cut";
                 break;
             }
             const long long size = littleEndian32(value);
             const long long at = std::ftell(f);
             if (size < 0 || at < 0 || size > bytes - at) {
-                problem = "attribute '" + name + "' claims " + std::to_string(size) + " bytes; the file holds " +
+                problem = "attribute '" + shown(name) + "' claims " + std::to_string(size) + " bytes; the file holds " +
                           std::to_string(bytes);
             } else if (type == "box2i" && size == 16 && (name == "dataWindow" || name == "displayWindow")) {
-                if (std::fread(value, 1, 16, f) != 16) problem = "attribute '" + name + "' is cut";
+                if (std::fread(value, 1, 16, f) != 16) problem = "attribute '" + shown(name) + "' is cut";
                 sizes.push_back(static_cast<long long>(littleEndian32(value + 8)) - littleEndian32(value) + 1);
                 sizes.push_back(static_cast<long long>(littleEndian32(value + 12)) - littleEndian32(value + 4) + 1);
             } else if (type == "tiledesc" && size == 9) {
-                if (std::fread(value, 1, 9, f) != 9) problem = "attribute '" + name + "' is cut";
+                if (std::fread(value, 1, 9, f) != 9) problem = "attribute '" + shown(name) + "' is cut";
                 sizes.push_back(static_cast<uint32_t>(littleEndian32(value)));
                 sizes.push_back(static_cast<uint32_t>(littleEndian32(value + 4)));
             } else if (std::fseek(f, static_cast<long>(size), SEEK_CUR) != 0) {
-                problem = "attribute '" + name + "' is cut";
+                problem = "attribute '" + shown(name) + "' is cut";
             }
         }
         more = multiPart && attributes > 0;
