@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -109,9 +110,14 @@ FrameToken findFrameToken(const std::string& pattern) {
 
 std::string displayLabel(int frame) { return "frame " + std::to_string(frame); }
 
-bool isSceneLinearFormat(const std::string& path) {
+std::string lowerExtension(const std::string& path) {
     std::string ext = fs::path(path).extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ext;
+}
+
+bool isSceneLinearFormat(const std::string& path) {
+    const std::string ext = lowerExtension(path);
     return ext == ".exr" || ext == ".hdr" || ext == ".sxr" || ext == ".mxr";
 }
 
@@ -122,33 +128,137 @@ void requireSize(cv::Size got, cv::Size expected, int firstFrame, const std::str
                 " is " + std::to_string(expected.width) + "x" + std::to_string(expected.height));
 }
 
-// libpng prints its own "libpng error: ..." on stderr before OpenImageIO reports a truncated file;
-// a PNG ends with the 12-byte IEND chunk, so a cut file is refused here first, in ccap's one line.
+// An image size within ccap's limits (both windows of a header count).
+void requireSaneSize(long long width, long long height, const std::string& path, const std::string& where) {
+    const std::string size = std::to_string(width) + "x" + std::to_string(height);
+    require(width > 0 && height > 0, path, where, "image is " + size + " (empty)");
+    require(width <= kMaxImageSide && height <= kMaxImageSide && width * height <= kMaxImagePixels, path, where,
+            "image is " + size + "; ccap reads images of at most " + std::to_string(kMaxImageSide) + " px per side and " +
+                std::to_string(kMaxImagePixels) + " pixels");
+}
+
+uint32_t bigEndian32(const unsigned char* b) {
+    return static_cast<uint32_t>(b[0]) << 24 | static_cast<uint32_t>(b[1]) << 16 | static_cast<uint32_t>(b[2]) << 8 | b[3];
+}
+int32_t littleEndian32(const unsigned char* b) {
+    return static_cast<int32_t>(static_cast<uint32_t>(b[0]) | static_cast<uint32_t>(b[1]) << 8 |
+                                static_cast<uint32_t>(b[2]) << 16 | static_cast<uint32_t>(b[3]) << 24);
+}
+
+// libpng prints its own "libpng error: ..." on stderr before OpenImageIO reports a cut file, and
+// allocates a chunk at the length it claims (a 505-byte file claiming a 1.8 GB tEXt chunk took a
+// minute, found by fuzz/fuzz_image_headers). So the chunks are walked first (length, type, data,
+// CRC; seeks only): each must fit in the file, and the walk must reach IEND.
 void requireCompletePng(const std::string& path, const std::string& where) {
-    std::string ext = fs::path(path).extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    if (ext != ".png") return;
-    static const unsigned char iend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
-    unsigned char tail[12] = {0};
-    bool ok = false;
-    if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
-        ok = std::fseek(f, -12, SEEK_END) == 0 && std::fread(tail, 1, 12, f) == 12 && std::memcmp(tail, iend, 12) == 0;
-        std::fclose(f);
+    std::error_code ec;
+    const long long bytes = static_cast<long long>(fs::file_size(path, ec));
+    std::FILE* f = ec ? nullptr : std::fopen(path.c_str(), "rb");
+    if (!f) return;  // OpenImageIO reports it
+    std::string problem = "it does not end with an IEND chunk";
+    unsigned char head[8];
+    if (std::fread(head, 1, 8, f) == 8) {  // the signature: OpenImageIO judges it
+        for (long long at = 8; at + 12 <= bytes && std::fseek(f, static_cast<long>(at), SEEK_SET) == 0;) {
+            if (std::fread(head, 1, 8, f) != 8) break;
+            const long long length = bigEndian32(head);
+            const std::string type(reinterpret_cast<const char*>(head + 4), 4);
+            if (length > bytes - at - 12) {
+                problem = "chunk '" + type + "' at byte " + std::to_string(at) + " claims " + std::to_string(length) +
+                          " bytes; the file holds " + std::to_string(bytes);
+                break;
+            }
+            if (type == "IEND") {
+                problem.clear();
+                break;
+            }
+            at += 12 + length;
+        }
     }
-    require(ok, path, where, "truncated or damaged PNG (it does not end with an IEND chunk)");
+    std::fclose(f);
+    require(problem.empty(), path, where, "truncated or damaged PNG (" + problem + ")");
+}
+
+// OpenEXR allocates each header attribute at the size the file claims before reading it (a 314-byte
+// file claiming a 1.7 GB string), and its line buffers at the data window's width while opening (a
+// 16 M px wide window took minutes); both found by fuzz/fuzz_image_headers. So the header's attributes
+// (name, type, size, value; an empty name ends a header, an empty header ends a multi-part file) are
+// walked here first: each size checked against the bytes the file holds, the windows and tile size
+// against ccap's limits.
+void requireSaneExrHeader(const std::string& path, const std::string& where) {
+    std::error_code ec;
+    const long long bytes = static_cast<long long>(fs::file_size(path, ec));
+    std::FILE* f = ec ? nullptr : std::fopen(path.c_str(), "rb");
+    if (!f) return;  // OpenImageIO reports it
+    unsigned char head[8];
+    static const unsigned char magic[4] = {0x76, 0x2f, 0x31, 0x01};
+    if (std::fread(head, 1, 8, f) != 8 || std::memcmp(head, magic, 4) != 0) {
+        std::fclose(f);
+        return;  // not an EXR: OpenImageIO says what it is
+    }
+    const bool multiPart = (head[5] & 0x10) != 0;  // version flags, bit 12
+    // A null-terminated name of at most 255 characters; false at end of file or when longer.
+    auto readName = [&](std::string& name) {
+        name.clear();
+        for (int c; (c = std::fgetc(f)) != 0;) {
+            if (c == EOF || name.size() >= 255) return false;
+            name += static_cast<char>(c);
+        }
+        return true;
+    };
+    std::string problem;
+    std::vector<long long> sizes;  // width, height of each window, tile sizes
+    auto shown = [](std::string name) {  // a hostile name must not break the one-line message
+        for (char& c : name)
+            if (!std::isprint(static_cast<unsigned char>(c))) c = '?';
+        return name;
+    };
+    for (bool more = true; more && problem.empty();) {
+        int attributes = 0;
+        for (std::string name, type; problem.empty(); ++attributes) {
+            unsigned char value[16];
+            if (!readName(name)) {
+                problem = "header ends early";
+                break;
+            }
+            if (name.empty()) break;  // end of this header
+            if (!readName(type) || std::fread(value, 1, 4, f) != 4) {
+                problem = "attribute '" + shown(name) + "' is cut";
+                break;
+            }
+            const long long size = littleEndian32(value);
+            const long long at = std::ftell(f);
+            if (size < 0 || at < 0 || size > bytes - at) {
+                problem = "attribute '" + shown(name) + "' claims " + std::to_string(size) + " bytes; the file holds " +
+                          std::to_string(bytes);
+            } else if (type == "box2i" && size == 16 && (name == "dataWindow" || name == "displayWindow")) {
+                if (std::fread(value, 1, 16, f) != 16) problem = "attribute '" + shown(name) + "' is cut";
+                sizes.push_back(static_cast<long long>(littleEndian32(value + 8)) - littleEndian32(value) + 1);
+                sizes.push_back(static_cast<long long>(littleEndian32(value + 12)) - littleEndian32(value + 4) + 1);
+            } else if (type == "tiledesc" && size == 9) {
+                if (std::fread(value, 1, 9, f) != 9) problem = "attribute '" + shown(name) + "' is cut";
+                sizes.push_back(static_cast<uint32_t>(littleEndian32(value)));
+                sizes.push_back(static_cast<uint32_t>(littleEndian32(value + 4)));
+            } else if (std::fseek(f, static_cast<long>(size), SEEK_CUR) != 0) {
+                problem = "attribute '" + shown(name) + "' is cut";
+            }
+        }
+        more = multiPart && attributes > 0;
+    }
+    std::fclose(f);
+    require(problem.empty(), path, where, "damaged EXR header (" + problem + ")");
+    for (size_t i = 0; i + 1 < sizes.size(); i += 2) requireSaneSize(sizes[i], sizes[i + 1], path, where);
+}
+
+// Checks of the file's structure that keep hostile or cut files away from the decoders.
+void requireSaneContainer(const std::string& path, const std::string& where) {
+    const std::string ext = lowerExtension(path);
+    if (ext == ".png") requireCompletePng(path, where);
+    requireSaneExrHeader(path, where);  // by magic: OpenImageIO opens an EXR under any name
 }
 
 // Hostile headers (100000x100000) are refused before any allocation; both windows count.
 void requireSaneSpec(const OIIO::ImageSpec& spec, const std::string& path, const std::string& where) {
-    for (const auto& wh : {std::make_pair(spec.width, spec.height), std::make_pair(spec.full_width, spec.full_height)}) {
-        const std::string size = std::to_string(wh.first) + "x" + std::to_string(wh.second);
-        require(wh.first > 0 && wh.second > 0, path, where, "image is " + size + " (empty)");
-        require(wh.first <= kMaxImageSide && wh.second <= kMaxImageSide &&
-                    static_cast<long long>(wh.first) * wh.second <= kMaxImagePixels,
-                path, where,
-                "image is " + size + "; ccap reads images of at most " + std::to_string(kMaxImageSide) +
-                    " px per side and " + std::to_string(kMaxImagePixels) + " pixels");
-    }
+    requireSaneSize(spec.width, spec.height, path, where);
+    requireSaneSize(spec.full_width, spec.full_height, path, where);
     require(spec.depth <= 1, path, where, "is a volume image (depth " + std::to_string(spec.depth) + ")");
     require(spec.nchannels >= 1 && spec.nchannels <= kMaxImageChannels, path, where,
             "has " + std::to_string(spec.nchannels) + " channels; ccap reads 1 to " + std::to_string(kMaxImageChannels));
@@ -160,7 +270,7 @@ void requireSaneSpec(const OIIO::ImageSpec& spec, const std::string& path, const
 OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (" + who + ")");
-    requireCompletePng(path, where);
+    requireSaneContainer(path, where);
     auto in = OIIO::ImageInput::open(path);
     auto fail = [&](std::string err) {
         std::replace(err.begin(), err.end(), '\n', ' ');
@@ -190,7 +300,7 @@ cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const
                         int firstFrame) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (plate of pattern " + pattern + ")");
-    requireCompletePng(path, where);
+    requireSaneContainer(path, where);
     auto in = OIIO::ImageInput::open(path);
     if (!in) return {};  // the general path reports the error
     const OIIO::ImageSpec& spec = in->spec();
@@ -295,6 +405,7 @@ cv::Size PlateSequence::size() const {
     const std::string path = framePath(first_);
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, displayLabel(first_), "missing plate (pattern " + pattern_ + ")");
+    requireSaneContainer(path, displayLabel(first_));
     auto in = OIIO::ImageInput::open(path);
     if (!in) {
         std::string err = OIIO::geterror();
@@ -326,7 +437,7 @@ void PlateSequence::checkAll() const {
         const std::string path = framePath(f);
         std::error_code ec;
         if (!fs::exists(path, ec)) throw InputError(path, displayLabel(f), "missing plate (pattern " + pattern_ + ")");
-        requireCompletePng(path, displayLabel(f));
+        requireSaneContainer(path, displayLabel(f));
         auto in = OIIO::ImageInput::open(path);
         if (!in) {
             std::string err = OIIO::geterror();
