@@ -572,6 +572,7 @@ TEST(SolvedFile, EvidenceOutOfRangeIsRefusedWithItsPointer) {
     write("[{\"edge\": 0.5, \"centre\": 3.25, \"flow\": -1}]");
     EXPECT_THROW(readSolvedFile(path), InputError);
     std::remove(path.c_str());
+}
 
 // The library side of a failed minimisation: an energy that overflows a double at the start (absurd
 // weights) leaves Ceres nothing to minimise, and the stage says FAILURE instead of passing for a result.
