@@ -7,6 +7,8 @@
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/files.hpp>
+#include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/ccap/solver.hpp>
 
 #include "temp_input.hpp"
 
@@ -22,7 +24,7 @@ void refusedOnlyAsInputError(Fn fn) {
     }
 }
 
-// A valid shot for the pins reader (which checks pins against a shot).
+// A valid shot for the readers that check a file against its shot (pins, centres, solved).
 const Shot& pinsShot() {
     static const Shot shot = [] {
         RigLabels labels;
@@ -59,6 +61,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         refusedOnlyAsInputError([&] { readShotFile(path); });
     } else if (kind == "pins") {
         refusedOnlyAsInputError([&] { readPinsFile(path, pinsShot()); });
+    } else if (kind == "centers") {
+        refusedOnlyAsInputError([&] { readCentersFile(path); });
+        refusedOnlyAsInputError([&] { readCentersFile(path, pinsShot()); });
+    } else if (kind == "solved") {
+        refusedOnlyAsInputError([&] { readSolvedFile(path); });
+        refusedOnlyAsInputError([&] { readSolvedFile(path, pinsShot()); });
     } else {
         // The tools ask only for kinds that have a schema.
         const auto kinds = schemaKinds();

@@ -17,15 +17,6 @@
 namespace cv {
 namespace ccap {
 
-std::string pointStateName(PointState s) {
-    switch (s) {
-        case PointState::Key: return "key";
-        case PointState::Pin: return "pin";
-        case PointState::Solved: return "solved";
-    }
-    return "solved";
-}
-
 std::string energyModeName(EnergyMode m) { return m == EnergyMode::Paper ? "paper" : "improved"; }
 
 EnergyMode parseEnergyMode(const std::string& name) {
@@ -557,8 +548,6 @@ Blocks startBlocks(const SolveInputs& in, const Subsequence& sub, bool& fromInit
         for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
             auto it = in.init->frames.find(f);
             if (it == in.init->frames.end()) continue;
-            require(static_cast<int>(it->second.xy.size()) == np, in.initFile, "/frames/" + std::to_string(f) + "/xy",
-                    "has " + std::to_string(it->second.xy.size()) + " points, the shot has " + std::to_string(np));
             for (int p = 0; p < np; ++p) blocks.set(f, p, it->second.xy[static_cast<size_t>(p)]);
             fromInit = true;
         }
@@ -567,18 +556,16 @@ Blocks startBlocks(const SolveInputs& in, const Subsequence& sub, bool& fromInit
 
 //! The pins on the subsequence's intermediate frames, placed in @p blocks (hard constraints, 2.2.3).
 std::set<std::pair<int, int>> placePins(const SolveInputs& in, const Subsequence& sub, Blocks& blocks) {
-    const int np = in.shot->rig.numPoints();
     std::set<std::pair<int, int>> pinned;
     for (const Pin& pin : in.pins) {
-        if (!sub.isIntermediate(pin.frame)) continue;
-        require(pin.point >= 0 && pin.point < np, "pins", "/pins", "unknown point " + std::to_string(pin.point));
+        if (!sub.isIntermediate(pin.frame)) continue;  // solveShot checked the pins once
         pinned.insert({pin.frame, pin.point});
         blocks.set(pin.frame, pin.point, pin.xy);
     }
     return pinned;
 }
 
-/** The improved mode's solve of one subsequence (docs/solve.md, items 1-12): the image evidence is
+/** The improved mode's solve of one subsequence (docs/solve.md, items 1-13): the image evidence is
 built once (flow, key lines, key colours), then the starts (centres, sequential, flow) and the
 space-time stages from each, and the start with the lowest judged cost is kept. Holds pointers into
 itself (the TermConfig), so it is neither copied nor moved. */
@@ -998,6 +985,11 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
         require(pin.frame >= shot.firstFrame && pin.frame <= shot.lastFrame && !shot.isKey(pin.frame), "pins", "/pins",
                 "frame " + std::to_string(pin.frame) + " is not an intermediate frame");
     }
+    // In-memory inputs get the checks readPinsFile / readSolvedFile(path, shot) make on files, once.
+    if (in.init)
+        for (const auto& [f, sf] : in.init->frames)
+            require(static_cast<int>(sf.xy.size()) == shot.rig.numPoints(), in.initFile, "/frames/" + std::to_string(f) + "/xy",
+                    "has " + std::to_string(sf.xy.size()) + " points, the shot has " + std::to_string(shot.rig.numPoints()));
 
     std::vector<SubResult> results(subs.size());
     std::vector<std::exception_ptr> errors(subs.size());

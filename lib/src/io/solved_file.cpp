@@ -11,6 +11,16 @@
 namespace cv {
 namespace ccap {
 
+// The point states' spellings in SOLVED.json.
+std::string pointStateName(PointState s) {
+    switch (s) {
+        case PointState::Key: return "key";
+        case PointState::Pin: return "pin";
+        case PointState::Solved: return "solved";
+    }
+    return "solved";
+}
+
 namespace {
 Json energiesToJson(const TermEnergies& e) {
     return Json{{"length", e.length}, {"curvature", e.curvature}, {"area", e.area}, {"velocity", e.velocity},
