@@ -26,6 +26,7 @@ find_package(Ceres 2.0 REQUIRED)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(valijson REQUIRED)
+find_package(ZLIB REQUIRED)  # the PNG data check before OpenImageIO decodes (lib/src/sequence.cpp)
 
 add_library(ccap_warnings INTERFACE)
 target_compile_options(ccap_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion

@@ -24,7 +24,7 @@ target_link_libraries(ccap_fuzz_core PUBLIC ${OpenCV_LIBS} nlohmann_json::nlohma
 # found through ccap's calls, coverage guides only ccap's own code).
 add_library(ccap_fuzz_more STATIC ${lib}/svg.cpp ${lib}/render.cpp ${lib}/sequence.cpp ${lib}/edges.cpp)
 target_compile_options(ccap_fuzz_more PRIVATE ${fuzz_flags} -fsanitize=fuzzer-no-link)
-target_link_libraries(ccap_fuzz_more PUBLIC ccap_fuzz_core OpenImageIO::OpenImageIO)
+target_link_libraries(ccap_fuzz_more PUBLIC ccap_fuzz_core OpenImageIO::OpenImageIO ZLIB::ZLIB)
 
 # .ci/fuzz runs every target listed here.
 foreach(target fuzz_json_readers fuzz_svg_readers fuzz_image_headers)

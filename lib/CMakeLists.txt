@@ -40,7 +40,7 @@ target_include_directories(ccap PUBLIC
 target_include_directories(ccap PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(ccap
   PUBLIC ${OpenCV_LIBS} nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO Ceres::ceres $<BUILD_INTERFACE:valijson> $<BUILD_INTERFACE:ccap_warnings>)
+  PRIVATE OpenImageIO::OpenImageIO Ceres::ceres ZLIB::ZLIB $<BUILD_INTERFACE:valijson> $<BUILD_INTERFACE:ccap_warnings>)
 target_compile_definitions(ccap PRIVATE CCAP_VERSION="${PROJECT_VERSION}")
 set_target_properties(ccap PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 

@@ -13,6 +13,8 @@
 
 #include <mutex>
 
+#include <zlib.h>
+
 #include <OpenImageIO/color.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
@@ -248,10 +250,127 @@ void requireSaneExrHeader(const std::string& path, const std::string& where) {
     for (size_t i = 0; i + 1 < sizes.size(); i += 2) requireSaneSize(sizes[i], sizes[i + 1], path, where);
 }
 
+/* libpng also prints its own line for damage inside a complete file (a CRC mismatch, a broken zlib
+stream, a bad row filter), because OpenImageIO 2.4 keeps libpng's default error and warning printers.
+So, before OpenImageIO decodes a PNG, the data is checked as libpng would check it: every chunk's
+CRC (zlib's crc32), IHDR's fields, and the IDAT stream inflated (zlib, in pieces: nothing of image
+size is allocated) to exactly the rows IHDR implies, each starting with a filter type 0-4 (Adam7
+passes for interlaced files). Written here because no library offers this check without printing. */
+void requireIntactPng(const std::string& path, const std::string& where) {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return;  // OpenImageIO reports it
+    std::vector<unsigned char> file;
+    unsigned char buf[1 << 16];
+    for (size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) file.insert(file.end(), buf, buf + n);
+    std::fclose(f);
+    auto fail = [&](const std::string& problem) { require(false, path, where, "damaged PNG (" + problem + ")"); };
+    // Structure: requireCompletePng walked it (every chunk fits, IEND reached).
+    long long width = 0, height = 0;
+    z_stream z{};
+    if (inflateInit(&z) != Z_OK) return;
+    struct ZEnd {
+        z_stream* z;
+        ~ZEnd() { inflateEnd(z); }
+    } zEnd{&z};
+    // Row bookkeeping: the rows of each Adam7 pass (one pass when not interlaced).
+    std::vector<std::pair<long long, long long>> passes;  // (row bytes without the filter byte, rows)
+    size_t pass = 0;
+    long long rowLeft = 0, rowsLeft = 0;  // bytes left in the current row, rows left in the pass
+    bool streamEnded = false, sawIdat = false;
+    auto nextPass = [&]() {
+        while (pass < passes.size() && (passes[pass].first == 0 || passes[pass].second == 0)) ++pass;
+        rowsLeft = pass < passes.size() ? passes[pass].second : 0;
+    };
+    bool needFilter = true;
+    auto finishRow = [&]() {
+        needFilter = true;
+        if (--rowsLeft == 0) {
+            ++pass;
+            nextPass();
+        }
+    };
+    std::vector<unsigned char> out(1 << 16);
+    for (size_t at = 8; at + 12 <= file.size();) {
+        const uint32_t length = bigEndian32(&file[at]);
+        const std::string type(reinterpret_cast<const char*>(&file[at + 4]), 4);
+        const unsigned char* data = &file[at + 8];
+        const uint32_t crc = static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), &file[at + 4], length + 4));
+        if (crc != bigEndian32(&file[at + 8 + length])) fail("CRC mismatch in chunk '" + type + "' at byte " + std::to_string(at));
+        if (type == "IHDR") {
+            if (length != 13 || !passes.empty()) fail("IHDR is " + std::to_string(length) + " bytes, not 13, or repeated");
+            width = bigEndian32(data);
+            height = bigEndian32(data + 4);
+            const int bitDepth = data[8], colourType = data[9], interlace = data[12];
+            static const int channelsOf[7] = {1, 0, 3, 1, 2, 0, 4};
+            const bool low = bitDepth == 1 || bitDepth == 2 || bitDepth == 4;
+            const bool depthOk = (colourType == 0 && (low || bitDepth == 8 || bitDepth == 16)) ||
+                                 (colourType == 3 && (low || bitDepth == 8)) ||
+                                 ((colourType == 2 || colourType == 4 || colourType == 6) && (bitDepth == 8 || bitDepth == 16));
+            if (!depthOk || data[10] != 0 || data[11] != 0 || interlace > 1)
+                fail("IHDR: colour type " + std::to_string(colourType) + ", bit depth " + std::to_string(bitDepth) +
+                     ", compression " + std::to_string(data[10]) + ", filter " + std::to_string(data[11]) + ", interlace " +
+                     std::to_string(interlace));
+            requireSaneSize(width, height, path, where);
+            const long long bitsPerPixel = static_cast<long long>(channelsOf[colourType]) * bitDepth;
+            auto rowBytes = [&](long long w) { return (w * bitsPerPixel + 7) / 8; };
+            if (interlace == 0) {
+                passes.push_back({rowBytes(width), height});
+            } else {
+                static const int x0[7] = {0, 4, 0, 2, 0, 1, 0}, dx[7] = {8, 8, 4, 4, 2, 2, 1};
+                static const int y0[7] = {0, 0, 4, 0, 2, 0, 1}, dy[7] = {8, 8, 8, 4, 4, 2, 2};
+                for (int i = 0; i < 7; ++i) {
+                    const long long w = width > x0[i] ? (width - x0[i] + dx[i] - 1) / dx[i] : 0;
+                    const long long h = height > y0[i] ? (height - y0[i] + dy[i] - 1) / dy[i] : 0;
+                    passes.push_back({rowBytes(w), h});
+                }
+            }
+            nextPass();
+        } else if (type == "IDAT") {
+            if (passes.empty()) fail("IDAT before IHDR");
+            sawIdat = true;
+            z.next_in = const_cast<unsigned char*>(data);
+            z.avail_in = length;
+            while (z.avail_in > 0) {
+                if (streamEnded) fail("image data after the end of its zlib stream");
+                z.next_out = out.data();
+                z.avail_out = static_cast<uInt>(out.size());
+                const int rc = inflate(&z, Z_NO_FLUSH);
+                if (rc != Z_OK && rc != Z_STREAM_END)
+                    fail("its image data does not inflate (zlib: " + std::string(z.msg ? z.msg : "error") + ")");
+                const size_t got = out.size() - z.avail_out;
+                for (size_t i = 0; i < got;) {
+                    if (rowsLeft == 0)
+                        fail("more image data than IHDR's " + std::to_string(width) + "x" + std::to_string(height) + " needs");
+                    if (needFilter) {
+                        if (out[i] > 4) fail("row filter type " + std::to_string(out[i]) + " (0-4 are defined)");
+                        ++i;
+                        needFilter = false;
+                        rowLeft = passes[pass].first;
+                    } else {
+                        const long long take = std::min<long long>(rowLeft, static_cast<long long>(got - i));
+                        rowLeft -= take;
+                        i += static_cast<size_t>(take);
+                    }
+                    if (!needFilter && rowLeft == 0) finishRow();
+                }
+                if (rc == Z_STREAM_END) streamEnded = true;
+            }
+        } else if (type == "IEND") {
+            break;
+        }
+        at += 12 + length;
+    }
+    if (!sawIdat) fail("no image data (IDAT)");
+    if (!streamEnded || rowsLeft > 0) fail("less image data than IHDR's " + std::to_string(width) + "x" + std::to_string(height) + " needs");
+}
+
 // Checks of the file's structure that keep hostile or cut files away from the decoders.
 void requireSaneContainer(const std::string& path, const std::string& where) {
     const std::string ext = lowerExtension(path);
-    if (ext == ".png") requireCompletePng(path, where);
+    if (ext == ".png") {
+        requireCompletePng(path, where);
+        requireIntactPng(path, where);
+    }
     requireSaneExrHeader(path, where);  // by magic: OpenImageIO opens an EXR under any name
 }
 
