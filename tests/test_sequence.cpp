@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include <OpenImageIO/imageio.h>
 
 #include <opencv2/imgproc.hpp>
@@ -255,4 +257,36 @@ TEST(Sequence, TruncatedFirstPlateIsRefusedBeforeTheDecoderSeesIt) {
     PlateSequence seq(dir / "s.####.png", 1, 1);
     EXPECT_NE(inputErrorOf([&] { seq.size(); }).find("s.0001.png: frame 1: truncated or damaged PNG"), std::string::npos);
     EXPECT_NE(inputErrorOf([&] { seq.checkAll(); }).find("frame 1: truncated or damaged PNG"), std::string::npos);
+}
+
+// The PNG data check that runs before OpenImageIO decodes (so libpng never prints): every legal
+// layout passes (colour types 0/2/3/4/6, bit depths 1-16, Adam7 passes, IDAT split in two, 1x1), and
+// each kind of damage inside a complete file is one InputError naming it.
+TEST(Sequence, PngDataIsCheckedBeforeDecodingAndEveryLegalLayoutPasses) {
+    const ScratchDir dir("png_check");
+    const std::string source = CCAP_SOURCE_DIR;
+    for (int i = 0; i <= 8; ++i) {
+        const std::string from = source + "/tests/data/png/v" + std::to_string(i) + ".png";
+        const std::string plate = dir / ("valid." + std::to_string(1000 + i) + ".png");
+        std::filesystem::copy_file(from, plate, std::filesystem::copy_options::overwrite_existing);
+        const PlateSequence seq(dir / "valid.####.png", 1000 + i, 1000 + i);
+        EXPECT_EQ(inputErrorOf([&] { seq.checkAll(); }), "") << from;
+        auto in = OIIO::ImageInput::open(plate);
+        ASSERT_TRUE(in) << from;
+        EXPECT_FALSE(seq.readWorking(1000 + i).empty()) << from;
+    }
+    const struct {
+        const char* file;
+        const char* problem;
+    } damaged[] = {{"png-idat-crc-mismatch.png", "damaged PNG (CRC mismatch in chunk 'IDAT'"},
+                   {"png-idat-zlib-broken.png", "damaged PNG (its image data does not inflate"},
+                   {"png-row-filter-7.png", "damaged PNG (row filter type 7"}};
+    for (const auto& d : damaged) {
+        std::filesystem::copy_file(source + "/tests/bad/files/" + d.file, dir / "bad.0001.png",
+                                   std::filesystem::copy_options::overwrite_existing);
+        const PlateSequence seq(dir / "bad.####.png", 1, 1);
+        const std::string err = inputErrorOf([&] { seq.checkAll(); });
+        EXPECT_NE(err.find(d.problem), std::string::npos) << d.file << ": " << err;
+        EXPECT_NE(inputErrorOf([&] { seq.readWorking(1); }).find(d.problem), std::string::npos) << d.file;
+    }
 }
