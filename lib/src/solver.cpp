@@ -611,7 +611,11 @@ public:
         std::map<int, std::vector<PartEvidence>> out;
         for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f) {
             const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
-            const auto centres = in_.centers ? in_.centers->frames.find(f) : std::map<int, std::vector<PartCenter>>::const_iterator();
+            const std::vector<PartCenter>* centres = nullptr;
+            if (in_.centers) {
+                auto it = in_.centers->frames.find(f);
+                if (it != in_.centers->frames.end()) centres = &it->second;
+            }
             for (int j = 0; j < rig.numParts(); ++j) {
                 const std::vector<int>& pts = rig.parts()[static_cast<size_t>(j)].points;
                 const double n = static_cast<double>(pts.size());
@@ -631,14 +635,13 @@ public:
                         total += w;
                     }
                     if (useFlow_) {
-                        flowMean += (track_[0].at(f)[static_cast<size_t>(a)] * (1 - s) + track_[1].at(f)[static_cast<size_t>(a)] * s) * (1.0 / n);
+                        flowMean += flowBlend(f, a) * (1.0 / n);
                         trust += flowTrust_[static_cast<size_t>(a)] / n;
                     }
                 }
                 e.edge = total > 0 ? onLine / total : 1.0;
                 if (useFlow_ && trust >= 0.5) e.flow = cv::norm(mean - flowMean);
-                if (in_.centers && centres != in_.centers->frames.end() && j < static_cast<int>(centres->second.size()))
-                    e.centre = cv::norm(mean - centres->second[static_cast<size_t>(j)].xy);
+                if (centres && j < static_cast<int>(centres->size())) e.centre = cv::norm(mean - (*centres)[static_cast<size_t>(j)].xy);
                 e.flagged = e.edge < o_.flagEdgeShare || e.centre > o_.flagCentreDistance * scale_;
                 out[f].push_back(e);
             }
@@ -833,13 +836,16 @@ private:
     //! The two flow tracks blended in time: (1 - s) forward + s backward; pins stay.
     Blocks flowStart(const Blocks& like) const {
         Blocks b = like;
-        for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f) {
-            const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
+        for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f)
             for (int p = 0; p < shot_.rig.numPoints(); ++p)
-                if (!pinned_.count({f, p}))
-                    b.set(f, p, track_[0].at(f)[static_cast<size_t>(p)] * (1 - s) + track_[1].at(f)[static_cast<size_t>(p)] * s);
-        }
+                if (!pinned_.count({f, p})) b.set(f, p, flowBlend(f, p));
         return b;
+    }
+
+    //! Point @p p on frame @p f as the two flow tracks put it, blended by the frame's place between the keys.
+    cv::Point2d flowBlend(int f, int p) const {
+        const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
+        return track_[0].at(f)[static_cast<size_t>(p)] * (1 - s) + track_[1].at(f)[static_cast<size_t>(p)] * s;
     }
 
     //! The space-time solve from one start; returns the cost the starts are compared by.
