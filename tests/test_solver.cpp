@@ -595,3 +595,110 @@ TEST(Solver, MinimisationThatCannotStartIsReportedAsFailure) {
     for (const auto& sub : solveShot(synthInputs(s), SolveOptions()).subsequences)
         for (const auto& st : sub.stages) EXPECT_NE(st.termination, "FAILURE") << sub.index << " " << st.name;
 }
+
+TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
+    // SOLVED.json's "options" is a product surface (docs/formats/solved.md): the table must write exactly
+    // these keys in this order, each only where it takes part.
+    std::vector<std::string> keys;
+    const Json echo = SolveOptions().toJson();
+    for (const auto& [k, v] : echo.items()) keys.push_back(k);
+    const std::vector<std::string> improved = {
+        "energy", "weights", "edgeSamples", "interpolation", "outsidePenalty", "maxIterations", "functionTolerance",
+        "parameterTolerance", "gradientTolerance", "sparseBackend", "centreStart", "blurSigmas", "edgeLossScale",
+        "regionLossScale", "velocityLossScale", "confidenceWeights", "localCurvature", "velocityWeight",
+        "regionWeight", "sequentialStart", "sequentialSigmas", "sequentialMaxIterations", "appearanceWeight",
+        "appearanceRobust", "appearanceSamples", "shapeWeight", "shapeLossScale", "flowWeight", "flowLossScale",
+        "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "pickWithoutCentres",
+        "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar"};
+    EXPECT_EQ(keys, improved);
+    EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),
+              R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":4.0,"edge":4.0,"region":32.0})");
+    const Json paper = paperOptions().toJson();
+    EXPECT_EQ(paper.size(), 10u);
+    EXPECT_EQ(paper["energy"], "paper");
+    EXPECT_EQ(paper["sparseBackend"], "eigen");
+
+    SolveOptions o;
+    o.flowWeight = 0;
+    o.edgeFromKeys = false;
+    o.subsequence = 2;
+    const Json j = o.toJson();
+    for (const char* gone : {"flowLossScale", "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance",
+                             "flowStart", "keyLineNear", "keyLineFar"})
+        EXPECT_FALSE(j.contains(gone)) << gone;
+    EXPECT_EQ(j["subsequence"], 2);
+    o.flowWeight = 50;
+    o.flowCheckCentres = false;
+    EXPECT_TRUE(o.toJson().contains("flowStart"));
+    EXPECT_FALSE(o.toJson().contains("flowCheckTolerance"));
+}
+
+TEST(SolveOptions, EveryRecordedOptionCanBeSetByItsNameAndReadBack) {
+    SolveOptions o;
+    const Json before = o.toJson();
+    for (const auto& [name, value] : before.items()) {
+        if (name == "weights") continue;  // a group: --weights sets it
+        if (value.is_boolean()) {
+            o.set(name, value.get<bool>() ? "false" : "true");
+            EXPECT_EQ(o.toJson().value(name, value), !value.get<bool>()) << name;
+            o.set(name, value.get<bool>() ? "1" : "0");
+        } else if (value.is_array()) {
+            o.set(name, "6,3,1.5");
+            EXPECT_EQ(o.toJson()[name], Json::array({6.0, 3.0, 1.5})) << name;
+        } else if (value.is_string()) {
+            EXPECT_NO_THROW(o.set(name, value.get<std::string>())) << name;
+            EXPECT_THROW(o.set(name, "nonsense"), InputError) << name;
+        } else {
+            const double v = value.get<double>() * 2 + 3;
+            o.set(name, Json(v).dump());  // shortest text that reads back as v
+            EXPECT_DOUBLE_EQ(o.toJson()[name].get<double>(), v) << name;
+        }
+    }
+    // read() is toJson()'s inverse, from any starting options.
+    SolveOptions back = paperOptions();
+    back.read(o.toJson(), "SOLVED.json", "/options");
+    EXPECT_EQ(back.toJson(), o.toJson());
+
+    EXPECT_THROW(o.set("blurSigmas", "4,x"), InputError);
+    EXPECT_THROW(o.set("blurSigmas", "4,-1"), InputError);
+    EXPECT_THROW(o.set("maxIterations", "0"), InputError);
+    EXPECT_THROW(o.set("edgeSamples", "2.5"), InputError);
+    EXPECT_THROW(o.set("centreStart", "maybe"), InputError);
+    try {
+        o.set("noSuchOption", "1");
+        ADD_FAILURE() << "an unknown name was taken";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.where(), "--set");
+        EXPECT_NE(e.message().find("flagEdgeShare"), std::string::npos) << e.message();  // lists the names
+    }
+    try {
+        back.read(Json::parse(R"({"weights": {"edge": "four"}})"), "SOLVED.json", "/options");
+        ADD_FAILURE() << "a string weight was taken";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.file(), "SOLVED.json");
+        EXPECT_EQ(e.where(), "/options/weights/edge");
+    }
+}
+
+TEST(SolveOptions, ValidateRefusesWhatNoSingleFieldCan) {
+    EXPECT_NO_THROW(SolveOptions().validate());
+    EXPECT_NO_THROW(paperOptions().validate());
+    SolveOptions o;
+    o.keyLineNear = 5;
+    o.keyLineFar = 5;
+    try {
+        o.validate();
+        ADD_FAILURE() << "keyLineFar == keyLineNear was taken";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.where(), "keyLineFar");
+    }
+    o.edgeFromKeys = false;  // the key-line lengths then take no part
+    EXPECT_NO_THROW(o.validate());
+    o.flagEdgeShare = 1.5;
+    EXPECT_THROW(o.validate(), InputError);
+    SolveOptions p = paperOptions();
+    p.flagEdgeShare = 1.5;  // improved-mode only: not the paper's business
+    EXPECT_NO_THROW(p.validate());
+    p.edgeSamples = 1;
+    EXPECT_THROW(p.validate(), InputError);
+}

@@ -164,11 +164,7 @@ int main(int argc, char** argv) {
 
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         pp.mode = parseSearchMode(mode);
-        for (const std::string& kv : settings) {
-            const size_t eq = kv.find('=');
-            require(eq != std::string::npos && eq > 0, "option", "--set", "'" + kv + "' is not NAME=VALUE");
-            pp.set(kv.substr(0, eq), kv.substr(eq + 1));
-        }
+        ccap_tool::applySettings(settings, [&](const std::string& name, const std::string& value) { pp.set(name, value); });
         ep.prefilter = parsePrefilter(prefilter);
         const Shot shot = readShotFile(shotPath);
         PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace, shot.colorConfig);

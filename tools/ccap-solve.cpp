@@ -143,6 +143,10 @@ int main(int argc, char** argv) {
     app.add_option("--sparse", backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
         ->check(CLI::IsMember({"eigen", "suitesparse"}));
     app.add_flag("--no-timing", noTiming, "Do not write the timing sidecar SOLVED.timing.json");
+    std::vector<std::string> settings;
+    app.add_option("--set", settings, "NAME=VALUE: set any solve option by its SOLVED.json name (e.g. "
+                                      "flagEdgeShare=0.6, blurSigmas=4,2,1; repeatable; applied after the other "
+                                      "options; docs/formats/solved.md lists them)");
 
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         const int subsequence = opt.subsequence;
@@ -177,6 +181,12 @@ int main(int argc, char** argv) {
             opt.improvedVelocityWeight = w[3];  // explicit weights hold in both modes
             opt.improvedRegionWeight = w[5];
         }
+        ccap_tool::applySettings(settings, [&](const std::string& name, const std::string& value) {
+            // The mode also picks every default: only --energy sets it.
+            require(name != "energy", "option", "--set", "'energy' is chosen with --energy");
+            opt.set(name, value);
+        });
+        opt.validate();
 
         // Every input is read and checked before anything is written.
         const Shot shot = readShotFile(shotPath);

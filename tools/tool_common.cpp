@@ -33,6 +33,15 @@ CLI::Validator numberAbove(double lowest, bool orEqual, const std::string& name,
 }
 }  // namespace
 
+void applySettings(const std::vector<std::string>& settings,
+                   const std::function<void(const std::string&, const std::string&)>& set) {
+    for (const std::string& kv : settings) {
+        const size_t eq = kv.find('=');
+        cv::ccap::require(eq != std::string::npos && eq > 0, "option", "--set", "'" + kv + "' is not NAME=VALUE");
+        set(kv.substr(0, eq), kv.substr(eq + 1));
+    }
+}
+
 CLI::Validator nonNegativeNumber() { return numberAbove(0, true, "NONNEGATIVE", "0 or more"); }
 CLI::Validator positiveNumber() { return numberAbove(0, false, "POSITIVE", "more than 0"); }
 

@@ -29,6 +29,10 @@ int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const s
 /** @brief Option checks for numbers >= 0 and > 0. CLI11's NonNegativeNumber and PositiveNumber are
 Ranges whose error message spells out DBL_MAX (300 digits) as the upper bound; these say in a few
 words what is wrong with the value. */
+/** Each --set NAME=VALUE handed to @p set(name, value) in order; InputError("option", "--set") when one
+has no '=' or no name. */
+void applySettings(const std::vector<std::string>& settings,
+                   const std::function<void(const std::string&, const std::string&)>& set);
 CLI::Validator nonNegativeNumber();
 CLI::Validator positiveNumber();
 

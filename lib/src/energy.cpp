@@ -18,22 +18,6 @@
 namespace cv {
 namespace ccap {
 
-std::string interpolationName(FieldInterpolation f) {
-    switch (f) {
-        case FieldInterpolation::Paper: return "paper";
-        case FieldInterpolation::Bilinear: return "bilinear";
-        case FieldInterpolation::Bicubic: return "bicubic";
-    }
-    return "paper";
-}
-
-FieldInterpolation parseInterpolation(const std::string& name) {
-    if (name == "paper") return FieldInterpolation::Paper;
-    if (name == "bilinear") return FieldInterpolation::Bilinear;
-    if (name == "bicubic") return FieldInterpolation::Bicubic;
-    throw InputError("option", "--interpolation", "unknown interpolation '" + name + "' (paper, bilinear, bicubic)");
-}
-
 struct DistanceSampler::Impl {
     cv::Mat field;  // CV_32FC1, continuous
     int w = 0, h = 0;

@@ -17,87 +17,6 @@
 namespace cv {
 namespace ccap {
 
-std::string energyModeName(EnergyMode m) { return m == EnergyMode::Paper ? "paper" : "improved"; }
-
-EnergyMode parseEnergyMode(const std::string& name) {
-    if (name == "paper") return EnergyMode::Paper;
-    if (name == "improved") return EnergyMode::Improved;
-    throw InputError("option", "--energy", "unknown energy '" + name + "' (paper, improved)");
-}
-
-Json SolveOptions::toJson() const {
-    Json j;
-    j["energy"] = energyModeName(mode);
-    j["weights"] = {{"length", weights.length}, {"curvature", weights.curvature}, {"area", weights.area},
-                    {"velocity", weights.velocity}, {"edge", weights.edge}, {"region", weights.region}};
-    j["edgeSamples"] = edgeSamples;
-    j["interpolation"] = interpolationName(interpolation);
-    j["outsidePenalty"] = outsidePenalty;
-    j["maxIterations"] = maxIterations;
-    j["functionTolerance"] = functionTolerance;
-    j["parameterTolerance"] = parameterTolerance;
-    j["gradientTolerance"] = gradientTolerance;
-    j["sparseBackend"] = backend == SparseBackend::EigenSparse ? "eigen" : "suitesparse";
-    if (mode == EnergyMode::Improved) {
-        j["centreStart"] = centreStart;
-        j["blurSigmas"] = blurSigmas;
-        j["edgeLossScale"] = edgeLossScale;
-        j["regionLossScale"] = regionLossScale;
-        j["velocityLossScale"] = velocityLossScale;
-        j["confidenceWeights"] = confidenceWeights;
-        j["localCurvature"] = localCurvature;
-        j["velocityWeight"] = improvedVelocityWeight;
-        j["regionWeight"] = improvedRegionWeight;
-        j["sequentialStart"] = sequentialStart;
-        j["sequentialSigmas"] = sequentialSigmas;
-        j["sequentialMaxIterations"] = sequentialMaxIterations;
-        j["appearanceWeight"] = appearanceWeight;
-        j["appearanceRobust"] = appearanceRobust;
-        j["appearanceSamples"] = appearanceSamples;
-        j["shapeWeight"] = shapeWeight;
-        j["shapeLossScale"] = shapeLossScale;
-        j["flowWeight"] = flowWeight;
-        if (flowWeight > 0) {
-            j["flowLossScale"] = flowLossScale;
-            j["flowLoopTolerance"] = flowLoopTolerance;
-            j["flowCheckCentres"] = flowCheckCentres;
-            if (flowCheckCentres) j["flowCheckTolerance"] = flowCheckTolerance;
-            j["flowStart"] = flowStart;
-        }
-        j["pickWithoutCentres"] = pickWithoutCentres;
-        j["flagCentreDistance"] = flagCentreDistance;
-        j["flagEdgeShare"] = flagEdgeShare;
-        j["edgeFromKeys"] = edgeFromKeys;
-        if (edgeFromKeys) {
-            j["keyLineNear"] = keyLineNear;
-            j["keyLineFar"] = keyLineFar;
-        }
-    }
-    if (subsequence >= 0) j["subsequence"] = subsequence;
-    return j;
-}
-
-SolveOptions paperOptions() {
-    SolveOptions o;
-    o.mode = EnergyMode::Paper;
-    o.interpolation = FieldInterpolation::Paper;
-    o.centreStart = false;
-    o.blurSigmas = {0.0};
-    o.edgeLossScale = 0;
-    o.regionLossScale = 0;
-    o.velocityLossScale = 0;
-    o.confidenceWeights = false;
-    o.localCurvature = false;
-    o.sequentialStart = false;
-    o.appearanceWeight = 0;
-    o.shapeWeight = 0;
-    o.edgeFromKeys = false;
-    o.flowWeight = 0;
-    o.flowStart = false;
-    o.pickWithoutCentres = false;
-    return o;
-}
-
 namespace {
 
 enum Term { kLength, kCurvature, kArea, kVelocity, kEdge, kRegion, kNumTerms };
@@ -976,6 +895,7 @@ TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const
 
 Solved solveShot(const SolveInputs& in, const SolveOptions& options, const ProgressFn& progress) {
     CV_Assert(in.shot && in.fields);
+    options.validate();
     const Shot& shot = *in.shot;
     std::vector<Subsequence> subs = shot.subsequences();
     if (options.subsequence >= 0) {

@@ -4,6 +4,7 @@
 #ifndef CCAP_SRC_UTIL_PARAMS_IO_HPP
 #define CCAP_SRC_UTIL_PARAMS_IO_HPP
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <functional>
@@ -80,6 +81,38 @@ public:
                            Kind::Integer});
         return *this;
     }
+    //! A list of real fields (a JSON array; on a command line comma-separated); values below @p lowest are refused.
+    ParamTable& reals(const char* name, std::vector<double> P::*member, double lowest = 0) {
+        fields_.push_back({name, [member](const P& p) { return Json(p.*member); }, nullptr, Kind::Reals});
+        lists_.push_back([member, lowest](P& p, const std::vector<double>& v, const Fail& fail) {
+            for (double x : v)
+                if (x < lowest) fail(lowest == 0 ? "must not be negative" : "is below the lowest value");
+            p.*member = v;
+        });
+        fields_.back().choice = lists_.size() - 1;
+        return *this;
+    }
+    //! A struct field written as a JSON object by its own table (read only; set() leaves it to its own option).
+    template <class S>
+    ParamTable& group(const char* name, S P::*member, const ParamTable<S>& sub) {
+        fields_.push_back({name,
+                           [member, &sub](const P& p) {
+                               Json j = Json::object();
+                               sub.write(p.*member, j);
+                               return j;
+                           },
+                           nullptr, Kind::Group});
+        groups_.push_back([member, &sub](P& p, const Json& j, const std::string& file, const std::string& at) {
+            sub.read(p.*member, j, file, at);
+        });
+        fields_.back().choice = groups_.size() - 1;
+        return *this;
+    }
+    //! The field added last is written only where @p when holds (it is read and set whenever given).
+    ParamTable& onlyIf(std::function<bool(const P&)> when) {
+        fields_.back().when = std::move(when);
+        return *this;
+    }
     ParamTable& flag(const char* name, bool P::*member) {
         fields_.push_back({name, [member](const P& p) { return Json(p.*member); },
                            [member](P& p, double, bool b, const Fail&) { p.*member = b; }, Kind::Flag});
@@ -104,16 +137,29 @@ public:
     }
 
     void write(const P& p, Json& j) const {
-        for (const Field& f : fields_) j[f.name] = f.get(p);
+        for (const Field& f : fields_)
+            if (!f.when || f.when(p)) j[f.name] = f.get(p);
     }
 
-    void read(P& p, const Json& j, const std::string& file) const {
+    //! @p at: the JSON pointer of the object @p j in @p file, for the messages.
+    void read(P& p, const Json& j, const std::string& file, const std::string& at = "") const {
         for (const Field& f : fields_) {
             if (!j.contains(f.name)) continue;
             const Json& v = j.at(f.name);
-            const std::string where = std::string("/") + f.name;
+            const std::string where = at + "/" + f.name;
             auto fail = [&](const std::string& why) { throw InputError(file, where, why); };
-            if (f.kind == Kind::Fixed) {
+            if (f.kind == Kind::Group) {
+                if (!v.is_object()) fail("needs an object");
+                groups_[f.choice](p, v, file, where);
+            } else if (f.kind == Kind::Reals) {
+                if (!v.is_array()) fail("needs a list of numbers");
+                std::vector<double> list;
+                for (const Json& x : v) {
+                    if (!x.is_number()) fail("needs a list of numbers");
+                    list.push_back(x.template get<double>());
+                }
+                lists_[f.choice](p, list, fail);
+            } else if (f.kind == Kind::Fixed) {
                 if (v != f.value) fail(std::string("only ") + f.value.dump() + ": " + f.why);
             } else if (f.kind == Kind::Choice) {
                 if (!v.is_string()) fail("needs a name");
@@ -144,6 +190,19 @@ public:
                 if (!same) fail(std::string("only ") + f.value.dump() + ": " + f.why);
             } else if (f.kind == Kind::Choice) {
                 choices_[f.choice](p, value, option);
+            } else if (f.kind == Kind::Group) {
+                fail("not settable by name");
+            } else if (f.kind == Kind::Reals) {
+                std::vector<double> list;
+                size_t begin = 0;
+                while (begin <= value.size()) {
+                    const size_t comma = std::min(value.find(',', begin), value.size());
+                    double v = 0;
+                    if (!parseFiniteNumber(value.substr(begin, comma - begin), v)) fail("needs comma-separated numbers");
+                    list.push_back(v);
+                    begin = comma + 1;
+                }
+                lists_[f.choice](p, list, fail);
             } else if (f.kind == Kind::Flag) {
                 if (value == "true" || value == "1") f.put(p, 0, true, fail);
                 else if (value == "false" || value == "0") f.put(p, 0, false, fail);
@@ -166,19 +225,22 @@ public:
     }
 
 private:
-    enum class Kind { Real, Integer, Flag, Choice, Fixed };
+    enum class Kind { Real, Integer, Flag, Choice, Fixed, Reals, Group };
     using Fail = std::function<void(const std::string&)>;
     struct Field {
         const char* name;
         std::function<Json(const P&)> get;
         std::function<void(P&, double, bool, const Fail&)> put;
         Kind kind;
-        std::size_t choice = 0;
+        std::size_t choice = 0;   // index into choices_, lists_ or groups_ by kind
         Json value = nullptr;     // Kind::Fixed
         const char* why = "";     // Kind::Fixed
+        std::function<bool(const P&)> when = nullptr;  // written only where this holds (empty: always)
     };
     std::vector<Field> fields_;
     std::vector<std::function<void(P&, const std::string&, const std::string&)>> choices_;
+    std::vector<std::function<void(P&, const std::vector<double>&, const Fail&)>> lists_;
+    std::vector<std::function<void(P&, const Json&, const std::string&, const std::string&)>> groups_;
 };
 
 }  // namespace detail

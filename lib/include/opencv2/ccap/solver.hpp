@@ -135,7 +135,15 @@ struct SolveOptions {
 
     int subsequence = -1;            //!< solve only this subsequence index (-1: all)
 
+    //! The options as SOLVED.json records them ("options", camelCase names; improved-mode fields in improved mode).
     Json toJson() const;
+    /** @brief Takes every field @p j holds, by the names toJson() writes; InputError(@p file, @p at + "/name") on a
+    wrong type or a value out of range. */
+    void read(const Json& j, const std::string& file, const std::string& at = "");
+    //! One field by its SOLVED.json name from text (lists comma-separated); InputError("option", "--set") otherwise.
+    void set(const std::string& name, const std::string& value);
+    //! Checks what no single field can (e.g. keyLineFar > keyLineNear); InputError("option", FIELD, why).
+    void validate() const;
 };
 //! The paper's method exactly: Eq. 12 field, one residual per segment, no robust loss.
 SolveOptions paperOptions();
