@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <functional>
+#include <map>
 
 #include <unistd.h>
 
@@ -386,10 +388,12 @@ void requireSaneSpec(const OIIO::ImageSpec& spec, const std::string& path, const
 // Reads a file into a float buffer covering exactly its display window (outside the data window: 0).
 // ImageInput, not ImageBuf(filename): the latter goes through OpenImageIO's shared ImageCache, which
 // would hand back stale pixels for a file rewritten under the same name (every re-run does that).
-OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where) {
+OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who, const std::string& where,
+                                 const std::function<void()>& checkContainer = {}) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (" + who + ")");
-    requireSaneContainer(path, where);
+    if (checkContainer) checkContainer();
+    else requireSaneContainer(path, where);
     auto in = OIIO::ImageInput::open(path);
     auto fail = [&](std::string err) {
         std::replace(err.begin(), err.end(), '\n', ' ');
@@ -416,10 +420,10 @@ OIIO::ImageBuf readDisplayWindow(const std::string& path, const std::string& who
 // gives exactly these values (v / 255 * 255 rounds back to v). Empty when the file needs the
 // general path.
 cv::Mat readWorking8Bit(const std::string& path, const std::string& where, const std::string& pattern, cv::Size expected,
-                        int firstFrame) {
+                        int firstFrame, const std::function<void()>& checkContainer) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, where, "missing (plate of pattern " + pattern + ")");
-    requireSaneContainer(path, where);
+    checkContainer();
     auto in = OIIO::ImageInput::open(path);
     if (!in) return {};  // the general path reports the error
     const OIIO::ImageSpec& spec = in->spec();
@@ -465,6 +469,31 @@ std::string resolveColorSpace(const std::string& requested, const std::string& p
     return requested;
 }
 
+// The plates whose container (requireSaneContainer) was checked, with the size and modification time they had then:
+// the PNG check inflates the whole file, and every stage reads a plate two or three times (checkAll, the fields,
+// the centre search, the overlay). A file rewritten since (other size or time) is checked again.
+struct PlateSequence::CheckedFiles {
+    std::mutex mutex;
+    std::map<std::string, std::pair<std::uintmax_t, fs::file_time_type>> stamps;
+};
+
+void PlateSequence::requireSanePlate(const std::string& path, const std::string& where) const {
+    std::error_code sizeEc, timeEc;
+    const std::uintmax_t bytes = fs::file_size(path, sizeEc);
+    const fs::file_time_type time = fs::last_write_time(path, timeEc);
+    const bool stamped = !sizeEc && !timeEc;
+    if (stamped) {
+        std::lock_guard<std::mutex> lock(checked_->mutex);
+        const auto it = checked_->stamps.find(path);
+        if (it != checked_->stamps.end() && it->second == std::make_pair(bytes, time)) return;
+    }
+    requireSaneContainer(path, where);
+    if (stamped) {
+        std::lock_guard<std::mutex> lock(checked_->mutex);
+        checked_->stamps[path] = {bytes, time};
+    }
+}
+
 struct PlateSequence::ColorState {
     std::mutex mutex;
     std::unique_ptr<OIIO::ColorConfig> config;
@@ -478,7 +507,8 @@ PlateSequence::PlateSequence(std::string pattern, int firstFrame, int lastFrame,
       last_(lastFrame),
       colorSpace_(std::move(colorSpace)),
       colorConfig_(std::move(colorConfig)),
-      color_(std::make_shared<ColorState>()) {}
+      color_(std::make_shared<ColorState>()),
+      checked_(std::make_shared<CheckedFiles>()) {}
 
 // The processor converting @p space to sRGB (a ColorProcessor*), made once per space; InputError
 // when the config is unreadable or does not know the name.
@@ -524,7 +554,7 @@ cv::Size PlateSequence::size() const {
     const std::string path = framePath(first_);
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, displayLabel(first_), "missing plate (pattern " + pattern_ + ")");
-    requireSaneContainer(path, displayLabel(first_));
+    requireSanePlate(path, displayLabel(first_));
     auto in = OIIO::ImageInput::open(path);
     if (!in) {
         std::string err = OIIO::geterror();
@@ -556,7 +586,7 @@ void PlateSequence::checkAll() const {
         const std::string path = framePath(f);
         std::error_code ec;
         if (!fs::exists(path, ec)) throw InputError(path, displayLabel(f), "missing plate (pattern " + pattern_ + ")");
-        requireSaneContainer(path, displayLabel(f));
+        requireSanePlate(path, displayLabel(f));
         auto in = OIIO::ImageInput::open(path);
         if (!in) {
             std::string err = OIIO::geterror();
@@ -572,7 +602,8 @@ void PlateSequence::checkAll() const {
 cv::Mat PlateSequence::readFloat(int frame) const {
     const std::string path = framePath(frame);
     require(frame >= first_ && frame <= last_, path, displayLabel(frame), "is outside the plate range");
-    OIIO::ImageBuf buf = readDisplayWindow(path, "plate of pattern " + pattern_, displayLabel(frame));
+    OIIO::ImageBuf buf = readDisplayWindow(path, "plate of pattern " + pattern_, displayLabel(frame),
+                                           [&] { requireSanePlate(path, displayLabel(frame)); });
     const OIIO::ImageSpec& spec = buf.spec();
     const cv::Size expected = size();
     requireSize({spec.width, spec.height}, expected, first_, path, displayLabel(frame));
@@ -587,7 +618,8 @@ cv::Mat PlateSequence::readWorking(int frame) const {
     const bool isSrgb = space == "sRGB" || space == "srgb";
     if (isSrgb) {
         require(frame >= first_ && frame <= last_, path, displayLabel(frame), "is outside the plate range");
-        cv::Mat fast = readWorking8Bit(path, displayLabel(frame), pattern_, size(), first_);
+        cv::Mat fast = readWorking8Bit(path, displayLabel(frame), pattern_, size(), first_,
+                                       [&] { requireSanePlate(path, displayLabel(frame)); });
         if (!fast.empty()) return fast;
     }
     cv::Mat plate = readFloat(frame);

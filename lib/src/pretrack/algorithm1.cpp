@@ -93,11 +93,45 @@ cv::Mat regionReplicated(const cv::Mat& img, cv::Rect r) {
     return out;
 }
 
+MaskCrop MaskCrop::of(const cv::Mat& full) {
+    CV_Assert(full.type() == CV_8U);
+    MaskCrop c;
+    c.fullSize = full.size();
+    const cv::Rect box = cv::boundingRect(full);
+    if (box.area() == 0) {
+        c.mask = cv::Mat::zeros(1, 1, CV_8U);
+        return c;
+    }
+    c.origin = {box.x & ~1, box.y & ~1};
+    c.mask = full(cv::Rect(c.origin, box.br())).clone();
+    return c;
+}
+
+cv::Mat MaskCrop::full() const {
+    cv::Mat out = cv::Mat::zeros(fullSize, CV_8U);
+    const cv::Rect box = cv::Rect(origin, mask.size()) & cv::Rect(cv::Point(), fullSize);
+    mask(box - origin).copyTo(out(box));
+    return out;
+}
+
 }  // namespace detail
 
 ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
                              const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight,
                              const cv::Mat& sourceDoubt, double doubtWeight) {
+    MaskCrop doubt;
+    if (!sourceDoubt.empty()) {
+        doubt.mask = sourceDoubt;
+        doubt.fullSize = sourceDoubt.size();
+    }
+    return affineColourCropped(source, sourcePolygon, targetPolygon, ring, edgeWeight, doubt, doubtWeight);
+}
+
+namespace detail {
+
+ColouredPolygon affineColourCropped(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
+                                    const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight,
+                                    const MaskCrop& sourceDoubt, double doubtWeight) {
     CV_Assert(source.type() == CV_8UC3 && sourcePolygon.size() == targetPolygon.size() && sourcePolygon.size() >= 3);
     CV_Assert(ring >= 0);
     ColouredPolygon out;
@@ -193,9 +227,16 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     }
     if (!sourceDoubt.empty() && doubtWeight != 1.0) {
         // Pixels whose source colour may belong to another part (covered by it on the source frame) count less.
-        CV_Assert(sourceDoubt.type() == CV_8U && sourceDoubt.size() == source.size());
+        CV_Assert(sourceDoubt.mask.type() == CV_8U && sourceDoubt.fullSize == source.size());
         cv::Mat doubt;
-        cv::remap(sourceDoubt, doubt, mapx, mapy, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+        if (sourceDoubt.origin == cv::Point()) {
+            cv::remap(sourceDoubt.mask, doubt, mapx, mapy, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+        } else {
+            // The crop's coordinates: subtracting the (even) origin is exact for every coordinate that rounds
+            // into or next to the crop, and keeps round-half-to-even's choices (MaskCrop).
+            cv::Mat cropx = mapx - float(sourceDoubt.origin.x), cropy = mapy - float(sourceDoubt.origin.y);
+            cv::remap(sourceDoubt.mask, doubt, cropx, cropy, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+        }
         out.doubted = (doubt != 0) & out.mask;
         const cv::Mat less = out.weight * doubtWeight;
         less.copyTo(out.weight, doubt);
@@ -203,6 +244,8 @@ ColouredPolygon affineColour(const cv::Mat& source, const std::vector<cv::Point2
     out.weightSum = cv::sum(out.weight.mul(out.weight))[0];
     return out;
 }
+
+}  // namespace detail
 
 int fillDoubted(ColouredPolygon& templ, const ColouredPolygon& other) {
     if (templ.doubted.empty()) return 0;

@@ -240,7 +240,7 @@ ColouredPolygon keyTemplate(const SubseqData& d, int side, int j, int level, con
     const int n = d.sub.numFrames();
     auto atLevel = [&](const Polygon& P) { return level == 0 ? P : polyToLevel(P, level); };
     auto colour = [&](int k) {
-        return affineColour(d.pyramids[k == 0 ? 0 : size_t(n - 1)][size_t(level)], atLevel((k == 0 ? d.keyPolyA : d.keyPolyB)[size_t(j)]),
+        return affineColourCropped(d.pyramids[k == 0 ? 0 : size_t(n - 1)][size_t(level)], atLevel((k == 0 ? d.keyPolyA : d.keyPolyB)[size_t(j)]),
                             atLevel(target), ring, params.edgeWeight, d.doubt[size_t(k)][size_t(j)][size_t(level)], params.doubtWeight);
     };
     ColouredPolygon t = colour(side);

@@ -79,6 +79,26 @@ void rigOrder(const Shot& shot, std::vector<int>& order, std::vector<int>& paren
 
 namespace detail {
 
+/** A CV_8U mask held only over the box of its non-zero pixels: improved mode keeps one per part, key and pyramid level
+(the pixels other parts cover on the key), which at full frame size is 8 MB each at 4K. The box starts at even
+coordinates, so that a lookup through cv::remap (INTER_NEAREST rounds half to even) at a shifted coordinate lands on
+the same pixel as on the full mask; with no non-zero pixel it is one zero pixel. */
+struct MaskCrop {
+    cv::Mat mask;
+    cv::Point origin;  //!< full-mask coordinates of mask(0, 0)
+    cv::Size fullSize;
+    bool empty() const { return mask.empty(); }
+    static MaskCrop of(const cv::Mat& full);
+    //! The full mask back (tests).
+    cv::Mat full() const;
+};
+
+/** affineColour with the source's doubt as a MaskCrop of a mask the size of @p source (empty: no doubt); the same
+template, byte for byte, as affineColour with the full mask. */
+ColouredPolygon affineColourCropped(const cv::Mat& source, const std::vector<cv::Point2d>& sourcePolygon,
+                                    const std::vector<cv::Point2d>& targetPolygon, int ring, double edgeWeight,
+                                    const MaskCrop& sourceDoubt, double doubtWeight);
+
 //! Fills a polygon (image coordinates) into an 8-bit mask whose (0,0) is at @p origin.
 void fillPolygon(cv::Mat& mask, const std::vector<cv::Point2d>& poly, cv::Point origin);
 
@@ -140,7 +160,7 @@ struct SubseqData {
     // Full-resolution templates coloured from each key: [frame][part][0 first key / 1 last key].
     std::vector<std::vector<std::array<ColouredPolygon, 2>>> templ;
     // Improved mode: where other parts cover each part on each key, [0 first / 1 last key][part][level].
-    std::array<std::vector<std::vector<cv::Mat>>, 2> doubt;
+    std::array<std::vector<std::vector<MaskCrop>>, 2> doubt;
     // Improved mode: [0 first / 1 last key][part j][part k] is true when k is in front of j (frontOfParts).
     std::array<std::vector<std::vector<bool>>, 2> front;
     // Per-channel difference a hidden template pixel costs in the reconciliation: layeredHiddenDiff when both
@@ -244,6 +264,39 @@ int ringPx(const PretrackParams& p, double H, int level);
 weight where that key sees them. */
 ColouredPolygon keyTemplate(const SubseqData& d, int side, int j, int level, const Polygon& target, int ring,
                             const PretrackParams& params);
+
+/** Templates of one part on one frame, pyramid level and ring, by key side and pose: a template depends on the turn and
+squash only (the centre just shifts it), and the poses searched share them (the coarse minima of one turn refined
+at full resolution, candidates of both tracks in the reconciliation). Each is made once by keyTemplate; a Mat copy is
+shallow, so a hit costs nothing. Exact comparison: only poses with bit-identical parameters share a template. */
+class TemplateMemo {
+public:
+    TemplateMemo(const SubseqData& d, int j, int fi, int level, int ring, const PretrackParams& params)
+        : d_(d), j_(j), level_(level), ring_(ring), params_(params), target_(d.interp[size_t(fi)][size_t(j)]),
+          centre_(vertexMean(target_)) {}
+    //! keyTemplate(d, side, j, level, posed(target, theta, its vertex mean, squash, axis), ring, params).
+    ColouredPolygon get(int side, double theta, double squash = 1.0, double axis = CV_PI / 2) {
+        for (const Entry& e : entries_)
+            if (e.side == side && e.theta == theta && e.squash == squash && e.axis == axis) return e.templ;
+        entries_.push_back({side, theta, squash, axis,
+                            keyTemplate(d_, side, j_, level_, posed(target_, theta, centre_, squash, axis), ring_, params_)});
+        return entries_.back().templ;
+    }
+    size_t size() const { return entries_.size(); }
+
+private:
+    struct Entry {
+        int side;
+        double theta, squash, axis;
+        ColouredPolygon templ;
+    };
+    const SubseqData& d_;
+    int j_, level_, ring_;
+    const PretrackParams& params_;
+    const Polygon& target_;
+    cv::Point2d centre_;
+    std::vector<Entry> entries_;
+};
 
 //! The weighted pixels of a template, packed for leastCostNear.
 struct PackedTemplate {

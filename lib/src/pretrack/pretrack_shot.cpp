@@ -91,11 +91,15 @@ void measureKeys(SubseqData& d, const Shot& shot, const PretrackParams& params, 
         const auto& pyr = d.pyramids[k == 0 ? 0 : size_t(n - 1)];
         const std::vector<cv::Mat> covered = coveredOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
         auto& dk = d.doubt[size_t(k)];
-        dk.assign(size_t(np), std::vector<cv::Mat>(pyr.size()));
+        dk.assign(size_t(np), std::vector<MaskCrop>(pyr.size()));
         for (int j = 0; j < np; ++j)
             for (size_t l = 0; l < pyr.size(); ++l) {
-                if (l == 0) dk[size_t(j)][l] = covered[size_t(j)];
-                else cv::resize(covered[size_t(j)], dk[size_t(j)][l], pyr[l].size(), 0, 0, cv::INTER_NEAREST);
+                // Each level is resized from the full-resolution mask, then cropped (resizing a crop would round
+                // differently).
+                cv::Mat level;
+                if (l == 0) level = covered[size_t(j)];
+                else cv::resize(covered[size_t(j)], level, pyr[l].size(), 0, 0, cv::INTER_NEAREST);
+                dk[size_t(j)][l] = MaskCrop::of(level);
             }
         if (usesDepth) depth[size_t(k)] = depthOnKey(pyr[0], k == 0 ? d.keyPolyA : d.keyPolyB);
     }

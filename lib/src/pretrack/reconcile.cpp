@@ -40,56 +40,57 @@ Nodes scoredCandidates(const SubseqData& d, int j, const PartTrack& fw, const Pa
     Nodes nodes(static_cast<size_t>(n));
     nodes[0].push_back({{vertexMean(d.keyPolyA[size_t(j)]), 0.0}, 0, 0, 0});
     nodes[size_t(n - 1)].push_back({{vertexMean(d.keyPolyB[size_t(j)]), 0.0}, 0, 0, 0});
-    for (int fi = 1; fi < n - 1; ++fi) {
-        std::vector<Pose> cs;
-        auto add = [&](const Pose& p) {
-            for (const auto& o : cs)
-                if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02 &&
-                    sameSquash(o, p))
-                    return;
-            cs.push_back(p);
-        };
-        add(fw.steps[size_t(fi)].pick);
-        add(bw.steps[size_t(fi)].pick);
-        for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
-        for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
-        const Polygon& target = d.interp[size_t(fi)][size_t(j)];
-        const double hiddenCost = hiddenCostOf(d.reconcileHiddenDiff);
-        std::array<cv::Mat, 2> hidden;
-        if (hiddenCost > 0)
-            for (int side = 0; side < 2; ++side) hidden[size_t(side)] = hiddenMask(d, settled, j, fi, side, 0);
-        std::array<std::vector<ChildProbe>, 2> probes;
-        {
-            const double around = 0.5 * (fw.steps[size_t(fi)].pick.theta + bw.steps[size_t(fi)].pick.theta);
-            const double spread = std::abs(fw.steps[size_t(fi)].pick.theta - bw.steps[size_t(fi)].pick.theta) * 90.0 / CV_PI;
-            for (int side = 0; side < 2; ++side)
-                probes[size_t(side)] = childProbes(d, rig, params, levels, j, fi, side, around, spread);
-        }
-        for (const auto& p : cs) {
-            Node nd;
-            nd.p = p;
-            const Polygon q = posed(target, p.theta, vertexMean(target), p.squash, p.axis);
-            const int ring = std::max(0, int(std::lround(params.ring * H)));
-            const ColouredPolygon tA = keyTemplate(d, 0, j, 0, q, ring, params);
-            const ColouredPolygon tB = keyTemplate(d, 1, j, 0, q, ring, params);
-            if (params.truncate > 0) {
-                const double cap = 3.0 * params.truncate * params.truncate;
-                nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap, hidden[0], hiddenCost);
-                nd.costB = truncatedCost(d.frames[size_t(fi)], tB, p.c, cap, hidden[1], hiddenCost);
-            } else {
-                nd.costA = costMapOccluded(d.frames[size_t(fi)], tA, shiftFor(tA, p.c), 0, hidden[0], hiddenCost).at<float>(0, 0);
-                nd.costB = costMapOccluded(d.frames[size_t(fi)], tB, shiftFor(tB, p.c), 0, hidden[1], hiddenCost).at<float>(0, 0);
+    // Frames are scored independently (each writes only its own nodes): in parallel, the same nodes for any -j.
+    cv::parallel_for_(cv::Range(1, n - 1), [&](const cv::Range& range) {
+        for (int fi = range.start; fi < range.end; ++fi) {
+            std::vector<Pose> cs;
+            auto add = [&](const Pose& p) {
+                for (const auto& o : cs)
+                    if (std::abs(o.c.x - p.c.x) < 1.0 && std::abs(o.c.y - p.c.y) < 1.0 && std::abs(o.theta - p.theta) < 0.02 &&
+                        sameSquash(o, p))
+                        return;
+                cs.push_back(p);
+            };
+            add(fw.steps[size_t(fi)].pick);
+            add(bw.steps[size_t(fi)].pick);
+            for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
+            for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
+            const double hiddenCost = hiddenCostOf(d.reconcileHiddenDiff);
+            std::array<cv::Mat, 2> hidden;
+            if (hiddenCost > 0)
+                for (int side = 0; side < 2; ++side) hidden[size_t(side)] = hiddenMask(d, settled, j, fi, side, 0);
+            std::array<std::vector<ChildProbe>, 2> probes;
+            {
+                const double around = 0.5 * (fw.steps[size_t(fi)].pick.theta + bw.steps[size_t(fi)].pick.theta);
+                const double spread = std::abs(fw.steps[size_t(fi)].pick.theta - bw.steps[size_t(fi)].pick.theta) * 90.0 / CV_PI;
+                for (int side = 0; side < 2; ++side)
+                    probes[size_t(side)] = childProbes(d, rig, params, levels, j, fi, side, around, spread);
             }
-            // A key's colouring is less to be trusted the farther the frame is from it (the part turns, overlaps change).
-            const double t = double(fi) / double(n - 1);
-            nd.unary = std::min(nd.costA * (1 + params.farKeyHandicap * t), nd.costB * (1 + params.farKeyHandicap * (1 - t))) / scale;
-            if (!probes[0].empty())
-                nd.unary += std::min(childEvidence(d, probes[0], j, fi, p, params), childEvidence(d, probes[1], j, fi, p, params));
-            cv::Point2d hc;
-            if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
-            nodes[size_t(fi)].push_back(nd);
+            TemplateMemo templates(d, j, fi, 0, std::max(0, int(std::lround(params.ring * H))), params);
+            for (const auto& p : cs) {
+                Node nd;
+                nd.p = p;
+                const ColouredPolygon tA = templates.get(0, p.theta, p.squash, p.axis);
+                const ColouredPolygon tB = templates.get(1, p.theta, p.squash, p.axis);
+                if (params.truncate > 0) {
+                    const double cap = 3.0 * params.truncate * params.truncate;
+                    nd.costA = truncatedCost(d.frames[size_t(fi)], tA, p.c, cap, hidden[0], hiddenCost);
+                    nd.costB = truncatedCost(d.frames[size_t(fi)], tB, p.c, cap, hidden[1], hiddenCost);
+                } else {
+                    nd.costA = costMapOccluded(d.frames[size_t(fi)], tA, shiftFor(tA, p.c), 0, hidden[0], hiddenCost).at<float>(0, 0);
+                    nd.costB = costMapOccluded(d.frames[size_t(fi)], tB, shiftFor(tB, p.c), 0, hidden[1], hiddenCost).at<float>(0, 0);
+                }
+                // A key's colouring is less to be trusted the farther the frame is from it (the part turns, overlaps change).
+                const double t = double(fi) / double(n - 1);
+                nd.unary = std::min(nd.costA * (1 + params.farKeyHandicap * t), nd.costB * (1 + params.farKeyHandicap * (1 - t))) / scale;
+                if (!probes[0].empty())
+                    nd.unary += std::min(childEvidence(d, probes[0], j, fi, p, params), childEvidence(d, probes[1], j, fi, p, params));
+                cv::Point2d hc;
+                if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
+                nodes[size_t(fi)].push_back(nd);
+            }
         }
-    }
+    });
     return nodes;
 }
 

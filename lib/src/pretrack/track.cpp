@@ -183,13 +183,13 @@ void trackDirection(const SubseqData& d, int dir, int side, const PretrackParams
             double bestTotal = std::numeric_limits<double>::infinity();
             const double sepPx = std::max(2.0, 0.25 * std::min(box.width, box.height));
             // Refines one coarse pose (a few turns, +-2^L + 1 px) into a candidate; mayPick: it may become the track's pick.
+            TemplateMemo fullRes(d, j, fi, 0, ringAt(0), params);
             auto refine = [&](const Coarse& cc, bool mayPick) {
                 Candidate best;
                 best.cost = std::numeric_limits<double>::infinity();
                 for (double da : {-step / 3, 0.0, step / 3}) {
                     const double a = cc.pose.theta + da;
-                    const ColouredPolygon T =
-                        keyTemplate(d, side, j, 0, posed(target, a, interpC, cc.pose.squash, cc.pose.axis), ringAt(0), params);
+                    const ColouredPolygon T = fullRes.get(side, a, cc.pose.squash, cc.pose.axis);
                     const int r0 = (1 << level) + 1;
                     const cv::Point s0 = shiftFor(T, cc.pose.c);
                     const Match r = bestOf(costMapOccluded(frame, T, s0, r0, hidden0, hiddenCost),

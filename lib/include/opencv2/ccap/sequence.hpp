@@ -73,7 +73,10 @@ private:
     mutable cv::Size size_;
     struct ColorState;  // the OCIO config and its processors, made on first use
     std::shared_ptr<ColorState> color_;
+    struct CheckedFiles;  // plates whose container was checked once (a re-read skips the PNG inflate)
+    std::shared_ptr<CheckedFiles> checked_;
     const void* processorFor(const std::string& space, const std::string& option) const;
+    void requireSanePlate(const std::string& path, const std::string& where) const;
 };
 
 /** @brief InputError(@p file, @p where) unless @p plates are @p expected in size (the image size a SHOT.json
