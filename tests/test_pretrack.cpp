@@ -712,3 +712,100 @@ TEST(Pretrack, AlignCentreRecoversASubPixelShiftAndASquash) {
     // A bound smaller than the needed move keeps the centre.
     EXPECT_EQ(alignCentre(frame, t, guess, 0.5), guess);
 }
+
+// The key doubt masks are held cropped (MaskCrop); the colouring through a crop is the one through the full mask,
+// byte for byte, whatever the crop's position (odd boxes included: its origin is made even) and for any map.
+TEST(Pretrack, CroppedDoubtColoursAsTheFullMask) {
+    using namespace cv::ccap::detail;
+    const cv::Mat src = textureImage({161, 123});
+    const std::vector<cv::Point2d> key{{21.3, 17.8}, {92.5, 26.1}, {83.2, 88.9}, {27.7, 79.4}};
+    cv::RNG rng(7);
+    for (int trial = 0; trial < 40; ++trial) {
+        cv::Mat doubt = cv::Mat::zeros(src.size(), CV_8U);
+        const cv::Point tl(rng.uniform(0, 120), rng.uniform(0, 90));
+        cv::rectangle(doubt, cv::Rect(tl, cv::Size(rng.uniform(1, 40), rng.uniform(1, 30))), cv::Scalar(255), cv::FILLED);
+        if (trial % 5 == 0) doubt.setTo(0);  // nothing covered: a one-pixel crop
+        const MaskCrop crop = MaskCrop::of(doubt);
+        EXPECT_EQ(crop.origin.x % 2, 0);
+        EXPECT_EQ(crop.origin.y % 2, 0);
+        EXPECT_EQ(cv::norm(crop.full(), doubt, cv::NORM_INF), 0.0);
+        if (trial % 5 != 0) {
+            EXPECT_LT(crop.mask.total(), doubt.total());
+        }
+        // A target turned, scaled and moved by a fraction of a pixel, so T p falls between pixels everywhere.
+        const double a = rng.uniform(-0.6, 0.6), s = rng.uniform(0.8, 1.25);
+        const cv::Point2d shift(rng.uniform(-9.0, 9.0), rng.uniform(-9.0, 9.0));
+        std::vector<cv::Point2d> target;
+        for (const auto& p : key)
+            target.push_back(cv::Point2d(60, 55) + shift +
+                             s * cv::Point2d(std::cos(a) * (p.x - 60) - std::sin(a) * (p.y - 55),
+                                             std::sin(a) * (p.x - 60) + std::cos(a) * (p.y - 55)));
+        const int ring = trial % 3;
+        const ColouredPolygon full = affineColour(src, key, target, ring, 1.5, doubt, 0.25);
+        const ColouredPolygon cropped = affineColourCropped(src, key, target, ring, 1.5, crop, 0.25);
+        ASSERT_EQ(full.origin, cropped.origin);
+        EXPECT_EQ(cv::norm(full.image, cropped.image, cv::NORM_INF), 0.0);
+        EXPECT_EQ(cv::norm(full.weight, cropped.weight, cv::NORM_INF), 0.0);
+        EXPECT_EQ(cv::norm(full.doubted, cropped.doubted, cv::NORM_INF), 0.0);
+        EXPECT_EQ(full.weightSum, cropped.weightSum);
+    }
+}
+
+// A doubt pixel exactly half way between two pixels rounds to the even one (cv::remap): the crop's even origin keeps
+// that choice, where an odd origin would move it.
+TEST(Pretrack, CroppedDoubtKeepsHalfWayRounding) {
+    using namespace cv::ccap::detail;
+    const cv::Mat src = textureImage({64, 48});
+    cv::Mat doubt = cv::Mat::zeros(src.size(), CV_8U);
+    doubt.at<uchar>(20, 31) = 255;  // odd column: the crop starts at column 30
+    const MaskCrop crop = MaskCrop::of(doubt);
+    EXPECT_EQ(crop.origin, cv::Point(30, 20));
+    // The target shifted by half a pixel: T p = p + (0.5, 0) lands half way between columns everywhere.
+    const std::vector<cv::Point2d> key{{10, 10}, {50, 10}, {50, 40}, {10, 40}};
+    std::vector<cv::Point2d> target;
+    for (const auto& p : key) target.push_back(p - cv::Point2d(0.5, 0));
+    const ColouredPolygon full = affineColour(src, key, target, 0, 1.0, doubt, 0.25);
+    const ColouredPolygon cropped = affineColourCropped(src, key, target, 0, 1.0, crop, 0.25);
+    EXPECT_EQ(cv::norm(full.doubted, cropped.doubted, cv::NORM_INF), 0.0);
+    // 30.5 rounds to 30 and 31.5 to 32: the odd column is never looked up through the full mask ...
+    EXPECT_EQ(cv::countNonZero(full.doubted), 0);
+    // ... but would be through a crop starting at it (-0.5 rounds to 0).
+    MaskCrop odd;
+    odd.fullSize = doubt.size();
+    odd.origin = {31, 20};
+    odd.mask = doubt(cv::Rect(31, 20, 1, 1)).clone();
+    EXPECT_GT(cv::countNonZero(affineColourCropped(src, key, target, 0, 1.0, odd, 0.25).doubted), 0);
+}
+
+// TemplateMemo hands back keyTemplate's template for each pose and makes each (side, turn, squash) once.
+TEST(Pretrack, TemplateMemoEqualsKeyTemplate) {
+    using namespace cv::ccap::detail;
+    const cv::Mat f0 = textureImage({120, 100}), f1 = f0.clone();
+    SubseqData d;
+    d.sub.firstKey = 1;
+    d.sub.lastKey = 3;
+    d.frames = {f0, f1, f0};
+    d.pyramids = {{f0}, {f1}, {f0}};
+    d.keyPolyA = {{{20, 20}, {80, 25}, {70, 80}, {25, 70}}};
+    d.keyPolyB = {{{24, 22}, {84, 27}, {74, 82}, {29, 72}}};
+    d.interp = {{}, {lerpPolygon(d.keyPolyA[0], d.keyPolyB[0], 0.5)}, {}};
+    cv::Mat doubt = cv::Mat::zeros(f0.size(), CV_8U);
+    doubt(cv::Rect(15, 15, 21, 31)).setTo(255);
+    for (int k = 0; k < 2; ++k) d.doubt[size_t(k)] = {{MaskCrop::of(doubt)}};
+    PretrackParams params;
+    TemplateMemo memo(d, 0, 1, 0, 2, params);
+    const Polygon& target = d.interp[1][0];
+    for (int side = 0; side < 2; ++side)
+        for (double theta : {0.0, 0.2, -0.2})
+            for (double squash : {1.0, 1.1}) {
+                const ColouredPolygon want = keyTemplate(d, side, 0, 0, posed(target, theta, vertexMean(target), squash, 0.3), 2, params);
+                for (int again = 0; again < 2; ++again) {
+                    const ColouredPolygon got = memo.get(side, theta, squash, 0.3);
+                    ASSERT_EQ(got.origin, want.origin);
+                    EXPECT_EQ(cv::norm(got.image, want.image, cv::NORM_INF), 0.0);
+                    EXPECT_EQ(cv::norm(got.weight, want.weight, cv::NORM_INF), 0.0);
+                    EXPECT_EQ(got.weightSum, want.weightSum);
+                }
+            }
+    EXPECT_EQ(memo.size(), 12u);
+}

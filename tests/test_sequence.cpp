@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 
 #include <OpenImageIO/imageio.h>
@@ -289,4 +290,22 @@ TEST(Sequence, PngDataIsCheckedBeforeDecodingAndEveryLegalLayoutPasses) {
         EXPECT_NE(err.find(d.problem), std::string::npos) << d.file << ": " << err;
         EXPECT_NE(inputErrorOf([&] { seq.readWorking(1); }).find(d.problem), std::string::npos) << d.file;
     }
+}
+
+// A plate checked once is not inflated again while it is unchanged, but a file rewritten since (another size or
+// time) is checked again: damage after checkAll is still refused before the decoder sees it.
+TEST(Sequence, PlateRewrittenAfterItsCheckIsCheckedAgain) {
+    const ScratchDir dir("png_recheck");
+    const std::string source = CCAP_SOURCE_DIR;
+    const std::string plate = dir / "p.0001.png";
+    writeImageAtomic(plate, cv::Mat(20, 30, CV_8UC3, cv::Scalar(9, 80, 200)));
+    const PlateSequence seq(dir / "p.####.png", 1, 1);
+    EXPECT_EQ(inputErrorOf([&] { seq.checkAll(); }), "");
+    const cv::Mat first = seq.readWorking(1);
+    EXPECT_EQ(cv::norm(first, seq.readWorking(1), cv::NORM_INF), 0.0);  // the second read skips the check, same pixels
+    std::filesystem::copy_file(source + "/tests/bad/files/png-idat-crc-mismatch.png", plate,
+                               std::filesystem::copy_options::overwrite_existing);
+    std::filesystem::last_write_time(plate, std::filesystem::last_write_time(plate) + std::chrono::seconds(5));
+    EXPECT_NE(inputErrorOf([&] { seq.readWorking(1); }).find("damaged PNG (CRC mismatch"), std::string::npos);
+    EXPECT_NE(inputErrorOf([&] { seq.readFloat(1); }).find("damaged PNG (CRC mismatch"), std::string::npos);
 }
