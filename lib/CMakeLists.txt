@@ -2,7 +2,7 @@
 # (docs/design.md, "Layout"): io/ one file per file format, pretrack/ the centre search, the rest one per module.
 set(CCAP_MODULES
   error rig shot files sequence render svg
-  edges pretrack energy flow solver snap mattes)
+  edges pretrack energy flow solver snap mattes merge)
 set(headers "")
 foreach(m ${CCAP_MODULES})
   list(APPEND headers include/opencv2/ccap/${m}.hpp)
@@ -10,12 +10,12 @@ endforeach()
 set(sources
   src/error.cpp src/rig.cpp src/shot.cpp src/sequence.cpp src/render.cpp src/svg.cpp
   src/io/json_file.cpp src/io/rig_file.cpp src/io/shot_file.cpp src/io/pins_file.cpp
-  src/io/centers_file.cpp src/io/solved_file.cpp src/io/snapped_file.cpp
+  src/io/centers_file.cpp src/io/solved_file.cpp src/io/snapped_file.cpp src/io/slice_file.cpp
   src/edges.cpp
   src/pretrack/algorithm1.cpp src/pretrack/key_depth.cpp src/pretrack/matching.cpp src/pretrack/params.cpp
   src/pretrack/rig_order.cpp src/pretrack/poses.cpp src/pretrack/track.cpp src/pretrack/reconcile.cpp
   src/pretrack/paper_search.cpp src/pretrack/pretrack_shot.cpp
-  src/energy.cpp src/flow.cpp src/solver.cpp src/snap.cpp src/mattes.cpp)
+  src/energy.cpp src/flow.cpp src/solver.cpp src/snap.cpp src/mattes.cpp src/merge.cpp)
 
 file(GLOB schema_files CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/data/schema/*.schema.json")
 set(schema_cpp "${CMAKE_CURRENT_BINARY_DIR}/generated/schemas.cpp")

@@ -23,7 +23,7 @@ foreach(src ${test_sources})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE ccap_test_support GTest::gtest_main ccap_warnings)
   if(name MATCHES "^test_tool")
-    add_dependencies(${name} ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth)
+    add_dependencies(${name} ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth ccap-merge)
   endif()
   if(name STREQUAL "test_tool_bad_inputs" AND CCAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # The same false -Wmaybe-uninitialized in libstdc++'s <regex> under ASan as lib/src/io/json_file.cpp.

@@ -7,6 +7,7 @@
 
 #include <opencv2/ccap.hpp>
 #include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/merge.hpp>
 #include <opencv2/ccap/pretrack.hpp>
 #include <opencv2/core/utility.hpp>
 
@@ -73,26 +74,31 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
     return canvas;
 }
 
-//! Per frame the plate with the interpolated polygons and the found centres, and a contact sheet per subsequence.
+/** Per frame the plate with the interpolated polygons and the found centres, and a contact sheet per subsequence:
+the frames of @p slice (a whole run: the shot), each frame's PNG only where the slice owns it (ownedFrames). */
 void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centers& centers, const std::string& overlayDir,
-                   const ccap_tool::CommonOptions& common) {
+                   const Slice& slice, const ccap_tool::CommonOptions& common) {
     ccap_tool::Progress progress(common, "overlay");
-    const int n = shot.numFrames();
+    const int first = slice.present ? slice.firstFrame : shot.firstFrame;
+    const int n = (slice.present ? slice.lastFrame : shot.lastFrame) - first + 1;
+    const auto owned = ownedFrames(slice);
     std::vector<cv::Mat> images(static_cast<size_t>(n));
     std::atomic<int> done{0};
     cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
         for (int i = r.start; i < r.end; ++i) {
-            const int frame = shot.firstFrame + i;
+            const int frame = first + i;
             images[size_t(i)] = drawFrame(plates, shot, centers, frame);
-            writeImageAtomic(framePngPath(overlayDir, "pretrack", frame), images[size_t(i)]);
+            if (frame >= owned.first && frame <= owned.second)
+                writeImageAtomic(framePngPath(overlayDir, "pretrack", frame), images[size_t(i)]);
             progress.report(++done, n, "frame " + std::to_string(frame));
         }
     });
     for (const auto& sub : shot.subsequences()) {
+        if (sub.firstKey < first || sub.lastKey >= first + n) continue;
         std::vector<cv::Mat> sheet;
         std::vector<std::string> captions;
         for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
-            sheet.push_back(images[size_t(f - shot.firstFrame)]);
+            sheet.push_back(images[size_t(f - first)]);
             std::string cap = std::to_string(f);
             if (shot.isKey(f)) cap += " key";
             else {
@@ -158,6 +164,12 @@ int main(int argc, char** argv) {
     app.add_option("--canny-high", ep.cannyHigh, "Canny high threshold")->capture_default_str();
     app.add_flag("--edges", writeEdges, "Also write the edge maps edges.FRAME.png into the fields folder");
     app.add_flag("--overwrite-edits", overwriteEdits, "Replace centres a person edited in an existing CENTERS.json");
+    int subsequence = -1;
+    app.add_option("--subsequence", subsequence,
+                   "A farm slice: only this subsequence (0-based): its centres, and the fields and overlays of its frames "
+                   "but its last key (the next slice's first; the last slice writes it); ccap-merge joins the slices' "
+                   "CENTERS.json (docs/farm.md)")
+        ->check(ccap_tool::nonNegativeNumber());
     std::vector<std::string> settings;
     app.add_option("--set", settings, "NAME=VALUE: set a search parameter by its CENTERS.json name (e.g. "
                                       "child_weight=0.3; repeatable; docs/pretrack.md lists them)");
@@ -174,11 +186,16 @@ int main(int argc, char** argv) {
         PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace, shot.colorConfig);
         plates.checkAll();
         requirePlateSize(plates, shot.imageSize, shotPath, "/image");
+        Slice slice;
+        slice.wholeFirst = shot.firstFrame;
+        slice.wholeLast = shot.lastFrame;
+        if (subsequence >= 0) slice = subsequenceSlice(shot, subsequence);
+        const auto [ownedFirst, ownedLast] = ownedFrames(slice);
 
         std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", shotPath}};
         for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) inputs.push_back({"plate", plates.framePath(f)});
         std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
-        for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
+        for (int f = ownedFirst; f <= ownedLast; ++f) {
             outputs.push_back({"--fields", distanceFieldPath(fieldsDir, f)});
             if (writeEdges) outputs.push_back({"--edges", edgeMapPath(fieldsDir, f)});
             if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "pretrack", f)});
@@ -195,14 +212,16 @@ int main(int argc, char** argv) {
 
         {
             ccap_tool::Progress progress(common, "fields");
-            writeDistanceFields(plates, ep, fieldsDir, writeEdges, progress.callback());
+            const PlateSequence owned(shot.plates, ownedFirst, ownedLast, shot.colorSpace, shot.colorConfig);
+            writeDistanceFields(owned, ep, fieldsDir, writeEdges, progress.callback());
         }
 
         Centers centers;
         {
             ccap_tool::Progress progress(common, "centres");
-            centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.callback());
+            centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.callback(), subsequence);
         }
+        centers.slice = slice;
         centers.shotPath = fs::absolute(shotPath).lexically_normal().string();
         centers.fieldsDir = fs::absolute(fieldsDir).lexically_normal().string();
         Json params = centers.parameters;
@@ -234,7 +253,7 @@ int main(int argc, char** argv) {
                                                                             " on frames that are no longer intermediate"
                                                                       : ""));
 
-        if (!overlayDir.empty()) writeOverlays(plates, shot, centers, overlayDir, common);
+        if (!overlayDir.empty()) writeOverlays(plates, shot, centers, overlayDir, slice, common);
         batch.commit(outPath);
         if (!overlayDir.empty()) ccap_tool::info(common, "overlays in " + overlayDir);
         return ccap_tool::kOk;

@@ -5,6 +5,7 @@
 #include <mutex>
 
 #include <opencv2/ccap.hpp>
+#include <opencv2/ccap/merge.hpp>
 
 #include "tool_common.hpp"
 
@@ -67,6 +68,17 @@ int main(int argc, char** argv) {
     app.add_option("--supersample", supersample, "Matte anti-aliasing: samples per pixel side")->capture_default_str()
         ->check(CLI::Range(1, 16));
 
+    int subsequence = -1;
+    std::string frames, mergedPath;
+    auto* subOpt = app.add_option("--subsequence", subsequence,
+                                  "A farm slice: only this subsequence (0-based) of the shot, its last key left to the "
+                                  "next slice (the last slice writes it); ccap-merge joins the slices (docs/farm.md)")
+                       ->check(ccap_tool::nonNegativeNumber());
+    app.add_option("--frames", frames, "A farm slice: only frames FIRST-LAST (e.g. 1001-1006) of SOLVED.json's")
+        ->excludes(subOpt);
+    app.add_option("--merged", mergedPath, "With --mattes in a slice: the SNAPPED.json the slices will be merged into "
+                                           "(the mattes name it as their source, ccap:source)");
+
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         params.weights = parseSnapWeights(weights);
         params.feature = parseSnapFeature(feature);
@@ -82,17 +94,44 @@ int main(int argc, char** argv) {
         const Shot shot = readShotFile(solved.shotPath);
         const Rig& rig = shot.rig;
         solved = readSolvedFile(solvedPath, shot);
+        // A slice snaps the frames it owns of the solve's (docs/farm.md); a whole run all of them.
+        Slice slice;
+        slice.wholeFirst = solved.frames.begin()->first;
+        slice.wholeLast = solved.frames.rbegin()->first;
+        if (subsequence >= 0) {
+            const Slice sub = subsequenceSlice(shot, subsequence);
+            require(sub.firstFrame >= slice.wholeFirst && sub.lastFrame <= slice.wholeLast, "option", "--subsequence",
+                    "subsequence " + std::to_string(subsequence) + " (" + std::to_string(sub.firstFrame) + ".." +
+                        std::to_string(sub.lastFrame) + ") is not in " + solvedPath + "'s frames " +
+                        std::to_string(slice.wholeFirst) + ".." + std::to_string(slice.wholeLast));
+            const Slice ranged = Slice{true, subsequence, sub.firstFrame, sub.lastFrame, slice.wholeFirst, slice.wholeLast, ""};
+            const auto owned = ownedFrames(ranged);
+            slice = frameSlice(owned.first, owned.second, slice.wholeFirst, slice.wholeLast);
+            slice.subsequence = subsequence;
+        } else if (!frames.empty()) {
+            const auto [a, b] = parseFrameRange(frames);
+            slice = frameSlice(a, b, slice.wholeFirst, slice.wholeLast);
+        }
+        require(mergedPath.empty() || slice.present, "option", "--merged", "only for a slice (--subsequence or --frames)");
+        require(!slice.present || mattesDir.empty() || !mergedPath.empty(), "option", "--merged",
+                "needed with --mattes in a slice: the mattes name the merged SNAPPED.json as their source");
+        require(mergedPath.empty() || !ccap_tool::sameFile(mergedPath, outPath), "option", "--merged",
+                "is the slice's own -o; name the file ccap-merge will write");
+        if (!mergedPath.empty()) slice.merged = absolute(mergedPath);
+        // The snap slice holds exactly the frames it owns.
+        const int ownedFirst = slice.present ? slice.firstFrame : slice.wholeFirst;
+        const int ownedLast = slice.present ? slice.lastFrame : slice.wholeLast;
         std::map<int, Positions> positions;
-        for (const auto& [frame, sf] : solved.frames) positions[frame] = sf.xy;
-        const PlateSequence plates(shot.plates, solved.frames.begin()->first, solved.frames.rbegin()->first,
-                                   shot.colorSpace, shot.colorConfig);
+        for (const auto& [frame, sf] : solved.frames)
+            if (frame >= ownedFirst && frame <= ownedLast) positions[frame] = sf.xy;
+        const PlateSequence plates(shot.plates, ownedFirst, ownedLast, shot.colorSpace, shot.colorConfig);
         plates.checkAll();
         requirePlateSize(plates, shot.imageSize, shot.plates, "");
         const cv::Size size = shot.imageSize;
 
         std::vector<ccap_tool::NamedPath> inputs = {{"SOLVED.json", solvedPath}, {"SHOT.json", solved.shotPath}};
         std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
-        for (const auto& kv : solved.frames) {
+        for (const auto& kv : positions) {
             const int f = kv.first;
             inputs.push_back({"plate", plates.framePath(f)});
             if (!mattesDir.empty()) outputs.push_back({"--mattes", framePath(mattesDir, "matte", f, "exr")});
@@ -114,7 +153,10 @@ int main(int argc, char** argv) {
         for (int p = 0; p < rig.numParts(); ++p) channelOf[partNames[size_t(p)]] = channels[size_t(p) + 1];
         MatteFileOptions matteOptions;
         matteOptions.cryptomatteRanks = noCryptomatte ? 0 : 6;
-        matteOptions.metadata = {{"ccap:source", fs::path(absolute(outPath)).lexically_relative(mattesAbs).string()},
+        matteOptions.metadata = {{"ccap:source", mattesDir.empty() ? std::string()
+                                                  : fs::path(absolute(slice.present ? mergedPath : outPath))
+                                                        .lexically_relative(mattesAbs)
+                                                        .string()},
                                  {"ccap:holdout", noHoldout ? "none" : "layers"},
                                  {"ccap:channels", channelOf.dump()}};
         auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
@@ -152,6 +194,7 @@ int main(int argc, char** argv) {
         out.options["holdout"] = !noHoldout;
         out.options["cryptomatte"] = !noCryptomatte;
         out.partNames = partNames;
+        out.slice = slice;
         for (const auto& s : rig.segments()) out.segments.push_back({s.a, s.b});
         if (!mattesDir.empty()) out.mattes = absolute((fs::path(mattesDir) / "matte.####.exr").string());
         if (!svgDir.empty()) out.svg = absolute((fs::path(svgDir) / "snapped.####.svg").string());

@@ -8,6 +8,7 @@
 
 #include <opencv2/ccap.hpp>
 #include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/merge.hpp>
 #include <opencv2/ccap/solver.hpp>
 #include <opencv2/core/utility.hpp>
 
@@ -93,7 +94,9 @@ int main(int argc, char** argv) {
     app.add_option("--energy", energy, "paper: the paper's energy exactly; improved (default): ccap's staged, "
                                        "robust solve (docs/solve.md)")
         ->check(CLI::IsMember({"paper", "improved"}));
-    app.add_option("--subsequence", opt.subsequence, "Solve only this subsequence index (0-based)")
+    app.add_option("--subsequence", opt.subsequence, "Solve only this subsequence index (0-based): a farm slice, "
+                                                     "SOLVED.json with its frames; overlays of its frames but its last "
+                                                     "key (the next slice's first); ccap-merge joins the slices (docs/farm.md)")
         ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--samples", samples, "t: points sampled per segment in the edge term (Eq. 7; default 5)")
         ->check(CLI::Range(2, 100));
@@ -181,6 +184,13 @@ int main(int argc, char** argv) {
         // Every input is read and checked before anything is written.
         const Shot shot = readShotFile(shotPath);
         const Centers centers = readCentersFile(centersPath, shot);
+        Slice slice;
+        slice.wholeFirst = shot.firstFrame;
+        slice.wholeLast = shot.lastFrame;
+        if (opt.subsequence >= 0) slice = subsequenceSlice(shot, opt.subsequence);
+        const int checkFirst = slice.present ? slice.firstFrame : shot.firstFrame;
+        const int checkLast = slice.present ? slice.lastFrame : shot.lastFrame;
+        const auto [ownedFirst, ownedLast] = ownedFrames(slice);
         SolveInputs in;
         in.shot = &shot;
         in.centers = &centers;
@@ -195,14 +205,15 @@ int main(int argc, char** argv) {
             in.initFile = initPath;
         }
         in.fields = [&](int frame) { return readDistanceField(distanceFieldPath(fieldsDir, frame), shot.imageSize); };
-        // Every field is checked (channel, size, finite values) before the solve starts, so that a bad
-        // one is the only line on stderr, not one after minutes of progress.
+        // Every field the solve reads (a slice: its frames') is checked (channel, size, finite values) before
+        // the solve starts, so that a bad one is the only line on stderr, not one after minutes of progress.
         {
-            std::vector<std::exception_ptr> errors(static_cast<size_t>(shot.numFrames()));
-            cv::parallel_for_(cv::Range(0, shot.numFrames()), [&](const cv::Range& r) {
+            const int n = checkLast - checkFirst + 1;
+            std::vector<std::exception_ptr> errors(static_cast<size_t>(n));
+            cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
                 for (int i = r.start; i < r.end; ++i) {
                     try {
-                        in.fields(shot.firstFrame + i);
+                        in.fields(checkFirst + i);
                     } catch (...) {
                         errors[static_cast<size_t>(i)] = std::current_exception();
                     }
@@ -229,7 +240,7 @@ int main(int argc, char** argv) {
         std::vector<ccap_tool::NamedPath> outputs = {{"-o", outPath}};
         if (!noTiming) outputs.push_back({"timing sidecar", timingSidecarPath(outPath)});
         if (!overlayDir.empty())
-            for (int f = shot.firstFrame; f <= shot.lastFrame; ++f)
+            for (int f = ownedFirst; f <= ownedLast; ++f)
                 outputs.push_back({"--overlay", framePngPath(overlayDir, "solve", f)});
         ccap_tool::refuseOutputsOverInputs(outputs, inputs);
 
@@ -254,6 +265,7 @@ int main(int argc, char** argv) {
         solved.fieldsDir = absolute(fieldsDir);
         solved.pinsPath = absolute(pinsPath);
         solved.initPath = absolute(initPath);
+        solved.slice = slice;
 
         std::unique_ptr<PlateSequence> plates;
         if (!overlayDir.empty()) {
@@ -294,7 +306,8 @@ int main(int argc, char** argv) {
         if (plates) {
             ccap_tool::Progress progress(common, "overlay");
             std::vector<int> list;
-            for (const auto& kv : solved.frames) list.push_back(kv.first);
+            for (const auto& kv : solved.frames)
+                if (kv.first >= ownedFirst && kv.first <= ownedLast) list.push_back(kv.first);
             const int n = static_cast<int>(list.size());
             std::atomic<int> done{0};
             const std::string mode = energyModeName(opt.mode);

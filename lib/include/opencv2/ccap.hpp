@@ -17,5 +17,6 @@
 #include <opencv2/ccap/mattes.hpp>
 #include <opencv2/ccap/render.hpp>
 #include <opencv2/ccap/svg.hpp>
+#include <opencv2/ccap/merge.hpp>
 
 #endif

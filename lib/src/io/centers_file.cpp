@@ -34,6 +34,7 @@ Centers readCentersFile(const std::string& path) {
     c.fieldsDir = resolveRelativeTo(path, doc.at("fields").get<std::string>());
     c.mode = doc.at("mode").get<std::string>();
     c.parameters = doc.contains("parameters") ? doc.at("parameters") : Json::object();
+    if (doc.contains("slice")) c.slice = sliceFromJson(doc.at("slice"), path);
     for (const auto& [key, arr] : doc.at("frames").items()) {
         const std::string w = "/frames/" + key;
         int frame = 0;
@@ -66,6 +67,9 @@ Centers readCentersFile(const std::string& path) {
 
 Centers readCentersFile(const std::string& path, const Shot& shot) {
     Centers c = readCentersFile(path);
+    require(!c.slice.present, path, "/slice",
+            "a slice of the pretrack (subsequence " + std::to_string(c.slice.subsequence) +
+                "); merge the slices with ccap-merge first");
     const auto& names = c.partNames;
     const int np = shot.rig.numParts();
     require(int(names.size()) == np, path, "/parts",
@@ -93,10 +97,11 @@ Centers readCentersFile(const std::string& path, const Shot& shot) {
     return c;
 }
 
-void writeCentersFile(const std::string& path, const Centers& centers) {
+Json centersToJson(const Centers& centers, const std::string& path) {
     Json doc;
     doc["ccap"] = "centers";
     doc["version"] = kCentersVersion;
+    if (centers.slice.present) doc["slice"] = sliceToJson(centers.slice, path);
     doc["shot"] = relativeTo(path, centers.shotPath);
     doc["fields"] = relativeTo(path, centers.fieldsDir);
     doc["mode"] = centers.mode;
@@ -122,8 +127,10 @@ void writeCentersFile(const std::string& path, const Centers& centers) {
         frames[std::to_string(frame)] = arr;
     }
     doc["frames"] = frames;
-    writeJsonAtomic(path, doc);
+    return doc;
 }
+
+void writeCentersFile(const std::string& path, const Centers& centers) { writeJsonAtomic(path, centersToJson(centers, path)); }
 
 int keepEdits(Centers& fresh, const Centers& previous) {
     int kept = 0;

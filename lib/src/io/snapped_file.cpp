@@ -28,6 +28,7 @@ Json snappedToJson(const Snapped& s, const std::string& path) {
     Json j;
     j["ccap"] = "snapped";
     j["version"] = kSnappedVersion;
+    if (s.slice.present) j["slice"] = sliceToJson(s.slice, path);
     j["solved"] = relativeTo(path, s.solvedPath);
     j["shot"] = relativeTo(path, s.shotPath);
     j["plates"] = relativeTo(path, s.plates);
@@ -86,6 +87,7 @@ Snapped readSnappedFile(const std::string& path) {
     if (j.contains("svg")) s.svg = resolveRelativeTo(path, j["svg"].get<std::string>());
     if (j.contains("overlay")) s.overlay = resolveRelativeTo(path, j["overlay"].get<std::string>());
     s.options = j.at("options");
+    if (j.contains("slice")) s.slice = sliceFromJson(j.at("slice"), path);
     s.partNames = j.at("parts").get<std::vector<std::string>>();
     for (const auto& sg : j.at("segments")) s.segments.push_back({sg.at(0).get<int>(), sg.at(1).get<int>()});
     for (const auto& [key, fj] : j.at("frames").items()) {

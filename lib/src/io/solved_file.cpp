@@ -49,6 +49,7 @@ Json solvedToJson(const Solved& s, const std::string& solvedPath) {
     Json j;
     j["ccap"] = "solved";
     j["version"] = kSolvedVersion;
+    if (s.slice.present) j["slice"] = sliceToJson(s.slice, solvedPath);
     auto rel = [&](const char* key, const std::string& p) {
         if (!p.empty()) j[key] = relativeTo(solvedPath, p);
     };
@@ -106,6 +107,7 @@ Solved readSolvedFile(const std::string& path) {
     s.pinsPath = abs("pins");
     s.initPath = abs("init");
     s.options = j.value("options", Json::object());
+    if (j.contains("slice")) s.slice = sliceFromJson(j.at("slice"), path);
     for (const Json& r : j.at("subsequences")) {
         SubsequenceReport rep;
         rep.index = r.at("index").get<int>();

@@ -196,7 +196,7 @@ void collectCentres(const Subsequence& sub, const std::vector<std::vector<Reconc
 }  // namespace
 
 Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
-                     const ProgressFn& progress) {
+                     const ProgressFn& progress, int subsequence) {
     Centers out;
     out.mode = searchModeName(params.mode);
     out.parameters = params.write();
@@ -204,7 +204,12 @@ Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
 
     const int np = shot.rig.numParts();
     const RigInfo rig = rigInfo(shot);
-    const auto subs = shot.subsequences();
+    auto subs = shot.subsequences();
+    if (subsequence >= 0) {
+        require(subsequence < static_cast<int>(subs.size()), "option", "--subsequence",
+                "subsequence " + std::to_string(subsequence) + " does not exist (the shot has " + std::to_string(subs.size()) + ")");
+        subs = {subs[static_cast<size_t>(subsequence)]};
+    }
     int totalFrames = 0;
     for (const auto& s : subs) totalFrames += std::max(0, s.numFrames() - 2);
     int done = 0;

@@ -89,6 +89,21 @@ bool parseFiniteNumber(const std::string& text, double& value);
 Json positionsToJson(const Positions& xy);
 Positions positionsFromJson(const Json& j);
 
+/** @brief What part of a stage's run a slice file holds (written with --subsequence K or --frames A-B,
+merged by ccap-merge into the whole run's bytes; docs/farm.md, docs/formats/slices.md). A whole run's
+file has none (present false). */
+struct Slice {
+    bool present = false;
+    int subsequence = -1;               //!< the subsequence index (--subsequence), -1 for --frames
+    int firstFrame = 0, lastFrame = 0;  //!< the frames this file holds (a subsequence: its two keys and between)
+    int wholeFirst = 0, wholeLast = 0;  //!< the frames of the whole run the slices together make up
+    std::string merged;                 //!< absolute; the merged file its side outputs name (SNAPPED.json with mattes)
+};
+//! The "slice" object of a slice file (paths relative to @p jsonFile).
+Json sliceToJson(const Slice& slice, const std::string& jsonFile);
+//! Reads a "slice" object (schema-checked already); InputError(file, "/slice/...") when its ranges are wrong.
+Slice sliceFromJson(const Json& j, const std::string& jsonFile);
+
 // RIG.json (input of ccap-label), version 1, format of shared/PIPELINE.md.
 RigLabels readRigFile(const std::string& path);
 //! Reads only plates, frames and keys of a RIG.json (labels come from elsewhere, e.g. SVG).

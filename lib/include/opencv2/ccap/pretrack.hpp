@@ -35,12 +35,15 @@ struct Centers {
     Json parameters;                               //!< pretrack parameters, for the record
     std::vector<std::string> partNames;            //!< rig part names, in rig order (checked on read)
     std::map<int, std::vector<PartCenter>> frames; //!< intermediate frame -> one centre per part
+    Slice slice;                                   //!< present in a --subsequence slice (docs/farm.md)
 };
 constexpr int kCentersVersion = 1;
 Centers readCentersFile(const std::string& path, const Shot& shot);
 //! Reads without checking against a shot (still schema-validated).
 Centers readCentersFile(const std::string& path);
 void writeCentersFile(const std::string& path, const Centers& centers);
+//! The document writeCentersFile writes to @p path (paths inside relative to its folder).
+Json centersToJson(const Centers& centers, const std::string& path);
 
 //! True when a person changed this centre: the flag is set or xy differs from pretracked.
 bool isEdited(const PartCenter& c);
@@ -196,9 +199,11 @@ using FrameLoader = std::function<cv::Mat(int frame)>;
 
 /** @brief Centres for every intermediate frame of the shot (Centers::frames; the path fields are left
 empty). Subsequences and search directions run in parallel with cv::parallel_for_; the result does
-not depend on the thread count. */
+not depend on the thread count. @p subsequence >= 0: only that subsequence's frames, exactly the
+centres the whole shot gets there (a farm slice, docs/farm.md); InputError("option", "--subsequence")
+when the shot has no such subsequence. */
 Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
-                     const ProgressFn& progress = {});
+                     const ProgressFn& progress = {}, int subsequence = -1);
 
 }  // namespace ccap
 }  // namespace cv

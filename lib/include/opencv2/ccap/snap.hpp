@@ -148,6 +148,7 @@ struct Snapped {
     std::vector<std::array<int, 2>> segments;  //!< point indices a, b of Rig::segments()
     std::map<int, SnappedFrame> frames;
     std::string mattes, svg, overlay;          //!< absolute output patterns/folders; empty if not written
+    Slice slice;                               //!< present in a --subsequence / --frames slice (docs/farm.md)
 };
 constexpr int kSnappedVersion = 1;
 Json snappedToJson(const Snapped& snapped, const std::string& path);

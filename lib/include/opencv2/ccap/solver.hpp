@@ -61,6 +61,7 @@ struct Solved {
     Json options;                            //!< the solve options, for the record
     std::map<int, SolvedFrame> frames;       //!< every frame of the solved subsequences
     std::vector<SubsequenceReport> subsequences;
+    Slice slice;                             //!< present in a --subsequence slice (docs/farm.md)
 };
 constexpr int kSolvedVersion = 1;
 //! Reads without checking against a shot (still schema-validated).
