@@ -260,4 +260,17 @@ TEST(ToolMerge, MissingDuplicatedOverlappingOrForeignSlicesExitTwoAndWriteNothin
     EXPECT_EQ(readSnappedFile(f + "/SNAPPED.json").frames.size(), 7u);
     std::string err;
     EXPECT_EQ(runIn(f, tool("ccap-merge") + " -q n1.json n0.json -o n0.json", err), 2) << err;
+    // A centre a person moved in the merged CENTERS.json survives the farm's re-run as a local re-run's.
+    const std::string w = root + "/whole";
+    mustRun(w, tool("ccap-pretrack") + " -q ../SHOT.json --mode paper -o CENTERS.json --fields fields");
+    ASSERT_EQ(readFile(w + "/CENTERS.json"), readFile(f + "/CENTERS.json"));
+    for (const std::string& run : {w, f}) {
+        Centers c = readCentersFile(run + "/CENTERS.json");
+        c.frames.at(4)[1].xy += cv::Point2d(2.5, -1.25);
+        writeCentersFile(run + "/CENTERS.json", c);
+    }
+    mustRun(w, tool("ccap-pretrack") + " -q ../SHOT.json --mode paper -o CENTERS.json --fields fields");
+    mustRun(f, tool("ccap-merge") + " -q c0.json c1.json c2.json -o CENTERS.json");
+    EXPECT_EQ(readFile(w + "/CENTERS.json"), readFile(f + "/CENTERS.json"));
+    EXPECT_TRUE(readCentersFile(f + "/CENTERS.json").frames.at(4)[1].edited);
 }

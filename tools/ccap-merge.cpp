@@ -19,17 +19,22 @@ int main(int argc, char** argv) {
     app.add_option("-o,--output", outPath, "The merged file to write (for SNAPPED.json with mattes: the --merged "
                                            "the slices were snapped with)")
         ->required();
+    bool overwriteEdits = false;
+    app.add_flag("--overwrite-edits", overwriteEdits, "CENTERS.json: replace the centres a person edited in an existing "
+                                                      "-o (kept by default, as ccap-pretrack keeps them)");
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         std::vector<ccap_tool::NamedPath> inputs;
         for (const auto& s : slices) inputs.push_back({"slice", s});
         ccap_tool::refuseOutputsOverInputs({{"-o", outPath}}, inputs);
-        const Json merged = mergeSliceFiles(slices, outPath);  // reads and checks every slice; writes nothing
+        int kept = 0;
+        const Json merged = mergeSliceFiles(slices, outPath, overwriteEdits, &kept);  // reads and checks; writes nothing
         ccap_tool::prepareOutputFolder(outPath);
         OutputBatch batch;
         writeJsonAtomic(outPath, merged);
         batch.commit(outPath);
         ccap_tool::info(common, std::to_string(slices.size()) + " " + merged["ccap"].get<std::string>() +
                                     " slices merged into " + outPath);
+        if (kept) ccap_tool::info(common, "kept " + std::to_string(kept) + " edited centre" + (kept == 1 ? "" : "s") + " from " + outPath);
         return ccap_tool::kOk;
     });
 }

@@ -258,14 +258,32 @@ Snapped mergeSnapped(const std::vector<Snapped>& slices, const std::vector<std::
     return out;
 }
 
-Json mergeSliceFiles(const std::vector<std::string>& slicePaths, const std::string& outPath) {
+Json mergeSliceFiles(const std::vector<std::string>& slicePaths, const std::string& outPath, bool overwriteEdits,
+                     int* keptEdits) {
+    if (keptEdits) *keptEdits = 0;
     require(!slicePaths.empty(), "option", "slices", "no slice files given");
     const std::string kind = peekKind(slicePaths[0]);
     // Through the readers and writers: the merged document is what the whole run's writer makes.
     if (kind == "centers") {
         std::vector<Centers> slices;
         for (const auto& p : slicePaths) slices.push_back(readCentersFile(p));
-        return centersToJson(mergeCenters(slices, slicePaths), outPath);
+        Centers merged = mergeCenters(slices, slicePaths);
+        std::error_code ec;
+        if (!overwriteEdits && std::filesystem::exists(outPath, ec)) {
+            // The CENTERS.json this merge replaces: its hand edits stay, as in ccap-pretrack.
+            Centers previous;
+            try {
+                previous = readCentersFile(outPath);
+            } catch (const InputError& e) {
+                throw InputError(e.file(), e.where(), e.message() + " (existing output; --overwrite-edits replaces it)");
+            }
+            require(!previous.slice.present, outPath, "/slice", "existing output is a slice; --overwrite-edits replaces it");
+            require(previous.partNames == merged.partNames, outPath, "/parts",
+                    "existing output was made for other parts; --overwrite-edits replaces it");
+            const int kept = keepEdits(merged, previous);
+            if (keptEdits) *keptEdits = kept;
+        }
+        return centersToJson(merged, outPath);
     }
     if (kind == "solved") {
         std::vector<Solved> slices;

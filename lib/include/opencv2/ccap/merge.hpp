@@ -46,8 +46,12 @@ Snapped mergeSnapped(const std::vector<Snapped>& slices, const std::vector<std::
 /** @brief Reads the slice files (all CENTERS.json, all SOLVED.json or all SNAPPED.json, told by the
 first one's "ccap"), checks and merges them: the document the whole run writes to @p outPath (paths
 inside relative to its folder), so that writeJsonAtomic(outPath, ...) gives the whole run's bytes.
-Reads only; bad input is an InputError naming the slice file and the field. */
-Json mergeSliceFiles(const std::vector<std::string>& slicePaths, const std::string& outPath);
+CENTERS.json: as ccap-pretrack keeps the edits of the CENTERS.json it replaces, the merge keeps
+those of an existing @p outPath (keepEdits; their number in @p keptEdits) unless @p overwriteEdits,
+so a farm re-run of the pretrack gives the bytes a local re-run gives. Reads only; bad input is an
+InputError naming the slice file (or the existing output) and the field. */
+Json mergeSliceFiles(const std::vector<std::string>& slicePaths, const std::string& outPath, bool overwriteEdits = false,
+                     int* keptEdits = nullptr);
 
 }  // namespace ccap
 }  // namespace cv
