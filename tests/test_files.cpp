@@ -181,8 +181,11 @@ TEST(Files, StaleTempFilesOfDeadProcessesAreRemovedLiveOnesKept) {
     ccap_test::writeFile(dir / stale, "partial");
     ccap_test::writeFile(dir / live, "being written");
     ccap_test::writeFile(dir / "user.ccaptmp1_0", "not ours: no leading dot");
+    // Another host's (a farm task writing into the same shared folder): its pid means nothing here.
+    const std::string otherHost = ".matte.1001.ccaptmp99999999@0000000g_0.exr";
+    ccap_test::writeFile(dir / otherHost, "being written elsewhere");
     writeFileAtomic(dir / "a.txt", "x");
-    EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{live, "a.txt", "user.ccaptmp1_0"}));
+    EXPECT_EQ(ccap_test::listDir(dir.path()), (std::vector<std::string>{otherHost, live, "a.txt", "user.ccaptmp1_0"}));
 }
 
 TEST(Files, JsonReaderRefusesDuplicatesOverflowDepthAndNamesThePointer) {

@@ -162,28 +162,7 @@ TEST(ToolMerge, ThreeSubsequencesSlicedEveryWayIsByteIdentical) {
     EXPECT_GE(expectSameFiles(root + "/whole", root + "/farm"), 7u * 6);
     runFrameSlices(root, {{1001, 1002}, {1003, 1006}, {1007, 1007}});
     expectSameFiles(root + "/whole", root + "/farm");
-
-    // Slice options that cannot be: one line, exit 2, nothing written.
-    const std::string f = root + "/farm";
-    std::string err;
-    EXPECT_EQ(runIn(f, tool("ccap-pretrack") + " -q ../SHOT.json --subsequence 3 -o x.json --fields xf", err), 2);
-    EXPECT_NE(err.find("--subsequence: subsequence 3 does not exist (the shot has 3)"), std::string::npos) << err;
-    EXPECT_EQ(runIn(f, tool("ccap-snap") + " -q SOLVED.json --frames 1000-1003 -o x.json", err), 2);
-    EXPECT_NE(err.find("--frames: 1000..1003 is not inside the frames 1001..1007"), std::string::npos) << err;
-    EXPECT_EQ(runIn(f, tool("ccap-snap") + " -q SOLVED.json --frames 1003 -o x.json", err), 2);
-    EXPECT_NE(err.find("is not FIRST-LAST"), std::string::npos) << err;
-    EXPECT_EQ(runIn(f, tool("ccap-snap") + " -q SOLVED.json --frames 1001-1002 -o x.json --mattes xm", err), 2);
-    EXPECT_NE(err.find("--merged: needed with --mattes in a slice"), std::string::npos) << err;
-    EXPECT_EQ(runIn(f, tool("ccap-snap") + " -q SOLVED.json --frames 1001-1002 --subsequence 0 -o x.json", err), 2);
-    // A CENTERS.json slice is not the shot's centres: the solve says to merge first.
-    mustRun(f, tool("ccap-pretrack") + " -q ../SHOT.json --subsequence 0 -o slices/CENTERS.0.json --fields fields");
-    EXPECT_EQ(runIn(f, tool("ccap-solve") + " -q ../SHOT.json --centers slices/CENTERS.0.json --fields fields -o x.json", err), 2);
-    EXPECT_NE(err.find("CENTERS.0.json: /slice: a slice of the pretrack (subsequence 0); merge the slices with ccap-merge first"),
-              std::string::npos)
-        << err;
-    EXPECT_FALSE(fileExists(f + "/x.json"));
-    EXPECT_FALSE(fs::exists(f + "/xf"));
-    EXPECT_FALSE(fs::exists(f + "/xm"));
+    // Slice options and files refused by the tools: tests/bad/cases.txt, "farm slices".
 }
 
 // Slice sets ccap-merge refuses, each with one line naming the slice file and the field, exit 2, and

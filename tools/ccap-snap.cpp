@@ -104,8 +104,10 @@ int main(int argc, char** argv) {
                     "subsequence " + std::to_string(subsequence) + " (" + std::to_string(sub.firstFrame) + ".." +
                         std::to_string(sub.lastFrame) + ") is not in " + solvedPath + "'s frames " +
                         std::to_string(slice.wholeFirst) + ".." + std::to_string(slice.wholeLast));
-            const Slice ranged = Slice{true, subsequence, sub.firstFrame, sub.lastFrame, slice.wholeFirst, slice.wholeLast, ""};
-            const auto owned = ownedFrames(ranged);
+            Slice ofSolve = sub;  // the subsequence in the solve's frames: its last key is the solve's last frame or the next slice's
+            ofSolve.wholeFirst = slice.wholeFirst;
+            ofSolve.wholeLast = slice.wholeLast;
+            const auto owned = ownedFrames(ofSolve);
             slice = frameSlice(owned.first, owned.second, slice.wholeFirst, slice.wholeLast);
             slice.subsequence = subsequence;
         } else if (!frames.empty()) {

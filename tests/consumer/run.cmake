@@ -25,7 +25,7 @@ message(STATUS "consumer printed ${out}")
 # no help from the environment.
 set(prefix "${WORK_DIR}/prefix")
 set(ENV{LD_LIBRARY_PATH} "")
-foreach(tool ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth)
+foreach(tool ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth ccap-merge)
   execute_process(COMMAND "${prefix}/bin/${tool}" --version RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
   if(NOT rc EQUAL 0)
     message(FATAL_ERROR "installed ${tool} --version failed (${rc}): ${out}${err}")

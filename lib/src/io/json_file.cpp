@@ -13,6 +13,8 @@
 
 #include <cerrno>
 #include <csignal>
+#include <cstdint>
+#include <cstdio>
 #include <cstring>
 
 #include <unistd.h>
@@ -285,7 +287,23 @@ BatchState& batchState() {
     return state;
 }
 
-// A temp file's name holds the writer's pid: ".NAME.ccaptmpPID_N[.ext]".
+/** This host in temp names (8 hex digits of its name's FNV-1a hash): farm tasks on several hosts write
+into one shared folder, and a pid says nothing about another host's processes. */
+const std::string& hostTag() {
+    static const std::string tag = [] {
+        char name[256] = {0};
+        if (::gethostname(name, sizeof(name) - 1) != 0) name[0] = 0;
+        std::uint32_t h = 2166136261u;
+        for (const char* c = name; *c; ++c) h = (h ^ static_cast<unsigned char>(*c)) * 16777619u;
+        char hex[9];
+        std::snprintf(hex, sizeof(hex), "%08x", static_cast<unsigned>(h));
+        return std::string(hex);
+    }();
+    return tag;
+}
+
+// A temp file's name holds the writer's pid and host: ".NAME.ccaptmpPID@HOST_N[.ext]" (before 0.x without
+// "@HOST": judged as this host's). Another host's temp is never stale here.
 bool isStaleTemp(const std::string& name) {
     const size_t at = name.find(kTempTag);
     if (name.empty() || name[0] != '.' || at == std::string::npos) return false;
@@ -296,6 +314,10 @@ bool isStaleTemp(const std::string& name) {
         pid = std::stol(rest, &used);
     } catch (const std::exception&) {
         return false;
+    }
+    if (used < rest.size() && rest[used] == '@') {
+        if (rest.compare(used + 1, hostTag().size(), hostTag()) != 0) return false;
+        used += 1 + hostTag().size();
     }
     if (used == 0 || used >= rest.size() || rest[used] != '_' || pid <= 0) return false;
     if (pid == ::getpid()) return false;
@@ -323,7 +345,7 @@ std::string tempPathFor(const std::string& path, bool keepExtension) {
     const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
     removeStaleTempFiles(dir.string());
     const std::string stem = keepExtension ? target.stem().string() : target.filename().string();
-    return (dir / ("." + stem + kTempTag + std::to_string(::getpid()) + "_" + std::to_string(g_tempCounter++) +
+    return (dir / ("." + stem + kTempTag + std::to_string(::getpid()) + "@" + hostTag() + "_" + std::to_string(g_tempCounter++) +
                    (keepExtension ? target.extension().string() : std::string())))
         .string();
 }
