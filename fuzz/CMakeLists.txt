@@ -15,7 +15,7 @@ add_custom_command(
   DEPENDS ${schema_files} ${PROJECT_SOURCE_DIR}/cmake/embed_schemas.cmake)
 
 set(lib ${PROJECT_SOURCE_DIR}/lib/src)
-add_library(ccap_fuzz_core STATIC ${lib}/error.cpp ${lib}/rig.cpp ${lib}/shot.cpp ${lib}/io/json_file.cpp ${lib}/io/rig_file.cpp ${lib}/io/shot_file.cpp ${lib}/io/pins_file.cpp ${lib}/io/centers_file.cpp ${lib}/io/solved_file.cpp ${schema_cpp})
+add_library(ccap_fuzz_core STATIC ${lib}/error.cpp ${lib}/rig.cpp ${lib}/shot.cpp ${lib}/io/json_file.cpp ${lib}/io/rig_file.cpp ${lib}/io/shot_file.cpp ${lib}/io/pins_file.cpp ${lib}/io/centers_file.cpp ${lib}/io/solved_file.cpp ${lib}/io/slice_file.cpp ${schema_cpp})
 target_include_directories(ccap_fuzz_core PUBLIC ${PROJECT_SOURCE_DIR}/lib/include PRIVATE ${lib})
 target_compile_options(ccap_fuzz_core PRIVATE ${fuzz_flags} -fsanitize=fuzzer-no-link)
 target_link_libraries(ccap_fuzz_core PUBLIC ${OpenCV_LIBS} nlohmann_json::nlohmann_json valijson Ceres::ceres)
