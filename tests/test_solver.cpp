@@ -680,6 +680,26 @@ TEST(SolveOptions, EveryRecordedOptionCanBeSetByItsNameAndReadBack) {
     }
 }
 
+TEST(SolveOptions, ModeAndInterpolationNamesParseAndNameTheOptionWhenUnknown) {
+    EXPECT_EQ(parseEnergyMode("paper"), EnergyMode::Paper);
+    EXPECT_EQ(energyModeName(parseEnergyMode("improved")), "improved");
+    EXPECT_EQ(parseInterpolation("bicubic"), FieldInterpolation::Bicubic);
+    try {
+        parseInterpolation("cubic");
+        ADD_FAILURE() << "an unknown interpolation was taken";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.file(), "option");
+        EXPECT_EQ(e.where(), "--interpolation");
+        EXPECT_EQ(e.message(), "unknown interpolation 'cubic' (paper, bilinear, bicubic)");
+    }
+    try {
+        parseEnergyMode("fast");
+        ADD_FAILURE() << "an unknown energy was taken";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.where(), "--energy");
+    }
+}
+
 TEST(SolveOptions, ValidateRefusesWhatNoSingleFieldCan) {
     EXPECT_NO_THROW(SolveOptions().validate());
     EXPECT_NO_THROW(paperOptions().validate());

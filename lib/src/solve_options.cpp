@@ -96,12 +96,15 @@ const ParamTable<O>& sliceFields() {
 
 std::string energyModeName(EnergyMode m) { return detail::enumName(kModes, m); }
 
-EnergyMode parseEnergyMode(const std::string& name) { return detail::parseEnum(kModes, name, "--energy", "energy"); }
+// As solver.hpp and energy.hpp promise: InputError("option", "--energy" / "--interpolation").
+EnergyMode parseEnergyMode(const std::string& name) {
+    return detail::parseEnum(kModes, name, "option", "--energy", "energy");
+}
 
 std::string interpolationName(FieldInterpolation f) { return detail::enumName(kInterpolations, f); }
 
 FieldInterpolation parseInterpolation(const std::string& name) {
-    return detail::parseEnum(kInterpolations, name, "--interpolation", "interpolation");
+    return detail::parseEnum(kInterpolations, name, "option", "--interpolation", "interpolation");
 }
 
 Json SolveOptions::toJson() const {

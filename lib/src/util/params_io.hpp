@@ -45,13 +45,20 @@ std::string enumNames(const EnumSpelling<E> (&spellings)[N]) {
     return out;
 }
 
-//! The value spelled @p name; InputError(@p option, "", "unknown WHAT 'name' (names)") otherwise.
+//! The value spelled @p name; InputError(@p file, @p where, "unknown WHAT 'name' (names)") otherwise.
+template <class E, std::size_t N>
+E parseEnum(const EnumSpelling<E> (&spellings)[N], const std::string& name, const std::string& file,
+            const std::string& where, const std::string& what) {
+    for (const auto& s : spellings)
+        if (name == s.name) return s.value;
+    throw InputError(file, where, "unknown " + what + " '" + name + "' (" + enumNames(spellings) + ")");
+}
+
+//! The same, as InputError(@p option, "", ...).
 template <class E, std::size_t N>
 E parseEnum(const EnumSpelling<E> (&spellings)[N], const std::string& name, const std::string& option,
             const std::string& what) {
-    for (const auto& s : spellings)
-        if (name == s.name) return s.value;
-    throw InputError(option, "", "unknown " + what + " '" + name + "' (" + enumNames(spellings) + ")");
+    return parseEnum(spellings, name, option, "", what);
 }
 
 /** @brief The fields of a parameter struct @p P by their file names: write() puts every field into a JSON
