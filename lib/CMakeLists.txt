@@ -15,7 +15,8 @@ set(sources
   src/pretrack/algorithm1.cpp src/pretrack/key_depth.cpp src/pretrack/matching.cpp src/pretrack/params.cpp
   src/pretrack/rig_order.cpp src/pretrack/poses.cpp src/pretrack/track.cpp src/pretrack/reconcile.cpp
   src/pretrack/paper_search.cpp src/pretrack/pretrack_shot.cpp
-  src/energy.cpp src/flow.cpp src/solver.cpp src/solve_options.cpp src/snap.cpp src/mattes.cpp src/merge.cpp)
+  src/energy.cpp src/flow.cpp src/solver.cpp src/solve_options.cpp src/snap.cpp src/mattes.cpp src/merge.cpp
+  src/edit/document.cpp src/edit/view.cpp src/edit/controller.cpp src/edit/services.cpp)
 
 file(GLOB schema_files CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/data/schema/*.schema.json")
 set(schema_cpp "${CMAKE_CURRENT_BINARY_DIR}/generated/schemas.cpp")

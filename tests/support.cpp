@@ -69,13 +69,11 @@ std::vector<std::string> listDir(const std::string& dir) {
     return names;
 }
 
-namespace {
 std::string shellQuote(const std::string& s) {
     std::string out = "'";
     for (char c : s) out += (c == '\'') ? std::string("'\\''") : std::string(1, c);
     return out + "'";
 }
-}  // namespace
 
 ToolRun runTool(const std::string& tool, const std::vector<std::string>& args) {
     static int counter = 0;

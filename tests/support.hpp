@@ -33,6 +33,9 @@ std::vector<std::string> listDir(const std::string& dir);
 //! The message of the cv::ccap::InputError that fn throws; empty when it throws none.
 std::string inputErrorOf(const std::function<void()>& fn);
 
+//! @p s in single quotes for /bin/sh.
+std::string shellQuote(const std::string& s);
+
 //! Result of running a tool from the build tree.
 struct ToolRun {
     int status = -1;

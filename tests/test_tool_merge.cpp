@@ -18,11 +18,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string quote(const std::string& s) {
-    std::string out = "'";
-    for (char c : s) out += (c == '\'') ? std::string("'\\''") : std::string(1, c);
-    return out + "'";
-}
+std::string quote(const std::string& s) { return shellQuote(s); }
 
 std::string tool(const std::string& name) { return quote(std::string(CCAP_TOOLS_DIR) + "/" + name); }
 

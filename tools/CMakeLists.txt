@@ -16,3 +16,14 @@ foreach(tool ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth ccap-merge
   install(TARGETS ${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endforeach()
 target_link_libraries(ccap-synth PRIVATE ccap_synth)
+
+# The editor needs a window: OpenCV's highgui (Debian's is built with Qt).
+find_package(OpenCV QUIET COMPONENTS highgui)
+if(TARGET opencv_highgui)
+  add_executable(ccap-edit ccap-edit.cpp)
+  target_link_libraries(ccap-edit PRIVATE ccap_tool_common ccap_warnings opencv_highgui)
+  set_target_properties(ccap-edit PROPERTIES INSTALL_RPATH "${ccap_tool_rpath}")
+  install(TARGETS ccap-edit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+else()
+  message(STATUS "ccap: OpenCV highgui not found, ccap-edit is not built")
+endif()

@@ -18,5 +18,6 @@
 #include <opencv2/ccap/render.hpp>
 #include <opencv2/ccap/svg.hpp>
 #include <opencv2/ccap/merge.hpp>
+#include <opencv2/ccap/edit.hpp>
 
 #endif
