@@ -501,6 +501,16 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
                     ++moved;
                 }
         }
+        // The same fixes made in ccap-edit: a drag per centre or pin, a timeline click per frame visited
+        // each round, an `s` per re-solve and one `w` to save (docs/edit.md).
+        int editDrags = moved, editFrameClicks = 0, editKeys = 1;
+        {
+            std::set<int> frames;
+            for (const auto& [f, parts] : centres.frames)
+                for (const auto& c : parts)
+                    if (c.edited) frames.insert(f);
+            editFrameClicks += static_cast<int>(frames.size());
+        }
         const std::string centersPath = (fs::path(dir) / "centers.json").string();
         writeCentersFile(centersPath, centres);
         readCentersFile(centersPath, s.shotData);
@@ -520,7 +530,10 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
             ++solves;
             current = out;
         };
-        if (moved > 0) solve({});
+        if (moved > 0) {
+            solve({});
+            ++editKeys;
+        }
 
         // Step 2: pin the worst points onto the truth and re-solve from the last result.
         std::vector<Pin> pins;
@@ -579,6 +592,11 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
                 p.xy = s.truth.at(c.frame).points[size_t(c.point)];
                 pins.push_back(p);
             }
+            std::set<int> pickedFrames;
+            for (const auto& [pf, pp] : picked) pickedFrames.insert(pf);
+            editDrags += static_cast<int>(picked.size());
+            editFrameClicks += static_cast<int>(pickedFrames.size());
+            ++editKeys;
             writePinsFile(pinsPath, pins);
             readPinsFile(pinsPath, s.shotData);
             solve({"--pins", pinsPath, "--init", current});
@@ -594,6 +612,8 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
         report["pointsAdjusted"] = static_cast<int>(pins.size());
         report["ratio"] = total > 0 ? double(moved + static_cast<int>(pins.size())) / total : 0.0;
         report["resolves"] = solves;
+        report["editActions"] = {{"drags", editDrags}, {"frameClicks", editFrameClicks}, {"keys", editKeys},
+                                 {"total", editDrags + editFrameClicks + editKeys}};
         report["rounds"] = rounds;
         report["converged"] = converged;
         report["pointsAboveTau"] = above;
@@ -853,6 +873,14 @@ std::string statusCell(const MethodResult& m) {
     return "**broken**: " + e;
 }
 
+//! "N (d drags, f frame clicks, k keys)": the simulated user's fixes as ccap-edit actions.
+std::string editActionsCell(const Json& user) {
+    if (!user.contains("editActions")) return "-";
+    const Json& a = user.at("editActions");
+    return std::to_string(a.at("total").get<int>()) + " (" + std::to_string(a.at("drags").get<int>()) + " drags, " +
+           std::to_string(a.at("frameClicks").get<int>()) + " frame clicks, " + std::to_string(a.at("keys").get<int>()) + " keys)";
+}
+
 /** The simulated user's table for the shots of @p groups, under @p title; nothing when none of them
 ran the user. */
 void userTable(std::ostream& md, const std::vector<ShotReport>& reports, const std::vector<std::string>& groups,
@@ -867,8 +895,8 @@ void userTable(std::ostream& md, const std::vector<ShotReport>& reports, const s
        << " px at 540 lines; policy `" << g.userPolicy << "`; budget " << num(100 * g.userBudget, 0)
        << " % of the intermediate points and " << (g.userRounds > 0 ? g.userRounds : (g.quick ? 3 : 4))
        << " rounds. The paper reports 3.6 %, 5.8 % and 9.3 % on sequences of 560, 754 and 798 points.\n\n"
-       << "| shot | start | total points | centres adjusted | points adjusted | ratio | re-solves | pt mean before -> after | pt max before -> after | points > tau left | ratio when max <= 2 tau |\n"
-       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+       << "| shot | start | total points | centres adjusted | points adjusted | ratio | re-solves | ccap-edit actions | pt mean before -> after | pt max before -> after | points > tau left | ratio when max <= 2 tau |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const ShotReport& r : reports) {
         if (!wanted(r)) continue;
         for (const MethodResult& m : r.methods) {
@@ -879,12 +907,13 @@ void userTable(std::ostream& md, const std::vector<ShotReport>& reports, const s
                 if (o.method == base) before = &o;
             md << "| " << r.files.spec.name << " | " << base << " | " << m.user.value("intermediatePoints", 0) << " | ";
             if (!m.ok) {
-                md << statusCell(m) << " | | | | | | | | |\n";
+                md << statusCell(m) << " | | | | | | | | | |\n";
                 continue;
             }
             md << m.user["centresAdjusted"].get<int>() << " | " << m.user["pointsAdjusted"].get<int>() << " | "
                << num(100 * m.user["ratio"].get<double>(), 1) << " %" << (m.user["converged"].get<bool>() ? "" : " (budget)")
-               << " | " << m.user["resolves"].get<int>() << " | " << (before ? num(before->points.mean) : "-") << " -> "
+               << " | " << m.user["resolves"].get<int>() << " | " << editActionsCell(m.user) << " | "
+               << (before ? num(before->points.mean) : "-") << " -> "
                << num(m.points.mean) << " | " << (before ? num(before->points.max) : "-") << " -> " << num(m.points.max)
                << " | " << m.user["pointsAboveTau"].get<int>() << " | "
                << (m.user["ratioMaxWithin2Tau"].get<double>() >= 0 ? num(100 * m.user["ratioMaxWithin2Tau"].get<double>(), 1) + " %"
