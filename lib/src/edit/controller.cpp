@@ -407,6 +407,19 @@ cv::Mat EditController::cachedPlate(int frame) {
     return plate;
 }
 
+cv::Mat EditController::shrunk(const cv::Mat& image, int frame, int level, std::map<std::pair<int, int>, cv::Mat>& cache) {
+    if (level == 0) return image;
+    const auto key = std::make_pair(frame, level);
+    auto it = cache.find(key);
+    if (it != cache.end()) return it->second;
+    // A 4K plate shrunk once per frame and zoom level, not once per picture.
+    if (cache.size() > kPlateCacheFrames) cache.clear();
+    const double s = 1.0 / (1 << level);
+    cv::Mat small;
+    cv::resize(image, small, cv::Size(), s, s, cv::INTER_AREA);
+    return cache[key] = small;
+}
+
 cv::Mat EditController::cachedField(int frame) {
     auto it = fieldCache_.find(frame);
     if (it != fieldCache_.end()) return it->second;
@@ -573,10 +586,12 @@ void EditController::drawHelp(cv::Mat& canvas) {
 cv::Mat EditController::render() {
     cv::Mat canvas(view_.canvasSize(), CV_8UC3, cv::Scalar(32, 32, 32));
     const cv::Rect area = view_.plateArea();
-    cv::Mat shown = view_.viewOf(cachedPlate(frame_));
+    const int level = view_.shrinkLevel();
+    const double scale = 1.0 / (1 << level);
+    cv::Mat shown = view_.viewOf(shrunk(cachedPlate(frame_), frame_, level, shrunkPlates_), scale);
     if (layerShown(EditLayer::DistanceField)) {
         const cv::Mat field = cachedField(frame_);
-        if (!field.empty()) cv::addWeighted(shown, 0.4, view_.viewOf(field), 0.6, 0, shown);
+        if (!field.empty()) cv::addWeighted(shown, 0.4, view_.viewOf(shrunk(field, frame_, level, shrunkFields_), scale), 0.6, 0, shown);
     }
     shown.copyTo(canvas(area));
     // Overlays in screen coordinates (lines stay thin at any zoom); the bars are drawn over any spill.

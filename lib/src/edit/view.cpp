@@ -44,25 +44,29 @@ cv::Point2d EditView::toScreen(cv::Point2d image) const {
     return {area.x + offset_.x + zoom_ * (image.x + 0.5) - 0.5, area.y + offset_.y + zoom_ * (image.y + 0.5) - 0.5};
 }
 
-cv::Mat EditView::viewOf(const cv::Mat& plate) const {
+int EditView::shrinkLevel() const {
+    int level = 0;
+    while (zoom_ * (1 << (level + 1)) <= 1.0 && level < 6) ++level;
+    return level;
+}
+
+cv::Mat EditView::viewOf(const cv::Mat& image, double imageScale) const {
+    if (imageScale == 1.0 && shrinkLevel() > 0) {
+        // Shrinking a lot: area averaging first so the view does not alias (callers that draw often
+        // keep the shrunk plates: EditController does).
+        const double s = 1.0 / (1 << shrinkLevel());
+        cv::Mat small;
+        cv::resize(image, small, cv::Size(), s, s, cv::INTER_AREA);
+        return viewOf(small, s);
+    }
     const cv::Rect area = plateArea();
-    // One warp of the visible region: a 4K plate costs the window's pixels, not the plate's.
-    const double tx = offset_.x + 0.5 * zoom_ - 0.5, ty = offset_.y + 0.5 * zoom_ - 0.5;
-    const cv::Matx23d m(zoom_, 0, tx, 0, zoom_, ty);
+    // One warp of the visible region: a 4K plate costs the window's pixels, not the plate's. Pixel
+    // centres compose: plate x = (xs + 0.5) / imageScale - 0.5 for a pixel xs of @p image.
+    const double z = zoom_ / imageScale;
+    const cv::Matx23d m(z, 0, offset_.x + 0.5 * z - 0.5, 0, z, offset_.y + 0.5 * z - 0.5);
     cv::Mat out;
     const int interpolation = zoom_ >= 2 ? cv::INTER_NEAREST : cv::INTER_LINEAR;
-    if (zoom_ < 0.5) {
-        // Shrinking a lot: area averaging first so the view does not alias.
-        cv::Mat small;
-        const double s = zoom_ * 2;
-        cv::resize(plate, small, cv::Size(), s, s, cv::INTER_AREA);
-        // Pixel centres compose: plate x = (xs + 0.5) / s - 0.5 for a pixel xs of the shrunk plate.
-        const double z = zoom_ / s;
-        const cv::Matx23d mm(z, 0, offset_.x + 0.5 * z - 0.5, 0, z, offset_.y + 0.5 * z - 0.5);
-        cv::warpAffine(small, out, mm, area.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(32, 32, 32));
-        return out;
-    }
-    cv::warpAffine(plate, out, m, area.size(), interpolation, cv::BORDER_CONSTANT, cv::Scalar(32, 32, 32));
+    cv::warpAffine(image, out, m, area.size(), interpolation, cv::BORDER_CONSTANT, cv::Scalar(32, 32, 32));
     return out;
 }
 

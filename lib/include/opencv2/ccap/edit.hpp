@@ -186,8 +186,12 @@ public:
     void pan(cv::Point2d screenDelta);
     cv::Point2d toImage(cv::Point2d screen) const;
     cv::Point2d toScreen(cv::Point2d image) const;
-    //! The plate resampled into the plate area (nearest pixel when zoomed in past 2x, else bilinear).
-    cv::Mat viewOf(const cv::Mat& plate) const;
+    /** @brief The plate resampled into the plate area (nearest pixel when zoomed in past 2x, else bilinear).
+    @p image is the plate, or the plate shrunk by @p imageScale = 2^-shrinkLevel() (INTER_AREA), which a
+    caller drawing often keeps; given the plate itself while zoomed out, it shrinks it first. */
+    cv::Mat viewOf(const cv::Mat& image, double imageScale = 1.0) const;
+    //! How many halvings of the plate to resample from at this zoom (0 at 50 % and more).
+    int shrinkLevel() const;
 
     static constexpr int kStatusHeight = 22;
     static constexpr int kTimelineHeight = 34;
@@ -248,6 +252,7 @@ private:
     void drawHelp(cv::Mat& canvas);
     cv::Mat cachedPlate(int frame);
     cv::Mat cachedField(int frame);
+    static cv::Mat shrunk(const cv::Mat& image, int frame, int level, std::map<std::pair<int, int>, cv::Mat>& cache);
 
     EditDocument& doc_;
     Services services_;
@@ -267,6 +272,7 @@ private:
     std::vector<bool> shown_;
     std::map<int, SnappedFrame> snapped_;  //!< frames snapped on screen (not saved: ccap-snap writes SNAPPED.json)
     std::map<int, cv::Mat> plateCache_, fieldCache_;
+    std::map<std::pair<int, int>, cv::Mat> shrunkPlates_, shrunkFields_;  //!< (frame, level)
     std::vector<int> plateOrder_;
 };
 
