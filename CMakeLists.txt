@@ -14,6 +14,23 @@ option(CCAP_BUILD_BENCH "Build the benchmark runner" ON)
 option(CCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(CCAP_WERROR "Treat warnings as errors" OFF)
 option(CCAP_FUZZ "Build only the libFuzzer targets of fuzz/ (clang)" OFF)
+# The Python module (python/, docs/python.md) needs pybind11 and Python's headers; without them it is left out.
+# Debian's /usr/bin/python3 is the default interpreter (its numpy and pytest are the ones .ci/setup installs).
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter for the ccap module and the Python tests")
+endif()
+find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
+if(Python3_Development.Module_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+if(pybind11_FOUND)
+  option(CCAP_BUILD_PYTHON "Build the Python module (import ccap)" ON)
+else()
+  option(CCAP_BUILD_PYTHON "Build the Python module (import ccap; needs pybind11 and Python headers)" OFF)
+endif()
+if(CCAP_BUILD_PYTHON AND NOT pybind11_FOUND)
+  message(FATAL_ERROR "CCAP_BUILD_PYTHON needs pybind11 (Debian: pybind11-dev python3-dev)")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
@@ -53,6 +70,9 @@ if(CCAP_BUILD_TESTS)
 endif()
 if(CCAP_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(CCAP_BUILD_PYTHON)
+  add_subdirectory(python)  # after bench/: the module links the benchmark's metrics when they are built
 endif()
 
 # Package config so that find_package(ccap) + ccap::ccap works after cmake --install.
