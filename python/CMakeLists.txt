@@ -29,7 +29,12 @@ add_dependencies(ccap_python ccap_python_files)
 # libccap in PREFIX/lib, which the module finds by its RPATH.
 set(CCAP_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/site-packages"
     CACHE STRING "Where (under the prefix, or absolute) the ccap Python package is installed")
-file(RELATIVE_PATH ccap_py_to_lib ${CMAKE_INSTALL_PREFIX}/${CCAP_PYTHON_INSTALL_DIR}/ccap ${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_LIBDIR})
+if(IS_ABSOLUTE "${CCAP_PYTHON_INSTALL_DIR}")
+  set(ccap_py_install_abs "${CCAP_PYTHON_INSTALL_DIR}")
+else()
+  set(ccap_py_install_abs "${CMAKE_INSTALL_PREFIX}/${CCAP_PYTHON_INSTALL_DIR}")
+endif()
+file(RELATIVE_PATH ccap_py_to_lib ${ccap_py_install_abs}/ccap ${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_LIBDIR})
 set_target_properties(ccap_python PROPERTIES INSTALL_RPATH "$ORIGIN/${ccap_py_to_lib}")
 install(TARGETS ccap_python LIBRARY DESTINATION ${CCAP_PYTHON_INSTALL_DIR}/ccap)
 install(FILES ${ccap_py_sources} DESTINATION ${CCAP_PYTHON_INSTALL_DIR}/ccap)
@@ -40,5 +45,5 @@ if(CCAP_BUILD_TESTS AND NOT CCAP_SANITIZE)
   add_test(NAME python_pytest
     COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
   set_tests_properties(python_pytest PROPERTIES TIMEOUT 300 ENVIRONMENT
-    "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};CCAP_TOOLS_DIR=$<TARGET_FILE_DIR:ccap-label>;CCAP_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
+    "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};CCAP_BUILD_DIR=${PROJECT_BINARY_DIR};CMAKE_COMMAND=${CMAKE_COMMAND};CCAP_PYTHON_INSTALL_DIR=${CCAP_PYTHON_INSTALL_DIR};CCAP_TOOLS_DIR=$<TARGET_FILE_DIR:ccap-label>;CCAP_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1")
 endif()

@@ -30,6 +30,13 @@ def _abs(path):
     return os.path.normpath(os.path.abspath(path)) if path else ""
 
 
+def _same_file(a, b):
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return _abs(a) == _abs(b)
+
+
 def _prepare(path):
     """The folder of an output file, made when missing (as the tools do); the path as text."""
     path = os.fspath(path)
@@ -186,6 +193,8 @@ def solve(shot, centers, output=None, options=None, energy="improved", settings=
         init = read_solved_file(os.fspath(init), shot)
     if init is not None:
         init_path = _path_of(init, "init")
+        if init.shot_path and shot.path and not _same_file(init.shot_path, shot.path):
+            raise _input_error(init_path, "/shot", "was solved for " + init.shot_path + ", not for " + shot.path)
     # The centres as edited in memory are the ones solved; the file recorded is the one they were read from or
     # are about to be written to.
     centers_path = _path_of(centers, "centers")

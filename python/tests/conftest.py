@@ -16,6 +16,7 @@ SAMPLE_RIG = os.path.join(SOURCE_DIR, "data", "sample", "rig.json")
 # and to Python by the same names: paper modes (a few seconds), another prefilter, other snap options.
 PAPER_PRETRACK = {"window": 90, "flag_below": 0.6}
 PAPER_SOLVE = {"maxIterations": 60, "edgeSamples": 6}
+PINS = [ccap.Pin(1005, 16, (331.5, 96.25)), ccap.Pin(1008, 3, (300.0, 150.0))]
 
 
 def tool(name, *args):
@@ -53,6 +54,11 @@ def paper_tools(work):
              d / "solved.json", "--energy", "paper", *set_args(PAPER_SOLVE))
     run_tool("ccap-snap", d / "solved.json", "-o", d / "snapped.json", "--mattes", d / "mattes", "--svg", d / "svg",
              "--overlay", d / "overlay", "--band", "7", "--engine", "opencv", "--outline", "outer", "--no-cryptomatte")
+    # The paper's adjustment: a pinned point and the re-solve from the solve.
+    ccap.write_pins_file(str(d / "pins.json"), PINS)
+    run_tool("ccap-solve", d / "shot.json", "--centers", d / "centers.json", "--fields", d / "fields", "-o",
+             d / "resolved.json", "--energy", "paper", *set_args(PAPER_SOLVE), "--pins", d / "pins.json",
+             "--init", d / "solved.json", "--no-timing")
     return d
 
 

@@ -6,7 +6,7 @@ import os
 import numpy as np
 
 import ccap
-from conftest import PAPER_PRETRACK, PAPER_SOLVE, SAMPLE_RIG
+from conftest import PAPER_PRETRACK, PAPER_SOLVE, PINS, SAMPLE_RIG
 
 
 def same_files(a, b, names):
@@ -30,7 +30,14 @@ def test_python_chain_writes_the_tools_bytes(work, paper_tools):
     snapped = ccap.snap(solved, output=d / "snapped.json", mattes=d / "mattes", svg=d / "svg", overlay=d / "overlay",
                         settings={"bandPx": 7, "engine": "opencv"}, outline="outer", cryptomatte=False)
 
-    same_files(paper_tools, d, ["shot.json", "centers.json", "solved.json", "snapped.json"])
+    ccap.write_pins_file(d / "pins.json", PINS)
+    resolved = ccap.solve(shot, centers, output=d / "resolved.json", energy="paper", settings=PAPER_SOLVE,
+                          pins=d / "pins.json", init=solved, timing=False)
+    assert [resolved.frames[p.frame].state[p.point] for p in PINS] == ["pin", "pin"]
+    assert [tuple(resolved.xy(p.frame)[p.point]) for p in PINS] == [p.xy for p in PINS]
+
+    same_files(paper_tools, d, ["shot.json", "centers.json", "solved.json", "snapped.json", "resolved.json"])
+    assert not (d / "resolved.timing.json").exists() and (d / "solved.timing.json").exists()
     for sub in ("fields", "mattes", "svg", "overlay"):
         same_folders(paper_tools / sub, d / sub)
 
