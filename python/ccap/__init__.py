@@ -265,3 +265,34 @@ def read_truth(path, shot=None):
     if str(head.get("format", "")).startswith("cartoon-contour-lottie"):
         return read_lottie_truth(path, shot)  # noqa: F405
     return read_labelled_truth(path, shot)  # noqa: F405
+
+
+def error_components(truth, positions):
+    """Each point's error on the scored frames present in positions (frame -> (points, 2)), frame-major as
+    point_errors: rows (distance, across, along), the error split across the true contour and along it (the
+    tangent of the true polygon at the point, from its predecessor to its successor in the first part that
+    has it: Rig.curvature_neighbours). bench/solve_accuracy.py's "median across / along" are the medians of
+    the last two columns."""
+    import numpy as np
+    neighbours = np.asarray(truth.rig.curvature_neighbours, dtype=int).reshape(-1, 2)
+    rows = []
+    for f in truth.scored_frames():
+        if f not in positions:
+            continue
+        gt = truth.points(f)
+        e = np.asarray(positions[f], dtype=np.float64)[:len(gt)] - gt
+        t = gt[neighbours[:, 1]] - gt[neighbours[:, 0]]
+        n = np.hypot(t[:, 0], t[:, 1])
+        t /= np.where(n > 0, n, 1.0)[:, None]
+        rows.append(np.stack([np.hypot(e[:, 0], e[:, 1]), np.abs(e[:, 0] * t[:, 1] - e[:, 1] * t[:, 0]),
+                              np.abs(e[:, 0] * t[:, 0] + e[:, 1] * t[:, 1])], axis=1))
+    return np.concatenate(rows) if rows else np.zeros((0, 3))
+
+
+def centre_error(truth, centers, tolerance=5.0, pretracked=False):
+    """CentreStats of a Centers against the truth's part centres: the share within tolerance px is
+    bench/pretrack_accuracy.py's "within 5 px" (which scores the pretracked centres: pretracked=True)."""
+    import numpy as np
+    centres = {f: np.array([pc.pretracked if pretracked else pc.xy for pc in pcs], dtype=np.float64)
+               for f, pcs in centers.frames.items()}
+    return centre_stats(truth, centres, tolerance)  # noqa: F405

@@ -51,3 +51,30 @@ def test_the_solve_scored_against_the_truth(td_tools):
     linear = {f: shot.interpolate(f) for f in truth.scored_frames()}
     # ccap tracks the sample far better than the linear interpolation between its two keys.
     assert ccap.point_error(truth, solved).mean < 0.5 * ccap.point_error(truth, linear).mean
+
+
+def test_error_across_and_along_the_contour():
+    truth = ccap.read_truth(TRUTH)
+    neighbours = np.array(truth.rig.curvature_neighbours)
+    moved = {}
+    for f in truth.scored_frames():
+        gt = truth.points(f)
+        t = gt[neighbours[:, 1]] - gt[neighbours[:, 0]]
+        t /= np.hypot(t[:, 0], t[:, 1])[:, None]
+        normal = np.stack([-t[:, 1], t[:, 0]], axis=1)
+        moved[f] = gt + 2.0 * t + 3.0 * normal  # 2 px along the contour, 3 px across it
+    rows = ccap.error_components(truth, moved)
+    assert rows.shape == (len(truth.scored_frames()) * truth.rig.num_points, 3)
+    np.testing.assert_allclose(rows, np.tile([13 ** 0.5, 3.0, 2.0], (len(rows), 1)), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rows[:, 0], ccap.point_errors(truth, moved), rtol=0, atol=1e-12)
+
+
+def test_centre_error_of_pretracked_centres(td_tools):
+    truth = ccap.read_truth(TRUTH)
+    TD = td_tools / "out" / "td"
+    centers = ccap.read_centers_file(str(TD / "centers.json"))
+    pre = ccap.centre_error(truth, centers, pretracked=True)
+    used = ccap.centre_error(truth, centers)
+    assert pre.count == used.count == len(truth.scored_frames()) * truth.rig.num_parts
+    assert 0.5 < pre.within <= 1.0 and pre.mean < 5.0
+    assert used.mean != pre.mean  # README's edit moved the head's centre on frame 1006 by 4 px
