@@ -135,12 +135,12 @@ def label(rig, output=None, color_space="auto", color_config=""):
 
 
 def pretrack(shot, fields, output=None, params=None, edges=None, mode="robust", settings=None,
-             write_fields=True, write_edges=False, subsequence=-1, keep_edits=True):
+             write_fields=True, write_edges=False, subsequence=-1, keep_edits=True, progress=None):
     """ccap-pretrack: the distance fields of the shot's frames into the folder `fields` and the rough part
     centres of every intermediate frame (Centers). params: PretrackParams (or mode and settings by their
     CENTERS.json names); edges: EdgeParams. With output, CENTERS.json is written there, keeping the
     centres a person edited in an existing one unless keep_edits is False (--overwrite-edits).
-    subsequence >= 0: a farm slice (--subsequence)."""
+    subsequence >= 0: a farm slice (--subsequence). progress: see solve."""
     if isinstance(shot, (str, os.PathLike)):
         shot = read_shot_file(os.fspath(shot))
     if params is None:
@@ -157,7 +157,7 @@ def pretrack(shot, fields, output=None, params=None, edges=None, mode="robust", 
             raise _input_error(os.fspath(output), "/parts",
                                "existing output was made for other parts; keep_edits=False replaces it")
     centers = _pretrack(shot, os.fspath(fields), params, edges or EdgeParams(), write_fields, write_edges,
-                        subsequence, previous)
+                        subsequence, previous, progress)
     if output:
         write_centers_file(output, centers)
         centers = read_centers_file(os.fspath(output), shot)  # the file's 1/1000 px, as the next tool reads them
@@ -165,13 +165,14 @@ def pretrack(shot, fields, output=None, params=None, edges=None, mode="robust", 
 
 
 def solve(shot, centers, output=None, options=None, energy="improved", settings=None, fields=None, pins=None,
-          init=None, timing=True, subsequence=-1):
+          init=None, timing=True, subsequence=-1, progress=None):
     """ccap-solve: the control points of every intermediate frame (Solved). centers: Centers (from pretrack
     or read_centers_file; as edited) or a CENTERS.json path; fields: the distance fields' folder (default:
     the one the centres name); pins: a PINS.json path or a list of Pin; init: a Solved (or SOLVED.json path)
     to start from, the paper's re-solve. options: SolveOptions, or energy and settings by their SOLVED.json
     names (--set NAME=VALUE). With output, SOLVED.json is written there (and SOLVED.timing.json unless
-    timing is False)."""
+    timing is False). progress: a callable progress(step, done, total, what), e.g. ("solve", 3, 10,
+    "frame 1004"), called as the tools print their progress lines (from worker threads, one at a time)."""
     if isinstance(shot, (str, os.PathLike)):
         shot = read_shot_file(os.fspath(shot))
     if isinstance(centers, (str, os.PathLike)):
@@ -199,7 +200,7 @@ def solve(shot, centers, output=None, options=None, energy="improved", settings=
     # are about to be written to.
     centers_path = _path_of(centers, "centers")
     solved = _solve(shot, centers, options, centers_path, os.fspath(fields) if fields else centers.fields_dir,
-                    pins_path, pin_list, init, init_path)
+                    pins_path, pin_list, init, init_path, progress)
     if output:
         write_solved_file(output, solved, timing)
         solved = read_solved_file(os.fspath(output), shot)  # as the next tool reads it
@@ -207,7 +208,7 @@ def solve(shot, centers, output=None, options=None, energy="improved", settings=
 
 
 def snap(solved, output=None, shot=None, mattes=None, svg=None, overlay=None, settings=None, params=None,
-         outline="centre", supersample=4, holdout=True, cryptomatte=True):
+         outline="centre", supersample=4, holdout=True, cryptomatte=True, progress=None):
     """ccap-snap: every segment snapped to the drawn line (Snapped); with output SNAPPED.json is written,
     with mattes / svg / overlay the per-frame EXR mattes, SVG outlines and overlays into those folders.
     solved: Solved (written or read, so it has a file) or a SOLVED.json path. settings: SnapParams
@@ -231,7 +232,7 @@ def snap(solved, output=None, shot=None, mattes=None, svg=None, overlay=None, se
         raise ValueError("give params or settings, not both")
     snapped = _snap(solved, solved_path, shot, params, _prepare(output) if output else "",
                     os.fspath(mattes) if mattes else "", os.fspath(svg) if svg else "",
-                    os.fspath(overlay) if overlay else "", outline, supersample, holdout, cryptomatte)
+                    os.fspath(overlay) if overlay else "", outline, supersample, holdout, cryptomatte, progress)
     if output:
         snapped = read_snapped_file(os.fspath(output))
     return snapped

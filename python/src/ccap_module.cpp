@@ -123,6 +123,42 @@ void applySettings(P& params, const py::dict& settings) {
     for (const auto& [name, value] : settings) params.set(name.template cast<std::string>(), settingText(value));
 }
 
+/** A Python callable progress(step, done, total, what) as a ProgressFn for a stage that runs with the GIL
+released: each call takes the GIL (the library calls it from its worker threads); the first exception the
+callable raises is kept and raised when the stage returns (the work itself cannot be stopped half-way). */
+class PythonProgress {
+public:
+    explicit PythonProgress(py::object callable) : callable_(std::move(callable)) {}
+    ~PythonProgress() {
+        py::gil_scoped_acquire gil;
+        callable_ = py::object();
+        error_.reset();
+    }
+    ProgressFn step(const std::string& name) {
+        if (callable_.is_none()) return {};
+        return [this, name](int done, int total, const std::string& what) {
+            py::gil_scoped_acquire gil;
+            if (error_) return;
+            try {
+                callable_(name, done, total, what);
+            } catch (py::error_already_set& e) {
+                error_ = std::make_unique<py::error_already_set>(std::move(e));
+            }
+        };
+    }
+    //! With the GIL held, after the stage: the callable's exception, if it raised one.
+    void rethrow() {
+        if (error_) {
+            auto e = std::move(error_);
+            throw *e;
+        }
+    }
+
+private:
+    py::object callable_;
+    std::unique_ptr<py::error_already_set> error_;
+};
+
 // ---------------------------------------------------------------------------------------------
 // The stages, as the tools run them.
 
@@ -152,7 +188,7 @@ void requireShotFile(const Shot& shot, const char* stage) {
 
 //! ccap-pretrack: the distance fields of the slice's frames into @p fieldsDir, then the centres.
 Centers pretrackStage(const Shot& shot, const std::string& fieldsDir, const PretrackParams& pp, const EdgeParams& ep,
-                      bool writeFields, bool writeEdges, int subsequence, const Centers* previous) {
+                      bool writeFields, bool writeEdges, int subsequence, const Centers* previous, PythonProgress& progress) {
     requireShotFile(shot, "pretrack");
     const PlateSequence plates = platesOf(shot, shot.firstFrame, shot.lastFrame);
     plates.checkAll();
@@ -164,9 +200,10 @@ Centers pretrackStage(const Shot& shot, const std::string& fieldsDir, const Pret
     const auto [ownedFirst, ownedLast] = ownedFrames(slice);
     if (writeFields) {
         ensureDirectory(fieldsDir);
-        writeDistanceFields(platesOf(shot, ownedFirst, ownedLast), ep, fieldsDir, writeEdges);
+        writeDistanceFields(platesOf(shot, ownedFirst, ownedLast), ep, fieldsDir, writeEdges, progress.step("fields"));
     }
-    Centers centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, {}, subsequence);
+    Centers centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.step("centres"),
+                                   subsequence);
     centers.slice = slice;
     centers.shotPath = shot.path;
     centers.fieldsDir = absolute(fieldsDir);
@@ -184,7 +221,7 @@ struct SolveFiles {
 
 //! ccap-solve: every field checked first, the plates when the energy reads them, and a failed minimisation refused.
 Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& opt, const SolveFiles& files,
-                  const std::vector<Pin>& pins, const Solved* init) {
+                  const std::vector<Pin>& pins, const Solved* init, PythonProgress& progress) {
     requireShotFile(shot, "solve");
     opt.validate();
     Slice slice;
@@ -207,7 +244,7 @@ Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& 
         plates.checkAll();
         in.plates = [&](int frame) { return plates.readWorking(frame); };
     }
-    Solved solved = solveShot(in, opt);
+    Solved solved = solveShot(in, opt, progress.step("solve"));
     for (const auto& r : solved.subsequences)
         for (const auto& st : r.stages)
             if (st.termination == "FAILURE")
@@ -241,7 +278,7 @@ std::string framePath(const std::string& dir, const std::string& stem, int frame
 /** ccap-snap over a whole solve: the snapped frames, and with @p out's folders the mattes, SVGs and overlays;
 with out.output SNAPPED.json too, all renamed into place together (SNAPPED.json last) as the tool does. */
 Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Shot& shot, const SnapParams& params,
-                  const SnapOutputs& out) {
+                  const SnapOutputs& out, PythonProgress& progress) {
     params.validate();
     if (solvedPath.empty())
         throw py::value_error("snap: the solve has no SOLVED.json (write it with write_solved_file first; SNAPPED.json names it)");
@@ -296,7 +333,7 @@ Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Sho
     };
     Snapped result;
     result.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); }, perFrame,
-                               {}, outlineSide);
+                               progress.step("snap"), outlineSide);
     result.solvedPath = absolute(solvedPath);
     result.shotPath = solved.shotPath;
     result.plates = shot.plates;
@@ -768,22 +805,40 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
         return labelShot(labels, colorSpace, colorConfig);
     });
     m.def("_pretrack", [](const Shot& shot, const std::string& fieldsDir, const PretrackParams& pp, const EdgeParams& ep,
-                          bool writeFields, bool writeEdges, int subsequence, const Centers* previous) {
-        py::gil_scoped_release release;
-        return pretrackStage(shot, fieldsDir, pp, ep, writeFields, writeEdges, subsequence, previous);
+                          bool writeFields, bool writeEdges, int subsequence, const Centers* previous, py::object progress) {
+        PythonProgress report(std::move(progress));
+        Centers c;
+        {
+            py::gil_scoped_release release;
+            c = pretrackStage(shot, fieldsDir, pp, ep, writeFields, writeEdges, subsequence, previous, report);
+        }
+        report.rethrow();
+        return c;
     });
     m.def("_solve", [](const Shot& shot, const Centers& centers, const SolveOptions& opt, const std::string& centersPath,
                        const std::string& fieldsDir, const std::string& pinsPath, const std::vector<Pin>& pins,
-                       const Solved* init, const std::string& initPath) {
-        py::gil_scoped_release release;
-        return solveStage(shot, centers, opt, {centersPath, fieldsDir, pinsPath, initPath}, pins, init);
+                       const Solved* init, const std::string& initPath, py::object progress) {
+        PythonProgress report(std::move(progress));
+        Solved s;
+        {
+            py::gil_scoped_release release;
+            s = solveStage(shot, centers, opt, {centersPath, fieldsDir, pinsPath, initPath}, pins, init, report);
+        }
+        report.rethrow();
+        return s;
     });
     m.def("_snap", [](const Solved& solved, const std::string& solvedPath, const Shot& shot, const SnapParams& params,
                       const std::string& output, const std::string& mattes, const std::string& svg, const std::string& overlay,
-                      const std::string& outline, int supersample, bool holdout, bool cryptomatte) {
+                      const std::string& outline, int supersample, bool holdout, bool cryptomatte, py::object progress) {
         SnapOutputs out{output, mattes, svg, overlay, outline, supersample, holdout, cryptomatte};
-        py::gil_scoped_release release;
-        return snapStage(solved, solvedPath, shot, params, out);
+        PythonProgress report(std::move(progress));
+        Snapped s;
+        {
+            py::gil_scoped_release release;
+            s = snapStage(solved, solvedPath, shot, params, out, report);
+        }
+        report.rethrow();
+        return s;
     });
     m.def("evaluate_paper_energy", [](const Shot& shot, int subsequence, const std::map<int, Points>& frames,
                                       const Centers* centers, const std::string& fieldsDir, const SolveOptions& opt) {
