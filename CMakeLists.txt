@@ -14,6 +14,30 @@ option(CCAP_BUILD_BENCH "Build the benchmark runner" ON)
 option(CCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(CCAP_WERROR "Treat warnings as errors" OFF)
 option(CCAP_FUZZ "Build only the libFuzzer targets of fuzz/ (clang)" OFF)
+# The Python module (python/, docs/python.md) needs pybind11 and Python's headers; without them it is left out.
+# Debian's /usr/bin/python3 is the default interpreter (its numpy and pytest are the ones .ci/setup installs).
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter for the ccap module and the Python tests")
+endif()
+if(CMAKE_VERSION VERSION_LESS 3.18)  # FindPython's Development.Module is 3.18's
+  find_package(Python3 COMPONENTS Interpreter Development QUIET)
+else()
+  find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
+endif()
+if(Python3_Development.Module_FOUND OR Python3_Development_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+if(pybind11_FOUND AND NOT CCAP_SANITIZE)
+  option(CCAP_BUILD_PYTHON "Build the Python module (import ccap)" ON)
+elseif(pybind11_FOUND)
+  # An uninstrumented python3 cannot load a sanitized module without LD_PRELOAD of libasan: left out by default.
+  option(CCAP_BUILD_PYTHON "Build the Python module (import ccap; off by default with CCAP_SANITIZE)" OFF)
+else()
+  option(CCAP_BUILD_PYTHON "Build the Python module (import ccap; needs pybind11 and Python headers)" OFF)
+endif()
+if(CCAP_BUILD_PYTHON AND NOT pybind11_FOUND)
+  message(FATAL_ERROR "CCAP_BUILD_PYTHON needs pybind11 (Debian: pybind11-dev python3-dev)")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
@@ -53,6 +77,9 @@ if(CCAP_BUILD_TESTS)
 endif()
 if(CCAP_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(CCAP_BUILD_PYTHON)
+  add_subdirectory(python)  # after bench/: the module links the benchmark's metrics when they are built
 endif()
 
 # Package config so that find_package(ccap) + ccap::ccap works after cmake --install.
