@@ -23,7 +23,8 @@ const std::string& solvedTinyShotOriginal() {
         const std::string rig = writeTinyShot(dir.path(), 1, 7, {1, 7});
         ToolRun r = runTool("ccap-label", {rig, "-o", dir / "SHOT.json", "-q"});
         EXPECT_EQ(r.status, 0) << r.err;
-        r = runTool("ccap-pretrack", {dir / "SHOT.json", "-o", dir / "CENTERS.json", "--fields", dir / "fields", "-q"});
+        // The paper's centre search: the tests need centres, not the best ones, and it is 10x faster here.
+        r = runTool("ccap-pretrack", {dir / "SHOT.json", "-o", dir / "CENTERS.json", "--fields", dir / "fields", "-q", "--mode", "paper"});
         EXPECT_EQ(r.status, 0) << r.err;
         r = runTool("ccap-solve", {dir / "SHOT.json", "--centers", dir / "CENTERS.json", "--fields", dir / "fields", "-o",
                                    dir / "SOLVED.json", "-q", "--no-timing"});

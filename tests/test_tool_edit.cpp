@@ -119,7 +119,7 @@ TEST(ToolEdit, ARealWindowSessionLabelsMovesPinsResolvesAndSaves) {
                       fields = dir / "fields", solved = dir / "SOLVED.json";
     ToolRun r = runTool("ccap-label", {rig, "-o", shot, "-q"});
     ASSERT_EQ(r.status, 0) << r.err;
-    r = runTool("ccap-pretrack", {shot, "-o", centers, "--fields", fields, "-q"});
+    r = runTool("ccap-pretrack", {shot, "-o", centers, "--fields", fields, "-q", "--mode", "paper"});  // faster; any centres do
     ASSERT_EQ(r.status, 0) << r.err;
     r = runTool("ccap-solve", {shot, "--centers", centers, "--fields", fields, "-o", solved, "-q", "--no-timing"});
     ASSERT_EQ(r.status, 0) << r.err;
