@@ -2,7 +2,7 @@
 # (docs/design.md, "Layout"): io/ one file per file format, pretrack/ the centre search, the rest one per module.
 set(CCAP_MODULES
   error rig shot files sequence render svg
-  edges pretrack energy flow solver snap mattes merge)
+  edges pretrack energy flow solver solve_session snap mattes merge)
 set(headers "")
 foreach(m ${CCAP_MODULES})
   list(APPEND headers include/opencv2/ccap/${m}.hpp)
@@ -15,7 +15,7 @@ set(sources
   src/pretrack/algorithm1.cpp src/pretrack/key_depth.cpp src/pretrack/matching.cpp src/pretrack/params.cpp
   src/pretrack/rig_order.cpp src/pretrack/poses.cpp src/pretrack/track.cpp src/pretrack/reconcile.cpp
   src/pretrack/paper_search.cpp src/pretrack/pretrack_shot.cpp
-  src/energy.cpp src/flow.cpp src/solver.cpp src/solve_options.cpp src/snap.cpp src/mattes.cpp src/merge.cpp)
+  src/energy.cpp src/flow.cpp src/solver.cpp src/solve_session.cpp src/solve_options.cpp src/snap.cpp src/mattes.cpp src/merge.cpp)
 
 file(GLOB schema_files CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/data/schema/*.schema.json")
 set(schema_cpp "${CMAKE_CURRENT_BINARY_DIR}/generated/schemas.cpp")

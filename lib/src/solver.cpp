@@ -14,6 +14,8 @@
 
 #include <opencv2/ccap/error.hpp>
 
+#include "solve_internal.hpp"
+
 namespace cv {
 namespace ccap {
 
@@ -405,11 +407,6 @@ std::vector<double> flowLoopTrust(const Shot& shot, const Subsequence& sub, cons
     return trust;
 }
 
-struct SubResult {
-    SubsequenceReport report;
-    std::map<int, SolvedFrame> frames;
-};
-
 //! Blurred copies of the fields and plates of a subsequence, made once per sigma.
 class StageData {
 public:
@@ -484,18 +481,87 @@ std::set<std::pair<int, int>> placePins(const SolveInputs& in, const Subsequence
     return pinned;
 }
 
-/** The improved mode's solve of one subsequence (docs/solve.md, items 1-13): the image evidence is
-built once (flow, key lines, key colours), then the starts (centres, sequential, flow) and the
+}  // namespace
+
+namespace detail {
+
+/** Everything of one subsequence that depends only on the shot, its fields and plates and the options
+(not on centres, pins or init): built once, in the order solveSubsequence always built it. Holds
+pointers into itself (StageData), so it is neither copied nor moved. */
+class SubsequenceEvidence {
+public:
+    SubsequenceEvidence(const Shot& shot, const Subsequence& s, const FieldLoader& fieldLoader,
+                        const FieldLoader& plateLoader, const SolveOptions& o)
+        : sub(s), improved(o.mode == EnergyMode::Improved), useAppearance(improved && plateLoader && o.appearanceWeight > 0),
+          useFlow(improved && plateLoader && o.flowWeight > 0),
+          scale(shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0), data(fields, plates, o.outsidePenalty) {
+        for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) fields[f] = fieldLoader(f);
+        if (useAppearance || useFlow)
+            for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = plateLoader(f);
+        if (!improved || sub.numFrames() < 3) return;  // only the improved solve reads the rest
+        if (useFlow) {
+            for (int f = sub.firstKey; f < sub.lastKey; ++f) {
+                flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
+                flowBackward[f] = FlowSampler(denseFlow(plates.at(f + 1), plates.at(f)));
+            }
+            track[0] = flowTrack(shot, sub, flowForward, 0);
+            track[1] = flowTrack(shot, sub, flowBackward, 1);
+            flowTrust = flowLoopTrust(shot, sub, track, o.flowLoopTolerance * scale);
+        }
+        if (o.edgeFromKeys)
+            for (int k = 0; k < 2; ++k) {
+                const int key = k == 0 ? sub.firstKey : sub.lastKey;
+                const DistanceSampler keyField(fieldLoader(key), FieldInterpolation::Paper, o.outsidePenalty);
+                const Positions& xy = shot.keyPositions.at(key);
+                for (const Segment& seg : shot.rig.segments())
+                    keyLine[k].push_back(keyLineWeights(keyField, xy[static_cast<size_t>(seg.a)], xy[static_cast<size_t>(seg.b)],
+                                                        o.edgeSamples, o.keyLineNear * scale, o.keyLineFar * scale));
+            }
+        // Appearance samples of every part on both keys (their colours re-read per blur level in refsFor).
+        if (useAppearance)
+            for (int k = 0; k < 2; ++k) {
+                const int key = k == 0 ? sub.firstKey : sub.lastKey;
+                for (const Part& part : shot.rig.parts())
+                    keySamples[k].push_back(
+                        appearanceSamples(plates.at(key), partPolygon(part, shot.keyPositions.at(key)), o.appearanceSamples));
+            }
+    }
+    SubsequenceEvidence(const SubsequenceEvidence&) = delete;
+    SubsequenceEvidence& operator=(const SubsequenceEvidence&) = delete;
+
+    const Subsequence sub;
+    const bool improved, useAppearance, useFlow;
+    const double scale;  // lengths in the options are at 540 lines
+    std::map<int, cv::Mat> fields, plates;  // intermediate frames' fields; every frame's plate (appearance, flow)
+    StageData data;                         // their blurred copies, made on first use per sigma
+    std::map<int, FlowSampler> flowForward, flowBackward;
+    std::map<int, Positions> track[2];
+    std::vector<double> flowTrust;
+    std::vector<std::vector<double>> keyLine[2];
+    std::vector<AppearanceSamples> keySamples[2];
+    std::map<double, std::vector<AppearanceSamples>> coloured[2];  // keySamples' colours per blur level
+};
+
+std::shared_ptr<SubsequenceEvidence> buildSubsequenceEvidence(const Shot& shot, const Subsequence& sub,
+                                                              const FieldLoader& fields, const FieldLoader& plates,
+                                                              const SolveOptions& options) {
+    return std::make_shared<SubsequenceEvidence>(shot, sub, fields, plates, options);
+}
+
+}  // namespace detail
+
+namespace {
+
+/** The improved mode's solve of one subsequence (docs/solve.md, items 1-13): on the image evidence
+(flow, key lines, key colours; SubsequenceEvidence), the starts (centres, sequential, flow) and the
 space-time stages from each, and the start with the lowest judged cost is kept. Holds pointers into
 itself (the TermConfig), so it is neither copied nor moved. */
 class ImprovedSolve {
 public:
-    ImprovedSolve(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o, StageData& data,
-                  const std::map<int, cv::Mat>& plates, const std::set<std::pair<int, int>>& pinned,
-                  const TermConfig& paperCfg, bool useAppearance, bool useFlow)
-        : in_(in), shot_(*in.shot), sub_(sub), o_(o), data_(data), plates_(plates), pinned_(pinned),
-          useAppearance_(useAppearance), useFlow_(useFlow),
-          scale_(shot_.imageSize.height > 0 ? shot_.imageSize.height / 540.0 : 1.0) {
+    ImprovedSolve(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o, detail::SubsequenceEvidence& ev,
+                  const std::set<std::pair<int, int>>& pinned, const TermConfig& paperCfg)
+        : in_(in), shot_(*in.shot), sub_(sub), o_(o), ev_(ev), data_(ev.data), pinned_(pinned),
+          useAppearance_(ev.useAppearance), useFlow_(ev.useFlow), scale_(ev.scale) {
         base_ = paperCfg;
         base_.edgeKind = EdgeResidualKind::PerSample;
         base_.edgeLoss = o.edgeLossScale * scale_;
@@ -507,9 +573,21 @@ public:
         base_.weights.region = o.improvedRegionWeight;
         base_.shape.weight = o.shapeWeight;
         base_.shape.loss = o.shapeLossScale * scale_;
-        if (useFlow_) buildFlowEvidence();
-        if (o.edgeFromKeys) buildKeyLines();
-        if (useAppearance_) sampleKeyColours();
+        if (useFlow_) {
+            base_.flowForward = &ev_.flowForward;
+            base_.flowBackward = &ev_.flowBackward;
+            base_.flowWeight = o_.flowWeight;
+            base_.flowLoss = o_.flowLossScale * scale_;
+            base_.flowTrust = &ev_.flowTrust;
+            // The centres may change between re-solves (SolveSession): their trust is not evidence.
+            if (in_.centers && o_.flowCheckCentres) {
+                regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, ev_.track, ev_.flowTrust,
+                                                o_.flowCheckTolerance * scale_, 2.0);
+                base_.regionTrust = &regionTrust_;
+            }
+        }
+        if (o.edgeFromKeys)
+            for (int k = 0; k < 2; ++k) base_.keyLine[k] = &ev_.keyLine[k];
     }
     ImprovedSolve(const ImprovedSolve&) = delete;
     ImprovedSolve& operator=(const ImprovedSolve&) = delete;
@@ -555,7 +633,7 @@ public:
                     }
                     if (useFlow_) {
                         flowMean += flowBlend(f, a) * (1.0 / n);
-                        trust += flowTrust_[static_cast<size_t>(a)] / n;
+                        trust += ev_.flowTrust[static_cast<size_t>(a)] / n;
                     }
                 }
                 e.edge = total > 0 ? onLine / total : 1.0;
@@ -612,47 +690,6 @@ private:
         double cost = 0;
     };
 
-    void buildFlowEvidence() {
-        for (int f = sub_.firstKey; f < sub_.lastKey; ++f) {
-            flowForward_[f] = FlowSampler(denseFlow(plates_.at(f), plates_.at(f + 1)));
-            flowBackward_[f] = FlowSampler(denseFlow(plates_.at(f + 1), plates_.at(f)));
-        }
-        base_.flowForward = &flowForward_;
-        base_.flowBackward = &flowBackward_;
-        base_.flowWeight = o_.flowWeight;
-        base_.flowLoss = o_.flowLossScale * scale_;
-        track_[0] = flowTrack(shot_, sub_, flowForward_, 0);
-        track_[1] = flowTrack(shot_, sub_, flowBackward_, 1);
-        flowTrust_ = flowLoopTrust(shot_, sub_, track_, o_.flowLoopTolerance * scale_);
-        base_.flowTrust = &flowTrust_;
-        if (in_.centers && o_.flowCheckCentres) {
-            regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, track_, flowTrust_, o_.flowCheckTolerance * scale_, 2.0);
-            base_.regionTrust = &regionTrust_;
-        }
-    }
-
-    void buildKeyLines() {
-        for (int k = 0; k < 2; ++k) {
-            const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
-            const DistanceSampler keyField(in_.fields(key), FieldInterpolation::Paper, o_.outsidePenalty);
-            const Positions& xy = shot_.keyPositions.at(key);
-            for (const Segment& seg : shot_.rig.segments())
-                keyLine_[k].push_back(keyLineWeights(keyField, xy[static_cast<size_t>(seg.a)], xy[static_cast<size_t>(seg.b)],
-                                                     o_.edgeSamples, o_.keyLineNear * scale_, o_.keyLineFar * scale_));
-            base_.keyLine[k] = &keyLine_[k];
-        }
-    }
-
-    //! Appearance samples of every part on both keys (their colours re-read per blur level in refsFor).
-    void sampleKeyColours() {
-        for (int k = 0; k < 2; ++k) {
-            const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
-            for (const Part& part : shot_.rig.parts())
-                keySamples_[k].push_back(
-                    appearanceSamples(plates_.at(key), partPolygon(part, shot_.keyPositions.at(key)), o_.appearanceSamples));
-        }
-    }
-
     AppearanceRefs refsFor(double sigma, bool first, bool last) {
         AppearanceRefs r;
         if (!useAppearance_) return r;
@@ -660,13 +697,13 @@ private:
         r.weight = o_.appearanceWeight;
         r.robust = o_.appearanceRobust;
         for (int k = 0; k < 2; ++k) {
-            if (!coloured_[k].count(sigma)) {
+            if (!ev_.coloured[k].count(sigma)) {
                 const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
-                for (const auto& smp : keySamples_[k]) coloured_[k][sigma].push_back(recolour(smp, r.images->at(key)));
+                for (const auto& smp : ev_.keySamples[k]) ev_.coloured[k][sigma].push_back(recolour(smp, r.images->at(key)));
             }
         }
-        r.first = first ? &coloured_[0][sigma] : nullptr;
-        r.last = last ? &coloured_[1][sigma] : nullptr;
+        r.first = first ? &ev_.coloured[0][sigma] : nullptr;
+        r.last = last ? &ev_.coloured[1][sigma] : nullptr;
         return r;
     }
 
@@ -764,7 +801,7 @@ private:
     //! Point @p p on frame @p f as the two flow tracks put it, blended by the frame's place between the keys.
     cv::Point2d flowBlend(int f, int p) const {
         const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
-        return track_[0].at(f)[static_cast<size_t>(p)] * (1 - s) + track_[1].at(f)[static_cast<size_t>(p)] * s;
+        return ev_.track[0].at(f)[static_cast<size_t>(p)] * (1 - s) + ev_.track[1].at(f)[static_cast<size_t>(p)] * s;
     }
 
     //! The space-time solve from one start; returns the cost the starts are compared by.
@@ -794,25 +831,24 @@ private:
     const Shot& shot_;
     const Subsequence& sub_;
     const SolveOptions& o_;
+    detail::SubsequenceEvidence& ev_;
     StageData& data_;
-    const std::map<int, cv::Mat>& plates_;
     const std::set<std::pair<int, int>>& pinned_;
     const bool useAppearance_, useFlow_;
     const double scale_;  // lengths in the options are at 540 lines
     TermConfig base_;
     std::vector<double> sigmas_;
-    std::map<int, FlowSampler> flowForward_, flowBackward_;
-    std::map<int, Positions> track_[2];
-    std::vector<double> flowTrust_;
     std::map<int, std::vector<double>> regionTrust_;
-    std::vector<std::vector<double>> keyLine_[2];
-    std::vector<AppearanceSamples> keySamples_[2];
-    std::map<double, std::vector<AppearanceSamples>> coloured_[2];
 };
 
-SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o) {
+}  // namespace
+
+namespace detail {
+
+SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, SubsequenceEvidence& ev) {
     const auto t0 = std::chrono::steady_clock::now();
     const Shot& shot = *in.shot;
+    const Subsequence& sub = ev.sub;
     const int np = shot.rig.numPoints();
     bool fromInit = false;
     Blocks blocks = startBlocks(in, sub, fromInit);
@@ -824,15 +860,8 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
     rep.firstKey = sub.firstKey;
     rep.lastKey = sub.lastKey;
     rep.pins = static_cast<int>(pinned.size());
-
-    std::map<int, cv::Mat> raw, plates;
-    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) raw[f] = in.fields(f);
-    const bool improved = o.mode == EnergyMode::Improved;
-    const bool useAppearance = improved && in.plates && o.appearanceWeight > 0;
-    const bool useFlow = improved && in.plates && o.flowWeight > 0;
-    if (useAppearance || useFlow)
-        for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = in.plates(f);
-    StageData data(raw, plates, o.outsidePenalty);
+    StageData& data = ev.data;
+    const bool improved = ev.improved;
 
     TermConfig paperCfg;
     paperCfg.weights = o.weights;
@@ -850,7 +879,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
         BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
         rep.stages.push_back(runStage(bp, o, "paper"));
     } else if (sub.numFrames() >= 3) {
-        ImprovedSolve solve(in, sub, o, data, plates, pinned, paperCfg, useAppearance, useFlow);
+        ImprovedSolve solve(in, sub, o, ev, pinned, paperCfg);
         solve.run(blocks, fromInit, rep.stages);
         for (auto& [f, e] : solve.evidence(blocks)) res.frames[f].evidence = std::move(e);
     }
@@ -872,28 +901,7 @@ SubResult solveSubsequence(const SolveInputs& in, const Subsequence& sub, const 
     return res;
 }
 
-}  // namespace
-
-TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
-                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options) {
-    Blocks blocks(sub.firstKey, sub.numFrames(), shot.rig.numPoints());
-    for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
-        const Positions& xy = frames.at(f);
-        CV_Assert(static_cast<int>(xy.size()) == shot.rig.numPoints());
-        for (int p = 0; p < shot.rig.numPoints(); ++p) blocks.set(f, p, xy[static_cast<size_t>(p)]);
-    }
-    std::map<int, DistanceSampler> paperFields;
-    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f)
-        paperFields[f] = DistanceSampler(fields(f), FieldInterpolation::Paper, options.outsidePenalty);
-    TermConfig cfg;
-    cfg.weights = options.weights;
-    cfg.samples = options.edgeSamples;
-    cfg.fields = &paperFields;
-    BuiltProblem bp = buildProblem(shot, sub, blocks, centers, {}, cfg);
-    return termEnergies(bp, options.weights);
-}
-
-Solved solveShot(const SolveInputs& in, const SolveOptions& options, const ProgressFn& progress) {
+std::vector<Subsequence> checkedSubsequences(const SolveInputs& in, const SolveOptions& options) {
     CV_Assert(in.shot && in.fields);
     options.validate();
     const Shot& shot = *in.shot;
@@ -916,15 +924,57 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
         for (const auto& [f, sf] : in.init->frames)
             require(static_cast<int>(sf.xy.size()) == shot.rig.numPoints(), in.initFile, "/frames/" + std::to_string(f) + "/xy",
                     "has " + std::to_string(sf.xy.size()) + " points, the shot has " + std::to_string(shot.rig.numPoints()));
+    return subs;
+}
 
-    std::vector<SubResult> results(subs.size());
+Solved joinSubsequences(std::vector<SubResult>& results, const SolveOptions& options) {
+    Solved out;
+    out.options = options.toJson();
+    for (SubResult& r : results) {
+        // A key shared by two subsequences is written once (its positions are the same).
+        for (auto& [f, sf] : r.frames) out.frames[f] = sf;
+        out.subsequences.push_back(r.report);
+    }
+    return out;
+}
+
+}  // namespace detail
+
+TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
+                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options) {
+    Blocks blocks(sub.firstKey, sub.numFrames(), shot.rig.numPoints());
+    for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+        const Positions& xy = frames.at(f);
+        CV_Assert(static_cast<int>(xy.size()) == shot.rig.numPoints());
+        for (int p = 0; p < shot.rig.numPoints(); ++p) blocks.set(f, p, xy[static_cast<size_t>(p)]);
+    }
+    std::map<int, DistanceSampler> paperFields;
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f)
+        paperFields[f] = DistanceSampler(fields(f), FieldInterpolation::Paper, options.outsidePenalty);
+    TermConfig cfg;
+    cfg.weights = options.weights;
+    cfg.samples = options.edgeSamples;
+    cfg.fields = &paperFields;
+    BuiltProblem bp = buildProblem(shot, sub, blocks, centers, {}, cfg);
+    return termEnergies(bp, options.weights);
+}
+
+Solved solveShot(const SolveInputs& in, const SolveOptions& options, const ProgressFn& progress) {
+    const std::vector<Subsequence> subs = detail::checkedSubsequences(in, options);
+    std::vector<detail::SubResult> results(subs.size());
     std::vector<std::exception_ptr> errors(subs.size());
     std::atomic<int> done{0};
     const int total = static_cast<int>(subs.size());
     cv::parallel_for_(cv::Range(0, total), [&](const cv::Range& r) {
         for (int i = r.start; i < r.end; ++i) {
             try {
-                results[static_cast<size_t>(i)] = solveSubsequence(in, subs[static_cast<size_t>(i)], options);
+                // The same evidence a SolveSession keeps, built and dropped here.
+                const auto t0 = std::chrono::steady_clock::now();
+                const auto evidence = detail::buildSubsequenceEvidence(*in.shot, subs[static_cast<size_t>(i)], in.fields,
+                                                                       in.plates, options);
+                detail::SubResult& res = results[static_cast<size_t>(i)];
+                res = detail::solveSubsequence(in, options, *evidence);
+                res.report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             } catch (...) {
                 errors[static_cast<size_t>(i)] = std::current_exception();
                 continue;  // a failed solve reports nothing: the error is the one line on stderr
@@ -936,14 +986,7 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
     for (auto& e : errors)
         if (e) std::rethrow_exception(e);
 
-    Solved out;
-    out.options = options.toJson();
-    for (SubResult& r : results) {
-        // A key shared by two subsequences is written once (its positions are the same).
-        for (auto& [f, sf] : r.frames) out.frames[f] = sf;
-        out.subsequences.push_back(r.report);
-    }
-    return out;
+    return detail::joinSubsequences(results, options);
 }
 
 }  // namespace ccap

@@ -13,6 +13,7 @@
 #include <opencv2/ccap/pretrack.hpp>
 #include <opencv2/ccap/energy.hpp>
 #include <opencv2/ccap/solver.hpp>
+#include <opencv2/ccap/solve_session.hpp>
 #include <opencv2/ccap/snap.hpp>
 #include <opencv2/ccap/mattes.hpp>
 #include <opencv2/ccap/render.hpp>

@@ -1,0 +1,46 @@
+// The solve of one subsequence on evidence built apart from it: shared by solveShot (lib/src/solver.cpp)
+// and SolveSession (lib/src/solve_session.cpp), so both run one code path.
+#ifndef CCAP_SRC_SOLVE_INTERNAL_HPP
+#define CCAP_SRC_SOLVE_INTERNAL_HPP
+
+#include <map>
+#include <memory>
+#include <vector>
+
+#include <opencv2/ccap/shot.hpp>
+#include <opencv2/ccap/solver.hpp>
+
+namespace cv {
+namespace ccap {
+namespace detail {
+
+/** What one subsequence's solve reads that depends only on the shot, its fields and plates and the
+options: the loaded fields and plates, their blurred copies, the dense flow both ways, the flow tracks
+and loop trust, the key lines, the key colours (lib/src/solver.cpp). */
+class SubsequenceEvidence;
+
+//! Reads the subsequence's fields and plates through the loaders and builds its evidence.
+std::shared_ptr<SubsequenceEvidence> buildSubsequenceEvidence(const Shot& shot, const Subsequence& sub,
+                                                              const FieldLoader& fields, const FieldLoader& plates,
+                                                              const SolveOptions& options);
+
+struct SubResult {
+    SubsequenceReport report;
+    std::map<int, SolvedFrame> frames;
+};
+
+/** @brief Solves the evidence's subsequence from @p in's centres, pins and init (in.fields and in.plates
+are not read). @p evidence must have been built for in.shot and @p options; its blur caches grow. */
+SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& options, SubsequenceEvidence& evidence);
+
+//! solveShot's checks of the inputs (InputError); the subsequences options.subsequence selects.
+std::vector<Subsequence> checkedSubsequences(const SolveInputs& in, const SolveOptions& options);
+
+//! The Solved solveShot returns for these per-subsequence results (paths empty).
+Solved joinSubsequences(std::vector<SubResult>& results, const SolveOptions& options);
+
+}  // namespace detail
+}  // namespace ccap
+}  // namespace cv
+
+#endif
