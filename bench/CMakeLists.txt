@@ -29,3 +29,7 @@ if(TARGET test_bench)
   target_link_libraries(test_bench PRIVATE ccap_bench_core)
   add_dependencies(test_bench ccap-label)  # it labels a shared shot into a scratch folder
 endif()
+
+# Re-solve latency of ccap-edit's warm SolveSession (docs/benchmarks.md, "Re-solve latency (ccap-edit)").
+add_executable(ccap-bench-resolve resolve_latency.cpp)
+target_link_libraries(ccap-bench-resolve PRIVATE ccap ccap_synth CLI11::CLI11 ccap_warnings)

@@ -135,3 +135,42 @@ TEST(SolveSession, PreparedSubsequenceSolvesAsAFreshOneAndBadInputsAreRefused) {
     wrong.keyLineFar = 1;  // not beyond keyLineNear
     EXPECT_THROW(SolveSession::create(s.shot, in.fields, in.plates, wrong), InputError);
 }
+
+namespace {
+double meanDistance(const Solved& a, const Solved& b) {
+    double sum = 0;
+    int n = 0;
+    for (const auto& [f, fa] : a.frames)
+        for (size_t p = 0; p < fa.xy.size(); ++p, ++n) sum += cv::norm(fa.xy[p] - b.frames.at(f).xy[p]);
+    return sum / n;
+}
+}  // namespace
+
+TEST(SolveSession, FastResolveMovesOnlyNearTheChangedPinsHonoursThemAndHeadsForTheExactSolve) {
+    const FixtureShot s = makeFixtureShot(smallShot());
+    const SolveInputs in = synthInputs(s);
+    const cv::Ptr<SolveSession> session = SolveSession::create(s.shot, in.fields, in.plates, SolveOptions());
+    session->setCenters(&s.centers);
+    const Solved cold = session->resolve(1, {}, nullptr);
+    const std::vector<Pin> pins = {{1010, 15, cold.frames.at(1010).xy[15] + cv::Point2d(6.25, -4.5)}};
+    FastResolveParams near;
+    near.frameRadius = 1;
+    const Solved fast = session->resolveFast(1, pins, cold, {}, near);
+    EXPECT_EQ(fast.frames.at(1010).xy[15], pins[0].xy);
+    EXPECT_EQ(fast.frames.at(1010).state[15], PointState::Pin);
+    for (int f : {1008, 1012}) EXPECT_EQ(fast.frames.at(f).xy, cold.frames.at(f).xy) << "frame " << f;  // beyond the radius
+    for (int f : {1009, 1011}) EXPECT_NE(fast.frames.at(f).xy, cold.frames.at(f).xy) << "frame " << f;
+    const Solved exact = session->resolve(1, pins, &cold);
+    EXPECT_LT(meanDistance(fast, exact), 0.5 * meanDistance(cold, exact));
+
+    // Removing the pin is a change too, and so is a frame the caller names (a dragged centre).
+    const Solved unpinned = session->resolveFast(1, {}, exact, {1012}, near);
+    EXPECT_EQ(unpinned.frames.at(1010).state[15], PointState::Solved);
+    EXPECT_NE(unpinned.frames.at(1012).xy, exact.frames.at(1012).xy);
+    EXPECT_EQ(unpinned.frames.at(1008).xy, exact.frames.at(1008).xy);
+
+    // An init that lacks a frame of the subsequence gets the exact re-solve.
+    Solved partial = cold;
+    partial.frames.erase(1009);
+    expectSame(session->resolveFast(1, pins, partial), session->resolve(1, pins, &partial));
+}

@@ -24,14 +24,29 @@ std::shared_ptr<SubsequenceEvidence> buildSubsequenceEvidence(const Shot& shot, 
                                                               const FieldLoader& fields, const FieldLoader& plates,
                                                               const SolveOptions& options);
 
+/** Makes now the blurred fields and plates a re-solve from init reads (its first one would make them):
+the finest space-time stage's, and the paper energy's. */
+void warmForResolve(SubsequenceEvidence& evidence, const SolveOptions& options);
+
 struct SubResult {
     SubsequenceReport report;
     std::map<int, SolvedFrame> frames;
 };
 
+/** A local re-solve (SolveSession::resolveFast): only intermediate frames first..last are variables, the
+space-time stages run at most maxIterations with at least functionTolerance. Meant for a start from init
+(the improved mode's re-solve: its fine stage only). */
+struct LocalSolve {
+    int first = 0, last = 0;
+    int maxIterations = 0;
+    double functionTolerance = 0;
+};
+
 /** @brief Solves the evidence's subsequence from @p in's centres, pins and init (in.fields and in.plates
-are not read). @p evidence must have been built for in.shot and @p options; its blur caches grow. */
-SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& options, SubsequenceEvidence& evidence);
+are not read). @p evidence must have been built for in.shot and @p options; its blur caches grow.
+@p local: null for the solve solveShot runs. */
+SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& options, SubsequenceEvidence& evidence,
+                           const LocalSolve* local = nullptr);
 
 //! solveShot's checks of the inputs (InputError); the subsequences options.subsequence selects.
 std::vector<Subsequence> checkedSubsequences(const SolveInputs& in, const SolveOptions& options);

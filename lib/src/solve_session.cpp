@@ -1,9 +1,11 @@
 // SolveSession: the evidence of each subsequence kept between re-solves (issue 19 item 4).
 #include <opencv2/ccap/solve_session.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <optional>
+#include <set>
 
 #include <opencv2/ccap/error.hpp>
 
@@ -35,9 +37,56 @@ public:
             centers_.reset();
     }
 
-    void prepare(int index) override { evidence(checkedIndex(index)); }
+    void prepare(int index) override { detail::warmForResolve(evidence(checkedIndex(index)), options_); }
 
     Solved resolve(int index, const std::vector<Pin>& pins, const Solved* init) override {
+        return solve(index, pins, init, nullptr);
+    }
+
+    Solved resolveFast(int index, const std::vector<Pin>& pins, const Solved& init, const std::vector<int>& frames,
+                       const FastResolveParams& params) override {
+        require(params.frameRadius >= 0 && params.maxIterations > 0 && params.functionTolerance >= 0, "option",
+                "FastResolveParams", "needs frameRadius >= 0, maxIterations > 0, functionTolerance >= 0");
+        const Subsequence& sub = subs_.at(static_cast<size_t>(checkedIndex(index)));
+        for (int f = sub.firstKey + 1; f < sub.lastKey; ++f)
+            if (!init.frames.count(f)) return resolve(index, pins, &init);
+        // Frames whose pins changed since init: added or moved, and removed.
+        std::set<int> changed(frames.begin(), frames.end());
+        std::set<std::pair<int, int>> now;
+        for (const Pin& pin : pins) {
+            if (!sub.isIntermediate(pin.frame) || pin.point < 0 || pin.point >= shot_.rig.numPoints()) continue;
+            now.insert({pin.frame, pin.point});
+            const SolvedFrame& was = init.frames.at(pin.frame);
+            const size_t p = static_cast<size_t>(pin.point);
+            if (p >= was.xy.size() || p >= was.state.size() || was.state[p] != PointState::Pin || was.xy[p] != pin.xy)
+                changed.insert(pin.frame);
+        }
+        for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
+            const SolvedFrame& was = init.frames.at(f);
+            for (size_t p = 0; p < was.state.size(); ++p)
+                if (was.state[p] == PointState::Pin && !now.count({f, static_cast<int>(p)})) changed.insert(f);
+        }
+        detail::LocalSolve local;
+        local.first = sub.firstKey + 1;
+        local.last = sub.lastKey - 1;
+        const auto inside = [&](int f) { return sub.isIntermediate(f); };
+        if (std::any_of(changed.begin(), changed.end(), inside)) {
+            int lo = sub.lastKey, hi = sub.firstKey;
+            for (int f : changed)
+                if (inside(f)) {
+                    lo = std::min(lo, f);
+                    hi = std::max(hi, f);
+                }
+            local.first = lo - params.frameRadius;
+            local.last = hi + params.frameRadius;
+        }
+        local.maxIterations = params.maxIterations;
+        local.functionTolerance = params.functionTolerance;
+        return solve(index, pins, &init, &local);
+    }
+
+private:
+    Solved solve(int index, const std::vector<Pin>& pins, const Solved* init, const detail::LocalSolve* local) {
         const auto t0 = std::chrono::steady_clock::now();
         SolveOptions o = options_;
         o.subsequence = checkedIndex(index);
@@ -50,12 +99,11 @@ public:
         in.init = init;
         detail::checkedSubsequences(in, o);  // what solveShot refuses, refused here
         std::vector<detail::SubResult> results(1);
-        results[0] = detail::solveSubsequence(in, o, evidence(index));
+        results[0] = detail::solveSubsequence(in, o, evidence(index), local);
         results[0].report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         return detail::joinSubsequences(results, o);
     }
 
-private:
     int checkedIndex(int index) const {
         require(index >= 0 && index < numSubsequences(), "option", "--subsequence",
                 "subsequence " + std::to_string(index) + " does not exist (the shot has " + std::to_string(subs_.size()) + ")");

@@ -529,6 +529,16 @@ public:
     SubsequenceEvidence(const SubsequenceEvidence&) = delete;
     SubsequenceEvidence& operator=(const SubsequenceEvidence&) = delete;
 
+    //! Key @p k's (0 first, 1 last) appearance samples with the colours of its plate blurred by @p sigma.
+    const std::vector<AppearanceSamples>& colouredSamples(int k, double sigma) {
+        auto it = coloured[k].find(sigma);
+        if (it != coloured[k].end()) return it->second;
+        const ImageSampler& image = data.images(sigma).at(k == 0 ? sub.firstKey : sub.lastKey);
+        std::vector<AppearanceSamples>& out = coloured[k][sigma];
+        for (const auto& smp : keySamples[k]) out.push_back(recolour(smp, image));
+        return out;
+    }
+
     const Subsequence sub;
     const bool improved, useAppearance, useFlow;
     const double scale;  // lengths in the options are at 540 lines
@@ -548,6 +558,19 @@ std::shared_ptr<SubsequenceEvidence> buildSubsequenceEvidence(const Shot& shot, 
     return std::make_shared<SubsequenceEvidence>(shot, sub, fields, plates, options);
 }
 
+void warmForResolve(SubsequenceEvidence& ev, const SolveOptions& o) {
+    ev.data.fields(0, FieldInterpolation::Paper);  // the reported (paper) energy's
+    if (!ev.improved || ev.sub.numFrames() < 3) {
+        ev.data.fields(0, o.interpolation);
+        return;
+    }
+    // A re-solve from init runs the finest space-time stage only (ImprovedSolve::run).
+    const double sigma = (o.blurSigmas.empty() ? 0.0 : o.blurSigmas.back()) * ev.scale;
+    ev.data.fields(sigma, o.interpolation);
+    if (ev.useAppearance)
+        for (int k = 0; k < 2; ++k) ev.colouredSamples(k, sigma);
+}
+
 }  // namespace detail
 
 namespace {
@@ -558,10 +581,14 @@ space-time stages from each, and the start with the lowest judged cost is kept. 
 itself (the TermConfig), so it is neither copied nor moved. */
 class ImprovedSolve {
 public:
+    /** @p window and @p stageOptions: of the space-time stages (a local re-solve, detail::LocalSolve, moves
+    fewer frames with fewer iterations; else the whole subsequence and @p o). */
     ImprovedSolve(const SolveInputs& in, const Subsequence& sub, const SolveOptions& o, detail::SubsequenceEvidence& ev,
-                  const std::set<std::pair<int, int>>& pinned, const TermConfig& paperCfg)
+                  const std::set<std::pair<int, int>>& pinned, const TermConfig& paperCfg, Window window,
+                  const SolveOptions& stageOptions)
         : in_(in), shot_(*in.shot), sub_(sub), o_(o), ev_(ev), data_(ev.data), pinned_(pinned),
-          useAppearance_(ev.useAppearance), useFlow_(ev.useFlow), scale_(ev.scale) {
+          useAppearance_(ev.useAppearance), useFlow_(ev.useFlow), scale_(ev.scale), window_(window),
+          stageOptions_(stageOptions) {
         base_ = paperCfg;
         base_.edgeKind = EdgeResidualKind::PerSample;
         base_.edgeLoss = o.edgeLossScale * scale_;
@@ -696,14 +723,8 @@ private:
         r.images = &data_.images(sigma);
         r.weight = o_.appearanceWeight;
         r.robust = o_.appearanceRobust;
-        for (int k = 0; k < 2; ++k) {
-            if (!ev_.coloured[k].count(sigma)) {
-                const int key = k == 0 ? sub_.firstKey : sub_.lastKey;
-                for (const auto& smp : ev_.keySamples[k]) ev_.coloured[k][sigma].push_back(recolour(smp, r.images->at(key)));
-            }
-        }
-        r.first = first ? &ev_.coloured[0][sigma] : nullptr;
-        r.last = last ? &ev_.coloured[1][sigma] : nullptr;
+        r.first = first ? &ev_.colouredSamples(0, sigma) : nullptr;
+        r.last = last ? &ev_.colouredSamples(1, sigma) : nullptr;
         return r;
     }
 
@@ -811,8 +832,8 @@ private:
             TermConfig cfg = base_;
             cfg.fields = &data_.fields(sigma * scale_, o_.interpolation);
             cfg.appearance = refsFor(sigma * scale_, true, true);
-            BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centers, pinned_, cfg);
-            stages.push_back(runStage(bp, o_, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
+            BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centers, pinned_, cfg, window_);
+            stages.push_back(runStage(bp, stageOptions_, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
             pickCost = stages.back().finalCost;
             // The starts differ where the centres and the images disagree, so the centres cannot be
             // the judge: their (robustified) share of the final cost is left out of the comparison.
@@ -836,6 +857,8 @@ private:
     const std::set<std::pair<int, int>>& pinned_;
     const bool useAppearance_, useFlow_;
     const double scale_;  // lengths in the options are at 540 lines
+    const Window window_;
+    const SolveOptions& stageOptions_;
     TermConfig base_;
     std::vector<double> sigmas_;
     std::map<int, std::vector<double>> regionTrust_;
@@ -845,7 +868,7 @@ private:
 
 namespace detail {
 
-SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, SubsequenceEvidence& ev) {
+SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, SubsequenceEvidence& ev, const LocalSolve* local) {
     const auto t0 = std::chrono::steady_clock::now();
     const Shot& shot = *in.shot;
     const Subsequence& sub = ev.sub;
@@ -873,13 +896,25 @@ SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, Subsequ
     };
     rep.before = evaluate();
 
-    if (sub.numFrames() >= 3 && !improved) {
+    Window window{sub.firstKey, sub.lastKey, sub.firstKey + 1, sub.lastKey - 1};
+    SolveOptions stageOptions = o;
+    if (local) {
+        // Frames outside [first, last] stay where init put them; two more each side hold the
+        // temporal terms (velocity reaches two frames) of the frames that move.
+        window.varLo = std::max(window.varLo, local->first);
+        window.varHi = std::min(window.varHi, local->last);
+        window.lo = std::max(sub.firstKey, window.varLo - 2);
+        window.hi = std::min(sub.lastKey, window.varHi + 2);
+        stageOptions.maxIterations = std::min(o.maxIterations, local->maxIterations);
+        stageOptions.functionTolerance = std::max(o.functionTolerance, local->functionTolerance);
+    }
+    if (sub.numFrames() >= 3 && window.varLo <= window.varHi && !improved) {
         TermConfig cfg = paperCfg;
         cfg.fields = &data.fields(0, o.interpolation);
-        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg);
-        rep.stages.push_back(runStage(bp, o, "paper"));
-    } else if (sub.numFrames() >= 3) {
-        ImprovedSolve solve(in, sub, o, ev, pinned, paperCfg);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg, window);
+        rep.stages.push_back(runStage(bp, stageOptions, "paper"));
+    } else if (sub.numFrames() >= 3 && window.varLo <= window.varHi) {
+        ImprovedSolve solve(in, sub, o, ev, pinned, paperCfg, window, stageOptions);
         solve.run(blocks, fromInit, rep.stages);
         for (auto& [f, e] : solve.evidence(blocks)) res.frames[f].evidence = std::move(e);
     }

@@ -15,6 +15,13 @@
 namespace cv {
 namespace ccap {
 
+//! How far resolveFast() reaches and how long it works (defaults measured in docs/benchmarks.md).
+struct FastResolveParams {
+    int frameRadius = 3;            //!< frames each side of a changed frame that move (the rest stay at init)
+    int maxIterations = 20;         //!< Levenberg-Marquardt iterations at most
+    double functionTolerance = 1e-5;  //!< relative cost decrease that ends the minimisation
+};
+
 /** @brief Re-solves subsequences of one shot again and again, keeping what does not change between
 re-solves.
 
@@ -44,8 +51,8 @@ public:
     virtual void setCenters(const Centers* centers) = 0;
 
     /** @brief Builds and keeps subsequence @p index's evidence now (reads its fields and plates, the
-    dense flow...), so that the first resolve() of it is as fast as the next ones. InputError on a bad
-    index. */
+    dense flow..., and the blurred copies a re-solve from init reads), so that the first re-solve of it
+    is as fast as the next ones. InputError on a bad index. */
     virtual void prepare(int index) = 0;
 
     /** @brief Solves subsequence @p index with these @p pins (any frame of the shot; those outside the
@@ -54,6 +61,15 @@ public:
     options with subsequence = @p index: that subsequence's frames and its one report (paths empty).
     Throws what solveShot() throws on the same inputs. */
     virtual Solved resolve(int index, const std::vector<Pin>& pins, const Solved* init) = 0;
+
+    /** @brief A faster, local re-solve for the screen, NOT what the tools write: from @p init, only the
+    frames within params.frameRadius of a changed frame move, with fewer iterations and a looser
+    tolerance (docs/solve.md says how far it lands from resolve()). Changed frames: those where @p pins
+    differ from init's pins (added, moved or removed), plus @p frames (e.g. where a centre was dragged);
+    none: every frame moves. Pins are honoured exactly. When @p init lacks an intermediate frame of
+    the subsequence, this is resolve(index, pins, &init). Same checks as resolve(). */
+    virtual Solved resolveFast(int index, const std::vector<Pin>& pins, const Solved& init,
+                               const std::vector<int>& frames = {}, const FastResolveParams& params = {}) = 0;
 };
 
 }  // namespace ccap
