@@ -14,7 +14,7 @@ namespace {
 
 FixtureParams smallShot() {
     FixtureParams p;
-    p.size = {384, 216};
+    p.size = {320, 180};
     p.frames = 13;
     p.keyEvery = 6;  // two subsequences, 1001-1007 and 1007-1013
     return p;
