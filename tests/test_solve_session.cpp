@@ -31,6 +31,17 @@ Solved solveOne(const FixtureShot& s, const Centers* centres, const std::vector<
     return solveShot(in, o);
 }
 
+//! A start for re-solves without a cold solve: the keys' linear interpolation on frames first..last.
+Solved interpolated(const Shot& shot, int first, int last) {
+    Solved out;
+    for (int f = first; f <= last; ++f) {
+        SolvedFrame& sf = out.frames[f];
+        sf.xy = shot.interpolate(f);
+        sf.state.assign(sf.xy.size(), shot.isKey(f) ? PointState::Key : PointState::Solved);
+    }
+    return out;
+}
+
 //! Bit for bit: positions, states, evidence, every report field but the wall time, the options.
 void expectSame(const Solved& a, const Solved& b) {
     ASSERT_EQ(a.frames.size(), b.frames.size());
@@ -119,9 +130,22 @@ TEST(SolveSession, PreparedSubsequenceSolvesAsAFreshOneAndBadInputsAreRefused) {
     session->prepare(0);
     const int afterPrepare = fieldReads;
     EXPECT_EQ(afterPrepare, 5 + 2);  // the intermediate frames' fields, and the keys' (key lines)
-    const Solved first = session->resolve(0, {}, nullptr);
+    const Solved start = interpolated(s.shot, 1001, 1007);
+    const Solved first = session->resolve(0, {}, &start);
     EXPECT_EQ(fieldReads, afterPrepare);  // read once, kept
-    expectSame(first, solveOne(s, &s.centers, {}, nullptr, SolveOptions(), 0));
+    expectSame(first, solveOne(s, &s.centers, {}, &start, SolveOptions(), 0));
+
+    // On save: every subsequence, as the whole-shot solveShot (ccap-solve --pins --init) writes it.
+    const Solved whole = interpolated(s.shot, 1001, 1013);
+    const std::vector<Pin> pins = {{1003, 4, first.frames.at(1003).xy[4] + cv::Point2d(-3.5, 2.25)}};
+    SolveInputs all = synthInputs(s);
+    all.pins = pins;
+    all.init = &whole;
+    const Solved saved = session->resolveAll(pins, &whole);
+    EXPECT_EQ(solvedToJson(saved, "/tmp/x/SOLVED.json").dump(),
+              solvedToJson(solveShot(all, SolveOptions()), "/tmp/x/SOLVED.json").dump());
+    EXPECT_EQ(saved.subsequences.size(), 2u);
+    EXPECT_EQ(saved.frames.size(), 13u);
 
     EXPECT_THROW(session->resolve(2, {}, nullptr), InputError);
     EXPECT_THROW(session->resolve(-1, {}, nullptr), InputError);
@@ -151,7 +175,8 @@ TEST(SolveSession, FastResolveMovesOnlyNearTheChangedPinsHonoursThemAndHeadsForT
     const SolveInputs in = synthInputs(s);
     const cv::Ptr<SolveSession> session = SolveSession::create(s.shot, in.fields, in.plates, SolveOptions());
     session->setCenters(&s.centers);
-    const Solved cold = session->resolve(1, {}, nullptr);
+    const Solved linear = interpolated(s.shot, 1007, 1013);
+    const Solved cold = session->resolve(1, {}, &linear);  // the fast path's start: a converged solve
     const std::vector<Pin> pins = {{1010, 15, cold.frames.at(1010).xy[15] + cv::Point2d(6.25, -4.5)}};
     FastResolveParams near;
     near.frameRadius = 1;

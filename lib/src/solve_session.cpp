@@ -43,6 +43,18 @@ public:
         return solve(index, pins, init, nullptr);
     }
 
+    Solved resolveAll(const std::vector<Pin>& pins, const Solved* init) override {
+        SolveInputs in = inputs(pins, init);
+        detail::checkedSubsequences(in, options_);
+        std::vector<detail::SubResult> results(subs_.size());
+        for (size_t i = 0; i < subs_.size(); ++i) {
+            const auto t0 = std::chrono::steady_clock::now();
+            results[i] = detail::solveSubsequence(in, options_, evidence(static_cast<int>(i)));
+            results[i].report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        }
+        return detail::joinSubsequences(results, options_);
+    }
+
     Solved resolveFast(int index, const std::vector<Pin>& pins, const Solved& init, const std::vector<int>& frames,
                        const FastResolveParams& params) override {
         require(params.frameRadius >= 0 && params.maxIterations > 0 && params.functionTolerance >= 0, "option",
@@ -90,6 +102,15 @@ private:
         const auto t0 = std::chrono::steady_clock::now();
         SolveOptions o = options_;
         o.subsequence = checkedIndex(index);
+        const SolveInputs in = inputs(pins, init);
+        detail::checkedSubsequences(in, o);  // what solveShot refuses, refused here
+        std::vector<detail::SubResult> results(1);
+        results[0] = detail::solveSubsequence(in, o, evidence(index), local);
+        results[0].report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        return detail::joinSubsequences(results, o);
+    }
+
+    SolveInputs inputs(const std::vector<Pin>& pins, const Solved* init) const {
         SolveInputs in;
         in.shot = &shot_;
         in.centers = centers_ ? &*centers_ : nullptr;
@@ -97,11 +118,7 @@ private:
         in.plates = plates_;
         in.pins = pins;
         in.init = init;
-        detail::checkedSubsequences(in, o);  // what solveShot refuses, refused here
-        std::vector<detail::SubResult> results(1);
-        results[0] = detail::solveSubsequence(in, o, evidence(index), local);
-        results[0].report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        return detail::joinSubsequences(results, o);
+        return in;
     }
 
     int checkedIndex(int index) const {

@@ -62,6 +62,12 @@ public:
     Throws what solveShot() throws on the same inputs. */
     virtual Solved resolve(int index, const std::vector<Pin>& pins, const Solved* init) = 0;
 
+    /** @brief Every subsequence, one after the other: EXACTLY what solveShot() gives for the same inputs
+    and the session's options (subsequence -1), i.e. the SOLVED.json `ccap-solve --pins --init` writes for
+    the whole shot (paths empty). What an editor runs on save; a subsequence not solved or prepared yet
+    pays its cold cost here. */
+    virtual Solved resolveAll(const std::vector<Pin>& pins, const Solved* init) = 0;
+
     /** @brief A faster, local re-solve for the screen, NOT what the tools write: from @p init, only the
     frames within params.frameRadius of a changed frame move, with fewer iterations and a looser
     tolerance (docs/solve.md says how far it lands from resolve()). Changed frames: those where @p pins
