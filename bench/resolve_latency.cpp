@@ -99,11 +99,9 @@ Row measure(cv::Size size, int pins, const FastResolveParams& fastParams, bool q
     row.cold = secondsSince(t);
 
     auto truth = [&](int f, int p) { return synth.truth.at(f).points[static_cast<size_t>(p)]; };
-    auto meanError = [&](const Solved& s) { return distance(s, [&] {
-        Solved t2 = s;
-        for (auto& [f, sf] : t2.frames) sf.xy = synth.truth.at(f).points;
-        return t2;
-    }(), shot).second; };
+    Solved truthSolved;  // the truth as a solve, for distance()
+    for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) truthSolved.frames[f].xy = synth.truth.at(f).points;
+    auto meanError = [&](const Solved& s) { return distance(s, truthSolved, shot).second; };
     row.errorBefore = meanError(current);
 
     const cv::Ptr<SolveSession> session = SolveSession::create(shot, fieldOf, plateOf, options);
