@@ -310,3 +310,26 @@ TEST(EditView, ZoomKeepsThePointUnderTheCursorAndPansByScreenPixels) {
     const cv::Point2d off = v.toScreen({2010, 1001.5}) - cv::Point2d(v.plateArea().tl());
     EXPECT_EQ(shown.at<cv::Vec3b>(cvRound(off.y), cvRound(off.x))[0], 0);
 }
+
+TEST(EditDocument, TheFastReSolveHoldsThePinAndLandsNearTheExactOne) {
+    ScratchDir dir("edit_fast");
+    const SolvedTinyShot s(dir);
+    EditDocument doc = EditDocument::open(s.solved);
+    const EditController::Services exact = editServices(doc), fast = editServices(doc, true);
+    const cv::Point2d pin = doc.positionsAt(4)[4] + cv::Point2d(5, -3);
+    doc.movePoint(4, 4, pin);
+    const std::map<int, Positions> a = exact.resolve(doc, 4), b = fast.resolve(doc, 4);
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(b.at(4)[4], pin);
+    double worst = 0;
+    for (const auto& [f, xy] : a)
+        for (size_t i = 0; i < xy.size(); ++i) worst = std::max(worst, cv::norm(xy[i] - b.at(f)[i]));
+    EXPECT_LT(worst, 2.0);
+    // A second pin: the fast path starts from its own last result and still holds both.
+    doc.setSolution(b, "re-solve");
+    const cv::Point2d pin2 = doc.positionsAt(5)[0] + cv::Point2d(-2, 2);
+    doc.movePoint(5, 0, pin2);
+    const std::map<int, Positions> c = fast.resolve(doc, 5);
+    EXPECT_EQ(c.at(4)[4], pin);
+    EXPECT_EQ(c.at(5)[0], pin2);
+}

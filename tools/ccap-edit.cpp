@@ -62,6 +62,9 @@ int main(int argc, char** argv) {
     app.add_option("--solved", solved, "SOLVED.json a save re-solves into (opening a SHOT.json)");
     app.add_option("--view", view, "Window size WxH (default: the plate fitted into 1600x960)");
     app.add_option("--screenshot", screenshot, "On quit, write the last picture of the window to this PNG");
+    bool fast = false;
+    app.add_flag("--fast", fast, "Re-solve (s) only the frames near what changed, a few times faster (docs/solve.md, "
+                                 "SolveSession::resolveFast); a save still writes the full solve");
     return ccap_tool::runTool(app, common, argc, argv, [&]() {
         require(file.empty() != plates.empty(), "option", file.empty() ? "--plates" : "file",
                 "open a file, or start on plates with --plates, --frames and -o");
@@ -88,7 +91,7 @@ int main(int argc, char** argv) {
                         canvas.height >= 120,
                     "option", "--view", "expected WxH, at least 200x120");
         }
-        EditController controller(doc, editServices(doc), canvas);
+        EditController controller(doc, editServices(doc, fast), canvas);
         MouseSink sink{&controller};
         cv::namedWindow(kWindow, cv::WINDOW_AUTOSIZE | cv::WINDOW_GUI_NORMAL);
         cv::moveWindow(kWindow, 0, 0);

@@ -260,16 +260,8 @@ int main(int argc, char** argv) {
             solved = solveShot(in, opt, progress.callback());
         }
         // A failed minimisation is not a result: one line, exit 1, nothing written.
-        for (const auto& r : solved.subsequences)
-            for (const auto& st : r.stages)
-                if (st.termination == "FAILURE")
-                    throw std::runtime_error("subsequence " + std::to_string(r.index) + " (" + std::to_string(r.firstKey) +
-                                             ".." + std::to_string(r.lastKey) + "): Levenberg-Marquardt failed in stage '" +
-                                             st.name + "'; nothing written");
-        for (const auto& [f, sf] : solved.frames)
-            for (const auto& p : sf.xy)
-                if (!std::isfinite(p.x) || !std::isfinite(p.y))
-                    throw std::runtime_error("frame " + std::to_string(f) + ": the solve gave a non-finite position; nothing written");
+        const std::string failure = solveFailure(solved);
+        if (!failure.empty()) throw std::runtime_error(failure + "; nothing written");
         solved.shotPath = absolute(shotPath);
         solved.centersPath = absolute(centersPath);
         solved.fieldsDir = absolute(fieldsDir);

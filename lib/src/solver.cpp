@@ -975,6 +975,19 @@ Solved joinSubsequences(std::vector<SubResult>& results, const SolveOptions& opt
 
 }  // namespace detail
 
+std::string solveFailure(const Solved& solved) {
+    for (const auto& r : solved.subsequences)
+        for (const auto& st : r.stages)
+            if (st.termination == "FAILURE")
+                return "subsequence " + std::to_string(r.index) + " (" + std::to_string(r.firstKey) + ".." +
+                       std::to_string(r.lastKey) + "): Levenberg-Marquardt failed in stage '" + st.name + "'";
+    for (const auto& [f, sf] : solved.frames)
+        for (const auto& p : sf.xy)
+            if (!std::isfinite(p.x) || !std::isfinite(p.y))
+                return "frame " + std::to_string(f) + ": the solve gave a non-finite position";
+    return "";
+}
+
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
                                  const Centers* centers, const FieldLoader& fields, const SolveOptions& options) {
     Blocks blocks(sub.firstKey, sub.numFrames(), shot.rig.numPoints());

@@ -245,16 +245,8 @@ Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& 
         in.plates = [&](int frame) { return plates.readWorking(frame); };
     }
     Solved solved = solveShot(in, opt, progress.step("solve"));
-    for (const auto& r : solved.subsequences)
-        for (const auto& st : r.stages)
-            if (st.termination == "FAILURE")
-                throw std::runtime_error("subsequence " + std::to_string(r.index) + " (" + std::to_string(r.firstKey) +
-                                         ".." + std::to_string(r.lastKey) + "): Levenberg-Marquardt failed in stage '" +
-                                         st.name + "'");
-    for (const auto& [f, sf] : solved.frames)
-        for (const auto& p : sf.xy)
-            if (!std::isfinite(p.x) || !std::isfinite(p.y))
-                throw std::runtime_error("frame " + std::to_string(f) + ": the solve gave a non-finite position");
+    const std::string failure = solveFailure(solved);
+    if (!failure.empty()) throw std::runtime_error(failure);
     solved.shotPath = shot.path;
     solved.centersPath = absolute(files.centers);
     solved.fieldsDir = absolute(files.fields);

@@ -231,6 +231,10 @@ void EditController::mouse(MouseEvent event, cv::Point screen, int wheel) {
     } catch (const InputError& e) {
         drag_ = Drag::None;
         say(e.message() + " (" + e.where() + ")");
+    } catch (const std::exception& e) {
+        // A failed solve or an unreadable plate is a message, not the end of the session's edits.
+        drag_ = Drag::None;
+        say(std::string("failed: ") + e.what());
     }
 }
 
@@ -353,6 +357,8 @@ void EditController::key(int code) {
         }
     } catch (const InputError& e) {
         say(e.message() + (e.where().empty() ? "" : " (" + e.where() + ")"));
+    } catch (const std::exception& e) {
+        say(std::string("failed: ") + e.what());
     }
 }
 

@@ -3,10 +3,11 @@
 
 #include <filesystem>
 #include <memory>
-#include <mutex>
 
 #include <opencv2/ccap/edges.hpp>
+#include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/sequence.hpp>
+#include <opencv2/ccap/solve_session.hpp>
 
 namespace fs = std::filesystem;
 
@@ -15,79 +16,110 @@ namespace ccap {
 
 namespace {
 
-// Plates and fields read once per frame and kept: a re-solve after each pin reads none again.
-struct SharedInputs {
+/** One SolveSession for the labels it was made for: its image evidence (dense flow, blurred fields, key
+colours) is built once per subsequence and kept, so a re-solve after a pin pays only the minimisation.
+A label edit (points, parts, keys, key positions) makes a new one. The session keeps the fields and
+plates it reads; the editor's own picture cache is separate (it holds colour-mapped fields). */
+struct Solving {
     std::unique_ptr<PlateSequence> plates;
     std::string fieldsDir;
     cv::Size size;
-    std::map<int, cv::Mat> plateCache, fieldCache;
-    std::mutex mutex;
+    bool fast = false;
+    cv::Ptr<SolveSession> session;
+    Json madeFor;                                  //!< RIG.json of the labels the session was made for
+    std::map<int, std::vector<Pin>> pinsSolved;    //!< per subsequence: the pins of the last re-solve
+    std::map<int, std::map<int, std::vector<cv::Point2d>>> centresSolved;  //!< ... and its centres per frame
 
-    cv::Mat plate(int frame) {
-        std::lock_guard<std::mutex> lock(mutex);
-        auto it = plateCache.find(frame);
-        if (it != plateCache.end()) return it->second;
-        return plateCache[frame] = plates->readWorking(frame);
-    }
-    cv::Mat field(int frame) {
-        std::lock_guard<std::mutex> lock(mutex);
-        auto it = fieldCache.find(frame);
-        if (it != fieldCache.end()) return it->second;
-        return fieldCache[frame] = readDistanceField(distanceFieldPath(fieldsDir, frame), size);
+    SolveSession& sessionFor(const EditDocument& doc, const Shot& shot) {
+        const Json labels = doc.rigJson();
+        if (!session || labels != madeFor) {
+            const std::string dir = fieldsDir;
+            const cv::Size sz = size;
+            PlateSequence* seq = plates.get();
+            session = SolveSession::create(
+                shot, [dir, sz](int f) { return readDistanceField(distanceFieldPath(dir, f), sz); },
+                [seq](int f) { return seq->readWorking(f); }, doc.solveOptions());
+            madeFor = labels;
+            pinsSolved.clear();
+            centresSolved.clear();
+        }
+        session->setCenters(doc.state().hasCenters ? &doc.state().centers : nullptr);
+        return *session;
     }
 };
 
-Solved solutionAsInit(const EditDocument& doc) {
-    Solved init;
-    for (const auto& [f, xy] : doc.state().solution) init.frames[f].xy = xy;
-    return init;
+std::vector<cv::Point2d> centreXy(const EditDocument& doc, int frame) {
+    std::vector<cv::Point2d> out;
+    for (int j = 0; j < static_cast<int>(doc.state().parts.size()); ++j)
+        if (const PartCenter* c = doc.centreAt(frame, j)) out.push_back(c->xy);
+    return out;
 }
 
-SolveInputs inputsFor(const EditDocument& doc, const Shot& shot, const std::shared_ptr<SharedInputs>& in) {
-    SolveInputs s;
-    s.shot = &shot;
-    s.centers = doc.state().hasCenters ? &doc.state().centers : nullptr;
-    s.fields = [in](int f) { return in->field(f); };
-    const SolveOptions& o = doc.solveOptions();
-    if (o.mode == EnergyMode::Improved && (o.appearanceWeight > 0 || o.flowWeight > 0))
-        s.plates = [in](int f) { return in->plate(f); };
-    s.pins = doc.state().pins;
-    return s;
+void requireSolved(const Solved& solved) {
+    const std::string failure = solveFailure(solved);
+    if (!failure.empty()) throw std::runtime_error(failure);
 }
 
 }  // namespace
 
-EditController::Services editServices(const EditDocument& doc) {
-    auto in = std::make_shared<SharedInputs>();
-    in->plates = std::make_unique<PlateSequence>(doc.platesPattern(), doc.state().firstFrame, doc.state().lastFrame);
-    in->size = doc.imageSize();
-    in->fieldsDir = doc.files().fields;
+EditController::Services editServices(const EditDocument& doc, bool fastResolve) {
+    auto solving = std::make_shared<Solving>();
+    solving->plates = std::make_unique<PlateSequence>(doc.platesPattern(), doc.state().firstFrame, doc.state().lastFrame);
+    solving->size = doc.imageSize();
+    solving->fieldsDir = doc.files().fields;
+    solving->fast = fastResolve;
     EditController::Services s;
-    s.plate = [in](int f) { return in->plate(f); };
-    if (in->fieldsDir.empty()) return s;
-    s.field = [in](int f) {
-        return fs::exists(distanceFieldPath(in->fieldsDir, f)) ? in->field(f) : cv::Mat();
+    s.plate = [solving](int f) { return solving->plates->readWorking(f); };
+    if (solving->fieldsDir.empty()) return s;
+    s.field = [solving](int f) {
+        const std::string path = distanceFieldPath(solving->fieldsDir, f);
+        return fs::exists(path) ? readDistanceField(path, solving->size) : cv::Mat();
     };
     if (!doc.state().hasCenters) return s;
-    s.resolve = [in](const EditDocument& d, int frame) {
+    s.resolve = [solving](const EditDocument& d, int frame) {
         const Shot shot = d.shot();
-        SolveInputs inputs = inputsFor(d, shot, in);
-        const Solved init = solutionAsInit(d);
-        if (!init.frames.empty()) inputs.init = &init;
-        SolveOptions o = d.solveOptions();
-        o.subsequence = shot.subsequenceOf(frame).index;
-        const Solved solved = solveShot(inputs, o);
+        SolveSession& session = solving->sessionFor(d, shot);
+        const Subsequence sub = shot.subsequenceOf(frame);
+        // The start: the solution shown (--init), with the last re-solve's pins marked, so that the fast
+        // path sees which frames changed.
+        Solved init;
+        bool solvedBefore = true;
+        for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
+            SolvedFrame& sf = init.frames[f];
+            const bool key = shot.isKey(f);
+            if (!key && d.state().solution.count(f) == 0) solvedBefore = false;
+            sf.xy = key ? shot.keyPositions.at(f) : d.positionsAt(f);
+            sf.state.assign(sf.xy.size(), key ? PointState::Key : PointState::Solved);
+        }
+        for (const Pin& pin : solving->pinsSolved[sub.index]) {
+            init.frames.at(pin.frame).xy[static_cast<size_t>(pin.point)] = pin.xy;
+            init.frames.at(pin.frame).state[static_cast<size_t>(pin.point)] = PointState::Pin;
+        }
+        std::vector<Pin> pins;
+        for (const Pin& pin : d.state().pins)
+            if (sub.isIntermediate(pin.frame)) pins.push_back(pin);
+        Solved solved;
+        if (solving->fast && solvedBefore) {
+            std::vector<int> centresMoved;
+            auto& before = solving->centresSolved[sub.index];
+            for (int f = sub.firstKey + 1; f < sub.lastKey; ++f)
+                if (before.count(f) && before[f] != centreXy(d, f)) centresMoved.push_back(f);
+            solved = session.resolveFast(sub.index, d.state().pins, init, before.empty() ? std::vector<int>{} : centresMoved);
+        } else {
+            solved = session.resolve(sub.index, d.state().pins, solvedBefore ? &init : nullptr);
+        }
+        requireSolved(solved);
+        solving->pinsSolved[sub.index] = pins;
+        for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) solving->centresSolved[sub.index][f] = centreXy(d, f);
         std::map<int, Positions> out;
         for (const auto& [f, sf] : solved.frames)
             if (!shot.isKey(f)) out[f] = sf.xy;
         return out;
     };
-    s.solveForSave = [in](const EditDocument& d, const Shot& shot) {
-        SolveInputs inputs = inputsFor(d, shot, in);
-        inputs.init = d.saveInit();
-        SolveOptions o = d.solveOptions();
-        o.subsequence = -1;
-        return solveShot(inputs, o);
+    s.solveForSave = [solving](const EditDocument& d, const Shot& shot) {
+        Solved solved = solving->sessionFor(d, shot).resolveAll(d.state().pins, d.saveInit());
+        requireSolved(solved);
+        return solved;
     };
     return s;
 }

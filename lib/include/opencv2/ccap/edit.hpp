@@ -276,10 +276,14 @@ private:
     std::vector<int> plateOrder_;
 };
 
-/** @brief The editor's plates, fields, re-solve and save-solve for @p doc's files: plates and fields are
-read once and kept. Without fields there is no distance-field overlay; without centres and fields,
-no re-solve and no SOLVED.json on save. */
-EditController::Services editServices(const EditDocument& doc);
+/** @brief The editor's plates, fields, re-solve and save-solve for @p doc's files, on one SolveSession
+(made again when the labels change): the image evidence of a subsequence is built on its first solve
+and kept. The re-solve is SolveSession::resolve from the solution shown (what `ccap-solve --pins --init
+--subsequence K` gives), or with @p fastResolve SolveSession::resolveFast (only the frames near what
+changed move; docs/solve.md says how far it lands from the exact one). The save-solve is resolveAll
+from EditDocument::saveInit(). Without fields there is no distance-field overlay; without centres and
+fields, no re-solve and no SOLVED.json on save. A failed solve throws (solveFailure). */
+EditController::Services editServices(const EditDocument& doc, bool fastResolve = false);
 
 }  // namespace ccap
 }  // namespace cv

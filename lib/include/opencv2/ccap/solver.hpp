@@ -168,6 +168,11 @@ subsequences (cv::parallel_for_), each Ceres problem single-threaded: the result
 the thread count. Paths in the result are left empty for the caller to fill. */
 Solved solveShot(const SolveInputs& inputs, const SolveOptions& options, const ProgressFn& progress = {});
 
+/** @brief What makes a solve no result: "" when none, else one line naming the subsequence whose
+Levenberg-Marquardt stage failed, or the frame with a non-finite position. The tools, the Python module
+and ccap-edit refuse to write or show such a solve. */
+std::string solveFailure(const Solved& solved);
+
 /** @brief The paper's energy (Eq. 1, weights and t from @p options, Eq. 12 field) of a subsequence at
 the given positions (@p frames must hold every frame of it). Pins do not change the energy. */
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
