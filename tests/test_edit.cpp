@@ -333,3 +333,18 @@ TEST(EditDocument, TheFastReSolveHoldsThePinAndLandsNearTheExactOne) {
     EXPECT_EQ(c.at(4)[4], pin);
     EXPECT_EQ(c.at(5)[0], pin2);
 }
+
+TEST(EditDocument, ASaveKeepsThePlatesColourSpaceInShotJson) {
+    ScratchDir dir("edit_colour");
+    const std::string rig = writeTinyShot(dir.path(), 1, 5, {1, 5});
+    const ToolRun r = runTool("ccap-label", {rig, "-o", dir / "SHOT.json", "--plate-colorspace", "sRGB", "-q"});
+    ASSERT_EQ(r.status, 0) << r.err;
+    EditDocument doc = EditDocument::open(dir / "SHOT.json");
+    EXPECT_EQ(doc.plateColorSpace(), "sRGB");
+    doc.movePoint(5, 4, {112, 70});
+    const SaveReport saved = doc.save();
+    EXPECT_EQ(saved.written, (std::vector<std::string>{rig, dir / "SHOT.json"}));
+    const Shot shot = readShotFile(dir / "SHOT.json");
+    EXPECT_EQ(shot.colorSpace, "sRGB");
+    EXPECT_EQ(shot.keyPositions.at(5)[4], cv::Point2d(112, 70));
+}

@@ -139,6 +139,8 @@ EditDocument EditDocument::open(const std::string& path) {
     doc.files_.rig = absolutePath(rigPath);
     readDraftRig(doc.files_.rig, doc.state_);
     doc.platesAbsolute_ = resolveRelativeTo(doc.files_.rig, doc.state_.plates);
+    doc.colorSpace_ = colorSpace;
+    doc.colorConfig_ = colorConfig;
     PlateSequence plates(doc.platesAbsolute_, doc.state_.firstFrame, doc.state_.lastFrame, colorSpace, colorConfig);
     doc.imageSize_ = plates.size();
     if (!doc.files_.centers.empty()) doc.setFile("centers", doc.files_.centers);
@@ -520,7 +522,9 @@ Shot EditDocument::shot() const {
     labels.positions = state_.keyPositions;
     labels.layers = state_.layers;
     labels.path = file;
-    Shot shot = makeShot(labels, platesAbsolute_, imageSize_);
+    // The plates' colour space as ccap-label was told it (SHOT.json keeps it; RIG.json does not hold it).
+    Shot shot = makeShot(labels, platesAbsolute_, imageSize_, colorSpace_);
+    shot.colorConfig = colorConfig_;
     if (!files_.shot.empty()) shot.path = files_.shot;
     return shot;
 }

@@ -64,7 +64,8 @@ void requireSolved(const Solved& solved) {
 
 EditController::Services editServices(const EditDocument& doc, bool fastResolve) {
     auto solving = std::make_shared<Solving>();
-    solving->plates = std::make_unique<PlateSequence>(doc.platesPattern(), doc.state().firstFrame, doc.state().lastFrame);
+    solving->plates = std::make_unique<PlateSequence>(doc.platesPattern(), doc.state().firstFrame, doc.state().lastFrame,
+                                                      doc.plateColorSpace(), doc.plateColorConfig());
     solving->size = doc.imageSize();
     solving->fieldsDir = doc.files().fields;
     solving->fast = fastResolve;

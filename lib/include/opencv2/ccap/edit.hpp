@@ -72,6 +72,9 @@ public:
     cv::Size imageSize() const { return imageSize_; }
     //! Absolute plate pattern (resolved against the RIG.json folder).
     const std::string& platesPattern() const { return platesAbsolute_; }
+    //! The plates' colour space and OCIO config, from SHOT.json ("auto" and none for a RIG.json).
+    const std::string& plateColorSpace() const { return colorSpace_; }
+    const std::string& plateColorConfig() const { return colorConfig_; }
     const SolveOptions& solveOptions() const { return solveOptions_; }
     void setSolveOptions(const SolveOptions& options) { solveOptions_ = options; }
 
@@ -158,6 +161,7 @@ private:
     EditFiles files_;
     cv::Size imageSize_;
     std::string platesAbsolute_;
+    std::string colorSpace_ = "auto", colorConfig_;
     SolveOptions solveOptions_;
     Solved solvedOnDisk_;     //!< the SOLVED.json read (the --init of the save's solve)
     bool hasSolvedOnDisk_ = false;
