@@ -348,3 +348,18 @@ TEST(EditDocument, ASaveKeepsThePlatesColourSpaceInShotJson) {
     EXPECT_EQ(shot.colorSpace, "sRGB");
     EXPECT_EQ(shot.keyPositions.at(5)[4], cv::Point2d(112, 70));
 }
+
+TEST(EditDocument, ARenameRewritesCentresSoThatTheyStillFitTheShot) {
+    ScratchDir dir("edit_rename");
+    const SolvedTinyShot s(dir);
+    EditDocument doc = EditDocument::open(s.solved);
+    doc.renamePart(1, "limb");
+    const EditController::Services services = editServices(doc);
+    const SaveReport r = doc.save([&](const Shot& shot) { return services.solveForSave(doc, shot); });
+    EXPECT_EQ(r.labelCheck, "");
+    EXPECT_EQ(r.written, (std::vector<std::string>{s.rig, s.shot, s.centers, s.solved}));
+    const Shot shot = readShotFile(s.shot);
+    EXPECT_EQ(shot.rig.parts()[1].name, "limb");
+    EXPECT_EQ(readCentersFile(s.centers, shot).partNames[1], "limb");  // checked against the shot on read
+    EXPECT_NO_THROW(readSolvedFile(s.solved, shot));
+}

@@ -21,10 +21,11 @@ constexpr size_t kMaxUndo = 500;
 
 std::string absolutePath(const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); }
 
-bool samePositions(const std::map<int, Positions>& a, const std::map<int, Positions>& b) { return a == b; }
-
 bool sameCentres(const EditState& a, const EditState& b) {
-    if (a.hasCenters != b.hasCenters || a.centers.frames.size() != b.centers.frames.size()) return false;
+    // The part names too: a rename must rewrite CENTERS.json, whose names are checked against SHOT.json.
+    if (a.hasCenters != b.hasCenters || a.centers.partNames != b.centers.partNames ||
+        a.centers.frames.size() != b.centers.frames.size())
+        return false;
     for (const auto& [f, cs] : a.centers.frames) {
         auto it = b.centers.frames.find(f);
         if (it == b.centers.frames.end() || it->second.size() != cs.size()) return false;
@@ -50,7 +51,7 @@ bool sameParts(const std::vector<Part>& a, const std::vector<Part>& b) {
 
 bool sameLabels(const EditState& a, const EditState& b) {
     return a.plates == b.plates && a.firstFrame == b.firstFrame && a.lastFrame == b.lastFrame && a.keys == b.keys &&
-           a.pointNames == b.pointNames && sameParts(a.parts, b.parts) && samePositions(a.keyPositions, b.keyPositions) &&
+           a.pointNames == b.pointNames && sameParts(a.parts, b.parts) && a.keyPositions == b.keyPositions &&
            a.layers == b.layers;
 }
 
@@ -473,7 +474,7 @@ bool EditDocument::redo() {
 
 bool EditDocument::dirty() const {
     return !sameLabels(state_, saved_) || !sameCentres(state_, saved_) || !samePins(state_.pins, saved_.pins) ||
-           !samePositions(state_.solution, saved_.solution);
+           state_.solution != saved_.solution;
 }
 
 Json EditDocument::rigJson() const {
@@ -570,7 +571,7 @@ SaveReport EditDocument::save(const std::function<Solved(const Shot&)>& solveFor
             report.written.push_back(files_.pins);
         }
         const bool solveInputsChanged = labelsChanged || pinsChanged || !sameCentres(state_, saved_) ||
-                                        !samePositions(state_.solution, saved_.solution);
+                                        state_.solution != saved_.solution;
         if (solveInputsChanged && solveForSave && !files_.solved.empty()) {
             Solved solved = solveForSave(shot);
             solved.shotPath = files_.shot;
