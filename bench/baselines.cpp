@@ -8,6 +8,8 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
+#include "flow_tracks.hpp"
+
 namespace ccap_bench {
 
 using cv::ccap::Shot;
@@ -64,22 +66,12 @@ cv::Point2d sampleFlow(const cv::Mat& flow, cv::Point2d p) {
 }  // namespace
 
 std::map<int, Positions> lkBaseline(const Shot& shot, const GreyLoader& grey, const LkParams& params) {
+    // The same LK step as the solve's Lucas-Kanade tracks (lib/src/flow_tracks.hpp).
     const double s = lineScale(shot);
-    int window = params.window > 0 ? params.window : static_cast<int>(std::lround(31 * s)) | 1;
-    int levels = params.levels >= 0 ? params.levels
-                                    : 3 + std::max(0, static_cast<int>(std::floor(std::log2(std::max(s, 1.0)))));
-    const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+    const int window = params.window > 0 ? params.window : cv::ccap::detail::lucasKanadeWindow(s);
+    const int levels = params.levels >= 0 ? params.levels : cv::ccap::detail::lucasKanadeLevels(s);
     return blendTracks(shot, [&](int from, int to, const Positions& xy) {
-        const cv::Mat a = grey(from), b = grey(to);
-        std::vector<cv::Point2f> p0, p1;
-        for (const auto& p : xy) p0.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
-        std::vector<uchar> status;
-        std::vector<float> err;
-        cv::calcOpticalFlowPyrLK(a, b, p0, p1, status, err, cv::Size(window, window), levels, crit);
-        Positions out = xy;
-        for (size_t i = 0; i < xy.size(); ++i)
-            if (status[i] && std::isfinite(p1[i].x) && std::isfinite(p1[i].y)) out[i] = cv::Point2d(p1[i].x, p1[i].y);
-        return out;
+        return cv::ccap::detail::lucasKanadeStep(grey(from), grey(to), xy, window, levels);
     });
 }
 

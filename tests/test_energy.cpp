@@ -2,7 +2,9 @@
 // and the frame ranges of each sum (paper Eqs. 2-9).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <map>
 #include <memory>
 
 #include <ceres/cost_function.h>
@@ -13,6 +15,7 @@
 #include <opencv2/ccap/energy.hpp>
 #include <opencv2/ccap/solver.hpp>
 
+#include "flow_tracks.hpp"
 #include "support_solver.hpp"
 
 using namespace cv::ccap;
@@ -472,4 +475,98 @@ TEST(EnergyFlow, DenseFlowFindsAFlatColourDrawingsShift) {
         EXPECT_NEAR(u[0], 4.0, 1.0) << p;
         EXPECT_NEAR(u[1], -3.0, 1.0) << p;
     }
+}
+
+namespace {
+
+// A shot of one subsequence 0..frames-1 whose keys hold the given positions (only what the tracks read).
+Shot trackShot(int frames, const Positions& first, const Positions& last) {
+    Shot shot;
+    shot.firstFrame = 0;
+    shot.lastFrame = frames - 1;
+    shot.keys = {0, frames - 1};
+    shot.keyPositions = {{0, first}, {frames - 1, last}};
+    return shot;
+}
+
+}  // namespace
+
+TEST(FlowTracks, LucasKanadeFollowsATexturedDrawingThroughBlockNoise) {
+    // A textured cel moving (3, -2) px per frame under 8x8 block noise, as in compressed video.
+    const cv::Point2d step(3, -2);
+    cv::RNG rng(11);
+    cv::Mat texture(60, 80, CV_8UC3);
+    rng.fill(texture, cv::RNG::UNIFORM, 40, 220);
+    cv::GaussianBlur(texture, texture, cv::Size(), 1.5);
+    auto plate = [&](int f) {
+        cv::Mat img(160, 220, CV_8UC3, cv::Scalar(230, 235, 240));
+        const cv::Point at(60 + static_cast<int>(step.x) * f, 60 + static_cast<int>(step.y) * f);
+        texture.copyTo(img(cv::Rect(at, texture.size())));
+        cv::Mat blocks(img.rows / 8, img.cols / 8, CV_32FC3);
+        rng.fill(blocks, cv::RNG::NORMAL, 0, 4);
+        cv::resize(blocks, blocks, img.size(), 0, 0, cv::INTER_NEAREST);
+        cv::Mat noisy;
+        img.convertTo(noisy, CV_32FC3);
+        noisy += blocks;
+        noisy.convertTo(img, CV_8UC3);
+        return img;
+    };
+    const int frames = 7;
+    std::map<int, cv::Mat> plates;
+    for (int f = 0; f < frames; ++f) plates[f] = plate(f);
+    const Positions first = {{75, 70}, {120, 100}, {95, 85}};
+    Positions last;
+    for (const cv::Point2d& p : first) last.push_back(p + step * (frames - 1));
+    const Shot shot = trackShot(frames, first, last);
+    const Subsequence sub{0, 0, frames - 1};
+    const detail::Tracks lk[2] = {detail::lucasKanadeTrack(shot, sub, plates, 0, 1.0),
+                                  detail::lucasKanadeTrack(shot, sub, plates, 1, 1.0)};
+    for (int f = 0; f < frames; ++f)
+        for (size_t p = 0; p < first.size(); ++p)
+            for (int d = 0; d < 2; ++d) {
+                const cv::Point2d truth = first[p] + step * f;
+                EXPECT_LT(cv::norm(lk[d].at(f)[p] - truth), 1.0) << "frame " << f << " point " << p << " dir " << d;
+            }
+    for (size_t p = 0; p < first.size(); ++p) EXPECT_LT(detail::loopMiss(shot, sub, lk, p), 1.0);
+    const std::vector<double> trust = detail::loopTrust(shot, sub, lk, 5.0);
+    for (double t : trust) EXPECT_GT(t, 0.96);
+}
+
+TEST(FlowTracks, EachPointTakesTheTrackerWhoseLoopClosesBetter) {
+    // Two points over frames 0..4. Tracker a lands point 0 4 px off the last key and point 1 on it;
+    // tracker b lands point 0 1 px off and point 1 6 px off. Each tracker marks its intermediate frames
+    // (tag) so that the test can tell whose track a point ended with.
+    const Positions first = {{10, 10}, {50, 20}}, last = {{30, 10}, {50, 60}};
+    const Shot shot = trackShot(5, first, last);
+    const Subsequence sub{0, 0, 4};
+    auto tracker = [&](cv::Point2d miss0, cv::Point2d miss1, double tag) {
+        std::array<detail::Tracks, 2> t;
+        for (int f = 0; f <= 4; ++f) {
+            const double s = f / 4.0, mark = f > 0 && f < 4 ? tag : 0.0;
+            t[0][f] = {first[0] + (last[0] - first[0]) * s + miss0 * s + cv::Point2d(mark, 0),
+                       first[1] + (last[1] - first[1]) * s + miss1 * s + cv::Point2d(mark, 0)};
+            t[1][f] = {first[0] + (last[0] - first[0]) * s + cv::Point2d(mark, 0),
+                       first[1] + (last[1] - first[1]) * s + cv::Point2d(mark, 0)};
+        }
+        return t;
+    };
+    std::array<detail::Tracks, 2> a = tracker({0, 4}, {0, 0}, 0.0);
+    const std::array<detail::Tracks, 2> b = tracker({1, 0}, {0, 6}, 0.25);
+    EXPECT_NEAR(detail::loopMiss(shot, sub, a.data(), 0), 4.0, 1e-12);
+    EXPECT_NEAR(detail::loopMiss(shot, sub, a.data(), 1), 0.0, 1e-12);
+    EXPECT_NEAR(detail::loopMiss(shot, sub, b.data(), 0), 1.0, 1e-12);
+    EXPECT_NEAR(detail::loopMiss(shot, sub, b.data(), 1), 6.0, 1e-12);
+    EXPECT_EQ(detail::takeBetterClosingTracks(shot, sub, a.data(), b.data()), 1);
+    for (size_t d = 0; d < 2; ++d)
+        for (int f = 0; f <= 4; ++f) {
+            EXPECT_EQ(a[d].at(f)[0], b[d].at(f)[0]) << "point 0 takes b's track, frame " << f;
+            EXPECT_EQ(a[d].at(f)[1], tracker({0, 4}, {0, 0}, 0.0)[d].at(f)[1]) << "point 1 keeps a's, frame " << f;
+        }
+    const std::vector<double> trust = detail::loopTrust(shot, sub, a.data(), 5.0);
+    EXPECT_NEAR(trust[0], std::exp(-(1.0 / 5) * (1.0 / 5)), 1e-12);
+    EXPECT_NEAR(trust[1], 1.0, 1e-12);
+    // A tie keeps the first tracker's.
+    std::array<detail::Tracks, 2> c = tracker({0, 4}, {0, 0}, 0.0);
+    EXPECT_EQ(detail::takeBetterClosingTracks(shot, sub, c.data(), tracker({0, 4}, {0, 0}, 0.5).data()), 0);
+    EXPECT_EQ(c[0].at(2)[0], tracker({0, 4}, {0, 0}, 0.0)[0].at(2)[0]);
 }

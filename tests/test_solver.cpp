@@ -608,7 +608,7 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
         "regionLossScale", "velocityLossScale", "confidenceWeights", "localCurvature", "velocityWeight",
         "regionWeight", "sequentialStart", "sequentialSigmas", "sequentialMaxIterations", "appearanceWeight",
         "appearanceRobust", "appearanceSamples", "shapeWeight", "shapeLossScale", "flowWeight", "flowLossScale",
-        "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "pickWithoutCentres",
+        "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "lucasKanadeTracks", "pickWithoutCentres",
         "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar"};
     EXPECT_EQ(keys, improved);
     EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),

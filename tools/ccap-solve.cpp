@@ -138,6 +138,9 @@ int main(int argc, char** argv) {
         ->check(ccap_tool::nonNegativeNumber());
     bool noFlowStart = false;
     app.add_flag("--no-flow-start", noFlowStart, "Improved mode: no third start from the flow tracks blended in time");
+    bool noLucasKanade = false;
+    app.add_flag("--no-lk-tracks", noLucasKanade, "Improved mode: the flow tracks from the dense flow only (no "
+                                                  "Lucas-Kanade tracks where their loop closes better)");
     bool pickWithCentres = false;
     app.add_flag("--pick-with-centres", pickWithCentres, "Improved mode: compare the starts by their whole final energy "
                                                          "(default: without the centres' region term)");
@@ -167,6 +170,7 @@ int main(int argc, char** argv) {
             if (flowCheck > 0) opt.flowCheckTolerance = flowCheck;
         }
         if (noFlowStart) opt.flowStart = false;
+        if (noLucasKanade) opt.lucasKanadeTracks = false;
         if (pickWithCentres) opt.pickWithoutCentres = false;
         if (!keyLine.empty() && opt.mode == EnergyMode::Improved) {
             opt.edgeFromKeys = keyLine[1] > 0;

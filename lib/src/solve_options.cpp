@@ -77,6 +77,7 @@ const ParamTable<O>& improvedFields() {
         .real("flowCheckTolerance", &O::flowCheckTolerance)
         .onlyIf([](const O& o) { return o.flowWeight > 0 && o.flowCheckCentres; })
         .flag("flowStart", &O::flowStart).onlyIf([](const O& o) { return o.flowWeight > 0; })
+        .flag("lucasKanadeTracks", &O::lucasKanadeTracks).onlyIf([](const O& o) { return o.flowWeight > 0; })
         .flag("pickWithoutCentres", &O::pickWithoutCentres)
         .real("flagCentreDistance", &O::flagCentreDistance)
         .real("flagEdgeShare", &O::flagEdgeShare)

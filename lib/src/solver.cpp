@@ -14,6 +14,7 @@
 
 #include <opencv2/ccap/error.hpp>
 
+#include "flow_tracks.hpp"
 #include "solve_internal.hpp"
 
 namespace cv {
@@ -82,7 +83,7 @@ struct TermConfig {
     const std::map<int, FlowSampler>* flowForward = nullptr;
     const std::map<int, FlowSampler>* flowBackward = nullptr;
     double flowWeight = 0, flowLoss = 0;
-    const std::vector<double>* flowTrust = nullptr;  //!< per point, factor on flowWeight (flowLoopTrust); null: 1
+    const std::vector<double>* flowTrust = nullptr;  //!< per point, factor on flowWeight (loopTrust); null: 1
     //! Per intermediate frame, a factor per part on the region weight (flowCheckedTrust); null: 1.
     const std::map<int, std::vector<double>>* regionTrust = nullptr;
 };
@@ -333,34 +334,13 @@ std::string sigmaName(double s) {
     return buf;
 }
 
-/** Every point carried frame to frame by the dense flow from the first key forwards (dir 0) and from
-the last key backwards (dir 1), as a flow tracker would; keys exactly as labelled. */
-std::map<int, Positions> flowTrack(const Shot& shot, const Subsequence& sub, const std::map<int, FlowSampler>& flow,
-                                   int dir) {
-    std::map<int, Positions> out;
-    const int from = dir == 0 ? sub.firstKey : sub.lastKey, step = dir == 0 ? 1 : -1;
-    out[from] = shot.keyPositions.at(from);
-    for (int f = from + step; f >= sub.firstKey && f <= sub.lastKey; f += step) {
-        const Positions& prev = out[f - step];
-        const FlowSampler& u = flow.at(dir == 0 ? f - 1 : f);  // forward: f-1 -> f; backward: f+1 -> f
-        Positions now;
-        for (const cv::Point2d& p : prev) {
-            const cv::Vec2d d = u(p.x, p.y);
-            now.emplace_back(p.x + d[0], p.y + d[1]);
-        }
-        out[f] = std::move(now);
-    }
-    return out;
-}
-
 /** Region-term trust from the flow (improved mode): where the two flow tracks of a part agree and
 the flow carries the part from key to key (its points' loop trust), a pretracked centre far from the
 tracks' time-blended centre is more likely a look-alike than the part, so its weight falls as
 (tolerance / distance)^2 beyond the tolerance, which grows with the tracks' disagreement; a flow that
 lost the part cannot overrule the pretrack. */
 std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subsequence& sub, const Centers& centers,
-                                                    const std::map<int, Positions> track[2],
-                                                    const std::vector<double>& loopTrust, double minTolerance,
+                                                    const detail::Tracks track[2], const std::vector<double>& pointTrust, double minTolerance,
                                                     double spreadFactor) {
     std::map<int, std::vector<double>> out;
     const Rig& rig = shot.rig;
@@ -382,29 +362,13 @@ std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subs
             const double n = static_cast<double>(part.points.size());
             centre *= 1.0 / n;
             const double tolerance = std::max(minTolerance, spreadFactor * spread / n);
-            double verified = 0;  // the flow's own trust over the part (flowLoopTrust)
-            for (int p : part.points) verified += loopTrust[static_cast<size_t>(p)] / n;
+            double verified = 0;  // the tracks' own trust over the part (loopTrust)
+            for (int p : part.points) verified += pointTrust[static_cast<size_t>(p)] / n;
             const double d = cv::norm(it->second[static_cast<size_t>(j)].xy - centre);
             if (d > tolerance) trust[static_cast<size_t>(j)] = 1 - verified * (1 - (tolerance / d) * (tolerance / d));
         }
     }
     return out;
-}
-
-/** How far the flow can be trusted per point: carried by the flow from one key to the other, a point
-should land on its label there. Trust exp(-(e / tolerance)^2) with e the larger miss of the two
-directions: where the flow loses a point (large motion, occlusion, clutter, grain) it gets no say. */
-std::vector<double> flowLoopTrust(const Shot& shot, const Subsequence& sub, const std::map<int, Positions> track[2],
-                                  double tolerance) {
-    const Positions& first = shot.keyPositions.at(sub.firstKey);
-    const Positions& last = shot.keyPositions.at(sub.lastKey);
-    std::vector<double> trust;
-    for (size_t p = 0; p < first.size(); ++p) {
-        const double miss = std::max(cv::norm(track[0].at(sub.lastKey)[p] - last[p]),
-                                     cv::norm(track[1].at(sub.firstKey)[p] - first[p]));
-        trust.push_back(std::exp(-(miss / tolerance) * (miss / tolerance)));
-    }
-    return trust;
 }
 
 //! Blurred copies of the fields and plates of a subsequence, made once per sigma.
@@ -504,9 +468,18 @@ public:
                 flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
                 flowBackward[f] = FlowSampler(denseFlow(plates.at(f + 1), plates.at(f)));
             }
-            track[0] = flowTrack(shot, sub, flowForward, 0);
-            track[1] = flowTrack(shot, sub, flowBackward, 1);
-            flowTrust = flowLoopTrust(shot, sub, track, o.flowLoopTolerance * scale);
+            track[0] = denseFlowTrack(shot, sub, flowForward, 0);
+            track[1] = denseFlowTrack(shot, sub, flowBackward, 1);
+            const double tolerance = o.flowLoopTolerance * scale;
+            flowTrust = loopTrust(shot, sub, track, tolerance);
+            if (o.lucasKanadeTracks) {
+                // The flow start, the centre check and the evidence read, per point, the better-closing
+                // tracks of the two trackers; the flow term keeps the dense flow's own trust.
+                const Tracks lk[2] = {lucasKanadeTrack(shot, sub, plates, 0, scale),
+                                      lucasKanadeTrack(shot, sub, plates, 1, scale)};
+                takeBetterClosingTracks(shot, sub, track, lk);
+            }
+            trackTrust = loopTrust(shot, sub, track, tolerance);
         }
         if (o.edgeFromKeys)
             for (int k = 0; k < 2; ++k) {
@@ -545,8 +518,9 @@ public:
     std::map<int, cv::Mat> fields, plates;  // intermediate frames' fields; every frame's plate (appearance, flow)
     StageData data;                         // their blurred copies, made on first use per sigma
     std::map<int, FlowSampler> flowForward, flowBackward;
-    std::map<int, Positions> track[2];
-    std::vector<double> flowTrust;
+    Tracks track[2];                    // per point the better-closing of the dense flow's and LK's tracks
+    std::vector<double> flowTrust;      // the dense flow's loop trust (the flow term)
+    std::vector<double> trackTrust;     // the loop trust of track (the centre check, the evidence)
     std::vector<std::vector<double>> keyLine[2];
     std::vector<AppearanceSamples> keySamples[2];
     std::map<double, std::vector<AppearanceSamples>> coloured[2];  // keySamples' colours per blur level
@@ -608,7 +582,7 @@ public:
             base_.flowTrust = &ev_.flowTrust;
             // The centres may change between re-solves (SolveSession): their trust is not evidence.
             if (in_.centers && o_.flowCheckCentres) {
-                regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, ev_.track, ev_.flowTrust,
+                regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, ev_.track, ev_.trackTrust,
                                                 o_.flowCheckTolerance * scale_, 2.0);
                 base_.regionTrust = &regionTrust_;
             }
@@ -660,7 +634,7 @@ public:
                     }
                     if (useFlow_) {
                         flowMean += flowBlend(f, a) * (1.0 / n);
-                        trust += ev_.flowTrust[static_cast<size_t>(a)] / n;
+                        trust += ev_.trackTrust[static_cast<size_t>(a)] / n;
                     }
                 }
                 e.edge = total > 0 ? onLine / total : 1.0;

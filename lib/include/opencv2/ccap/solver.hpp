@@ -127,6 +127,9 @@ struct SolveOptions {
     bool flowCheckCentres = true;    //!< with the flow term: discount a centre far from where both flow tracks put its part
     double flowCheckTolerance = 8.0; //!< ... at least this far (px; more where the two tracks disagree)
     bool flowStart = true;           //!< with the flow term: a third start, the two flow tracks blended in time
+    //! with the flow term: per point, Lucas-Kanade's tracks instead of the dense flow's where their key-to-key
+    //! loop closes better (for the flow start, the centre check and the evidence)
+    bool lucasKanadeTracks = true;
     bool pickWithoutCentres = true;  //!< starts compared by their final energy less the centres' (region) term
     double flagCentreDistance = 8.0; //!< a part this far from its centre in CENTERS.json is flagged (px)
     double flagEdgeShare = 0.7;      //!< ... and one with less of its outline on a line than this
