@@ -39,6 +39,12 @@ if(Python3_Interpreter_FOUND)
               ${CMAKE_CURRENT_BINARY_DIR}/make-work)
     set_tests_properties(plugins_make PROPERTIES TIMEOUT 600)
   endif()
+  # plugins/slurm/ccap_slurm.py on a single-node Slurm cluster the test starts (munged, slurmctld, slurmd
+  # as root in a temporary folder) and stops. Exit 77 (skipped) without slurm-wlm and munge, a failure
+  # when CI is set.
+  add_test(NAME plugins_slurm
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm.py $<TARGET_FILE_DIR:ccap-label>)
+  set_tests_properties(plugins_slurm PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 else()
   message(STATUS "python3 not found: the plug-in logic tests (plugins_nuke_logic, plugins_blender_logic) are skipped")
 endif()
