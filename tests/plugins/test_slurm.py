@@ -296,8 +296,9 @@ def set_failures(n):
 def main():
     global TMP, CLUSTER
     missing = [p for p in NEEDED if shutil.which(p) is None]
-    if missing:
-        print("test_slurm: %s not found (bash .ci/setup installs slurm-wlm and munge)" % " ".join(missing))
+    if missing or os.geteuid() != 0:
+        print("test_slurm: " + ("%s not found (bash .ci/setup installs slurm-wlm and munge)" % " ".join(missing)
+                                if missing else "slurmd must run as root to start the jobs"))
         return 1 if os.environ.get("CI") else SKIP
     signal.signal(signal.SIGTERM, lambda *_: sys.exit("test_slurm: terminated"))  # so the cluster is stopped
     TMP = tempfile.mkdtemp(prefix="ccap-slurm-")
