@@ -45,6 +45,10 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME plugins_slurm
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm.py $<TARGET_FILE_DIR:ccap-label>)
   set_tests_properties(plugins_slurm PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # Its decisions without Slurm (dry runs and a stand-in sbatch): stages, array indices, options, dependencies.
+  add_test(NAME plugins_slurm_plan
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm_plan.py ${CMAKE_CURRENT_BINARY_DIR}/slurm-plan-work)
+  set_tests_properties(plugins_slurm_plan PROPERTIES TIMEOUT 60)
 else()
   message(STATUS "python3 not found: the plug-in logic tests (plugins_nuke_logic, plugins_blender_logic) are skipped")
 endif()

@@ -31,7 +31,16 @@ TOOLS = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else None
 NEEDED = ["munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "scontrol"]
 SKIP = 77  # ctest's SKIP_RETURN_CODE for this test
 TMP = None  # the temporary folder: the cluster's files and the shots
-SAMPLE_FLAGS = ["--pretrack-flags=--mode paper", "--solve-flags=--energy paper"]  # 1 s each instead of 20 and 9
+# The paper's pretrack and solve (1 s each instead of 20 and 9 s); sbatch options reach every job.
+SAMPLE_FLAGS = ["--pretrack-flags=--mode paper", "--solve-flags=--energy paper", "--sbatch-arg=--partition=ccap",
+                "--sbatch-arg=--time=10"]
+
+
+START = time.time()
+
+
+def log(what):
+    print("test_slurm: %s at %.1f s" % (what, time.time() - START), file=sys.stderr, flush=True)
 
 
 def die_with_parent():
@@ -222,7 +231,9 @@ class SlurmFarm(unittest.TestCase):
         run_local(path("three", "synth", "rig.json"), path("three", "local"), overlays=True)
         run_local(os.path.join(SOURCE, "data", "sample", "rig.json"), path("sample", "local"),
                   pretrack=["--mode", "paper"], solve=["--energy", "paper"])
+        log("local runs done")
         CLUSTER.wait_idle()
+        log("farm runs done")
 
     def assertSameFiles(self, local, farm):
         a, b = files_under(local), files_under(farm)
@@ -263,6 +274,7 @@ class SlurmFarm(unittest.TestCase):
         set_failures(1)  # the first try fails again, the retry succeeds
         submit(rig, "-o", farm, "--overlays", "--resume", tools=self.flaky)
         CLUSTER.wait_idle()
+        log("resumed run done")
         self.assertEqual([tries(os.path.join(logs, "solve.%d.out" % k)) for k in range(3)], [1, 4, 1])
         self.assertEqual([tries(os.path.join(logs, "pretrack.%d.out" % k)) for k in range(3)], [1, 1, 1])
         self.assertEqual([tries(os.path.join(logs, "snap.%d.out" % k)) for k in range(3)], [1, 1, 1])
@@ -306,6 +318,7 @@ def main():
     try:
         CLUSTER = Cluster(path("cluster"))
         CLUSTER.start()
+        log("cluster up")
         result = unittest.main(argv=[sys.argv[0], "-v"], exit=False).result
         if not result.wasSuccessful():
             print(CLUSTER.logs())
