@@ -73,7 +73,7 @@ class Shot:
 
     def __init__(self, args):
         self.dir = args.output
-        self.shot = self.path("SHOT.json")
+        self.shot_json = self.path("SHOT.json")
 
     def path(self, *parts):
         return os.path.join(self.dir, *parts)
@@ -84,11 +84,11 @@ class Shot:
         centers, solved, snapped = d("CENTERS.json"), d("SOLVED.json"), d("SNAPPED.json")
         sl = lambda kind: d("slices", "%s.%s.json" % (kind, K))
         return [
-            ("pretrack", self.shot, sl("CENTERS"), stage_command(
-                args, "pretrack", self.shot, "--subsequence", K, "-o", sl("CENTERS"), "--fields", d("fields"),
+            ("pretrack", self.shot_json, sl("CENTERS"), stage_command(
+                args, "pretrack", self.shot_json, "--subsequence", K, "-o", sl("CENTERS"), "--fields", d("fields"),
                 *over("pretrack")), centers),
             ("solve", centers, sl("SOLVED"), stage_command(
-                args, "solve", self.shot, "--centers", centers, "--fields", d("fields"), "--subsequence", K,
+                args, "solve", self.shot_json, "--centers", centers, "--fields", d("fields"), "--subsequence", K,
                 "-o", sl("SOLVED"), *over("solve")), solved),
             ("snap", solved, sl("SNAPPED"), stage_command(
                 args, "snap", solved, "--subsequence", K, "-o", sl("SNAPPED"), "--mattes", d("mattes"),
@@ -164,19 +164,19 @@ class Submitter:
         if not a.dry_run:
             os.makedirs(logs, exist_ok=True)  # sbatch does not make the --output folder
         redo = not a.resume
-        if not a.after_label and (redo or not finished(shot.shot, [a.rig])):
+        if not a.after_label and (redo or not finished(shot.shot_json, [a.rig])):
             label = self.sbatch("label", os.path.join(logs, "label.out"), task_script(
-                a, "label", stage_command(a, "label", a.rig, "-o", shot.shot)), cpus=a.cpus)
+                a, "label", stage_command(a, "label", a.rig, "-o", shot.shot_json)), cpus=a.cpus)
             again = ["python3", os.path.abspath(__file__)] + [w for w in a.argv if w != "--dry-run"]
             again.append("--after-label")
             self.sbatch("submit", os.path.join(logs, "submit.out"), "exec " + shell_line(again), after=label)
             self.lines.append("# the submit job submits the pretrack, solve and snap jobs when SHOT.json exists")
             return
         try:
-            with open(shot.shot) as f:
+            with open(shot.shot_json) as f:
                 subsequences = len(json.load(f)["keys"]) - 1
         except (OSError, ValueError, KeyError, TypeError) as e:
-            sys.exit("ccap_slurm: %s: cannot read the keys (%s)" % (shot.shot, e))
+            sys.exit("ccap_slurm: %s: cannot read the keys (%s)" % (shot.shot_json, e))
         after = None
         for stage, stage_input, slice_file, command, merged in shot.stages(a):
             slices = [slice_file.replace(K, str(k)) for k in range(subsequences)]
@@ -189,7 +189,7 @@ class Submitter:
                 after = self.sbatch(stage + "-merge", os.path.join(logs, stage + "-merge.out"),
                                     task_script(a, stage + "-merge", merge), after)
                 redo = True  # what follows reads the new merged file
-        if a.dry_run and after is None:
+        if after is None:
             self.lines.append("# nothing to do: every task and merge is finished")
 
 
@@ -197,7 +197,7 @@ def main(argv):
     submitter = Submitter(parse_args(argv))
     submitter.run()
     if submitter.lines:
-        print("\n".join(submitter.lines))
+        print("\n".join(submitter.lines), file=sys.stdout if submitter.args.dry_run else sys.stderr)
 
 
 if __name__ == "__main__":
