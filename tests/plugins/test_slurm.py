@@ -6,7 +6,8 @@ A private munged and slurmctld + slurmd (generated slurm.conf, every file in a t
 ports) run the bundled sample shot and a 3-subsequence shot through the submitter; every merged file
 and every per-frame folder must be byte-identical to a local one-process run of the same stages. The
 3-subsequence shot's solve task 1 fails on its first submission (a wrapper of ccap-solve), so the
-chain stops there; a --resume then runs only that task (its retry is exercised too) and what follows.
+chain stops there; a --resume then runs only that task (its retry is exercised too) and what follows;
+then one finished snap slice is removed and a --resume runs only that task and the snap merge.
 Without Slurm or munge the test is skipped (exit 77), or fails when CI is set. CCAP_TEST_KEEP=1 keeps
 the temporary folder (shots, logs, the cluster's logs) for a look.
 """
@@ -279,6 +280,15 @@ class SlurmFarm(unittest.TestCase):
         self.assertEqual([tries(os.path.join(logs, "pretrack.%d.out" % k)) for k in range(3)], [1, 1, 1])
         self.assertEqual([tries(os.path.join(logs, "snap.%d.out" % k)) for k in range(3)], [1, 1, 1])
         self.assertGreaterEqual(self.assertSameFiles(path("three", "local"), farm), 4 + 7 * 6)
+        # A finished slice removed: --resume runs only that task (and the merge), the bytes are the same again.
+        os.remove(os.path.join(farm, "slices", "SNAPPED.2.json"))
+        submit(rig, "-o", farm, "--overlays", "--resume", tools=self.flaky)
+        CLUSTER.wait_idle()
+        log("snap task 2 re-run")
+        self.assertEqual([tries(os.path.join(logs, "snap.%d.out" % k)) for k in range(3)], [1, 1, 2])
+        self.assertEqual(tries(os.path.join(logs, "snap-merge.out")), 2)
+        self.assertEqual(tries(os.path.join(logs, "solve.1.out")), 4)
+        self.assertSameFiles(path("three", "local"), farm)
 
 
 def make_flaky_tools():
