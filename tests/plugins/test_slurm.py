@@ -15,6 +15,7 @@ the temporary folder (shots, logs, the cluster's logs) for a look.
 import ctypes
 import json
 import os
+import pwd
 import re
 import shutil
 import signal
@@ -29,7 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.normpath(os.path.join(HERE, "..", ".."))
 SUBMITTER = os.path.join(SOURCE, "plugins", "slurm", "ccap_slurm.py")
 TOOLS = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else None
-NEEDED = ["munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "scontrol"]
+NEEDED = ["munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "scontrol", "scancel"]
 SKIP = 77  # ctest's SKIP_RETURN_CODE for this test
 TMP = None  # the temporary folder: the cluster's files and the shots
 # The paper's pretrack and solve (1 s each instead of 20 and 9 s); sbatch options reach every job.
@@ -162,7 +163,14 @@ PartitionName=ccap Nodes={host} Default=YES MaxTime=INFINITE State=UP
         return "\n".join(out)
 
     def stop(self):
-        """scontrol shutdown stops slurmctld and slurmd; then munged (the Slurm daemons need it to shut down)."""
+        """Jobs left (a failed test) cancelled, so no task outlives the cluster; scontrol shutdown stops slurmctld
+        and slurmd; then munged (the Slurm daemons need it to shut down)."""
+        if self.query("squeue", "-h", "-o", "%i").strip():
+            subprocess.run(["scancel", "--user", pwd.getpwuid(os.getuid()).pw_name], env=self.env)
+            try:
+                self.wait_idle(15)
+            except AssertionError:
+                pass
         subprocess.run(["scontrol", "shutdown"], env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         for p in reversed(self.daemons):
             if p.args[0] == "munged":
