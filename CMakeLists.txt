@@ -98,7 +98,8 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ccapConfig.cmake ${CMAKE_CURRENT_BINAR
 install(DIRECTORY data/schema DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap)
 
 # Host plug-ins under PREFIX/share/ccap/plugins: the Blender add-on (folder and an installable zip),
-# the Nuke module and the Make fragment (which finds the installed tools in PREFIX/bin by itself).
+# the Nuke module, the Make fragment (which finds the installed tools in PREFIX/bin by itself) and the
+# Slurm submitter.
 set(ccap_blender_zip ${CMAKE_CURRENT_BINARY_DIR}/ccap_blender.zip)
 file(GLOB ccap_blender_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugins/blender/ccap_blender/*.py)
 set(ccap_blender_stage ${CMAKE_CURRENT_BINARY_DIR}/blender-zip)
@@ -117,4 +118,5 @@ install(FILES ${ccap_blender_files} DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/pl
 install(FILES ${ccap_blender_zip} DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/blender)
 install(FILES plugins/nuke/ccap_nuke.py DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/nuke)
 install(FILES plugins/make/ccap.mk DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/make)
+install(PROGRAMS plugins/slurm/ccap_slurm.py DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins/slurm)
 install(FILES plugins/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/ccap/plugins)

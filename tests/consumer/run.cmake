@@ -31,6 +31,12 @@ foreach(tool ccap-label ccap-pretrack ccap-solve ccap-snap ccap-synth ccap-merge
     message(FATAL_ERROR "installed ${tool} --version failed (${rc}): ${out}${err}")
   endif()
 endforeach()
+# The Slurm submitter is installed runnable (its own tests run it from the source tree).
+execute_process(COMMAND "${prefix}/share/ccap/plugins/slurm/ccap_slurm.py" --help RESULT_VARIABLE rc OUTPUT_VARIABLE out
+                ERROR_VARIABLE err)
+if(NOT rc EQUAL 0 OR NOT out MATCHES "--resume")
+  message(FATAL_ERROR "installed ccap_slurm.py --help failed (${rc}): ${out}${err}")
+endif()
 set(shot "${WORK_DIR}/tiny")
 foreach(cmd "ccap-synth;-q;-o;${shot};--width;96;--height;64;--frames;3;--detail;0;--seed;2"
             "ccap-label;-q;${shot}/rig.json;-o;${shot}/shot.json")
