@@ -14,10 +14,10 @@ option(CCAP_BUILD_BENCH "Build the benchmark runner" ON)
 option(CCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(CCAP_WERROR "Treat warnings as errors" OFF)
 option(CCAP_FUZZ "Build only the libFuzzer targets of fuzz/ (clang)" OFF)
-# The tools and the tests parse the same heavy headers (CLI11 alone is 6 s per file, GoogleTest,
-# OpenCV, nlohmann-json, the ccap headers): one precompiled header per group, shared by the group's
-# files, takes about a quarter off a clean build (the CI builds twice).
-option(CCAP_PCH "Precompile the common headers of the tools and of the tests" ON)
+# Every tool parses the same heavy headers (CLI11 alone is 6 s a file, nlohmann-json, the ccap headers):
+# one precompiled header shared by the tools took ccap-solve.cpp from 17.0 to 13.2 s in a clean CI build.
+# (The tests' files gained nothing from one: their time is in compiling the test code itself.)
+option(CCAP_PCH "Precompile the tools' common headers" ON)
 # The Python module (python/, docs/python.md) needs pybind11 and Python's headers; without them it is left out.
 # Debian's /usr/bin/python3 is the default interpreter (its numpy and pytest are the ones .ci/setup installs).
 if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)

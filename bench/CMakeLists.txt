@@ -2,7 +2,7 @@
 # docs/benchmarks.md); ccap-bench-kernels holds Google Benchmark microbenchmarks of the hot kernels.
 add_library(ccap_bench_core STATIC metrics.cpp baselines.cpp process.cpp truth.cpp report.cpp)
 target_include_directories(ccap_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-# The LK baseline is the solve's own LK step (lib/src/flow_tracks.hpp, a private header).
+# The LK baseline is the solve's own LK step (lib/src/solver/flow_tracks.hpp, a private header).
 target_include_directories(ccap_bench_core PRIVATE ${PROJECT_SOURCE_DIR}/lib/src)
 target_link_libraries(ccap_bench_core PUBLIC ccap ccap_synth PRIVATE ccap_warnings)
 

@@ -8,7 +8,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
-#include "flow_tracks.hpp"
+#include "solver/flow_tracks.hpp"
 
 namespace ccap_bench {
 
@@ -66,7 +66,7 @@ cv::Point2d sampleFlow(const cv::Mat& flow, cv::Point2d p) {
 }  // namespace
 
 std::map<int, Positions> lkBaseline(const Shot& shot, const GreyLoader& grey, const LkParams& params) {
-    // The same LK step as the solve's Lucas-Kanade tracks (lib/src/flow_tracks.hpp).
+    // The same LK step as the solve's Lucas-Kanade tracks (lib/src/solver/flow_tracks.hpp).
     const double s = lineScale(shot);
     const int window = params.window > 0 ? params.window : cv::ccap::detail::lucasKanadeWindow(s);
     const int levels = params.levels >= 0 ? params.levels : cv::ccap::detail::lucasKanadeLevels(s);

@@ -1,5 +1,6 @@
 # One public header per concept (include/opencv2/ccap/<module>.hpp); the sources by pipeline stage
-# (docs/design.md, "Layout"): io/ one file per file format, pretrack/ the centre search, the rest one per module.
+# (docs/design.md, "Layout"): io/ one file per file format, pretrack/ the centre search, solver/ the
+# space-time solve, the rest one per module.
 set(CCAP_MODULES
   error rig shot files sequence render svg
   edges pretrack energy flow solver solve_session snap mattes merge edit)
@@ -15,7 +16,10 @@ set(sources
   src/pretrack/algorithm1.cpp src/pretrack/key_depth.cpp src/pretrack/matching.cpp src/pretrack/params.cpp
   src/pretrack/rig_order.cpp src/pretrack/poses.cpp src/pretrack/track.cpp src/pretrack/reconcile.cpp
   src/pretrack/paper_search.cpp src/pretrack/pretrack_shot.cpp
-  src/energy.cpp src/flow.cpp src/solver.cpp src/solve_session.cpp src/solve_options.cpp src/snap.cpp src/mattes.cpp src/merge.cpp
+  src/energy.cpp src/flow.cpp
+  src/solver/problem.cpp src/solver/flow_tracks.cpp src/solver/evidence.cpp src/solver/improved.cpp src/solver/solve_shot.cpp
+  src/solver/solve_session.cpp src/solver/solve_options.cpp
+  src/snap.cpp src/mattes.cpp src/merge.cpp
   src/edit/document.cpp src/edit/view.cpp src/edit/controller.cpp src/edit/services.cpp)
 
 file(GLOB schema_files CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/data/schema/*.schema.json")

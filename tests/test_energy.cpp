@@ -15,7 +15,8 @@
 #include <opencv2/ccap/energy.hpp>
 #include <opencv2/ccap/solver.hpp>
 
-#include "flow_tracks.hpp"
+#include "energy_terms.hpp"
+#include "solver/flow_tracks.hpp"
 #include "support_solver.hpp"
 
 using namespace cv::ccap;

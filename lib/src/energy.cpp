@@ -15,6 +15,8 @@
 
 #include <opencv2/ccap/error.hpp>
 
+#include "energy_terms.hpp"
+
 namespace cv {
 namespace ccap {
 

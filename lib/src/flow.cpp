@@ -1,36 +1,32 @@
-// Dense flow between plates (OpenCV's DIS) and its sampler for the solve's flow term; point tracks by the
-// dense flow and by Lucas-Kanade (flow_tracks.hpp).
+// Dense flow between plates (OpenCV's DIS) and its sampler for the solve's flow term.
 #include <opencv2/ccap/flow.hpp>
-
-#include <algorithm>
-#include <cmath>
 
 #include <ceres/cubic_interpolation.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
-#include "flow_tracks.hpp"
+#include "solver/flow_tracks.hpp"
 
 namespace cv {
 namespace ccap {
 
-namespace {
+namespace detail {
 
-cv::Mat grey(const cv::Mat& m) {
+cv::Mat greyPlate(const cv::Mat& m) {
     if (m.channels() == 1) return m;
     cv::Mat g;
     cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
     return g;
 }
 
-}  // namespace
+}  // namespace detail
 
 cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to) {
     CV_Assert(!from.empty() && from.size() == to.size() && from.type() == to.type());
     cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
     dis->setUseSpatialPropagation(false);
     cv::Mat flow;
-    dis->calc(grey(from), grey(to), flow);
+    dis->calc(detail::greyPlate(from), detail::greyPlate(to), flow);
     return flow;
 }
 
@@ -63,86 +59,5 @@ cv::Vec2d FlowSampler::operator()(double x, double y, double* jacobian) const {
     return {f[0], f[1]};
 }
 
-namespace detail {
-
-Tracks denseFlowTrack(const Shot& shot, const Subsequence& sub, const std::map<int, FlowSampler>& flow, int dir) {
-    Tracks out;
-    const int from = dir == 0 ? sub.firstKey : sub.lastKey, step = dir == 0 ? 1 : -1;
-    out[from] = shot.keyPositions.at(from);
-    for (int f = from + step; f >= sub.firstKey && f <= sub.lastKey; f += step) {
-        const Positions& prev = out[f - step];
-        const FlowSampler& u = flow.at(dir == 0 ? f - 1 : f);  // forward: f-1 -> f; backward: f+1 -> f
-        Positions now;
-        for (const cv::Point2d& p : prev) {
-            const cv::Vec2d d = u(p.x, p.y);
-            now.emplace_back(p.x + d[0], p.y + d[1]);
-        }
-        out[f] = std::move(now);
-    }
-    return out;
-}
-
-Positions lucasKanadeStep(const cv::Mat& from, const cv::Mat& to, const Positions& xy, int window, int levels) {
-    const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
-    std::vector<cv::Point2f> p0, p1;
-    for (const cv::Point2d& p : xy) p0.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
-    std::vector<uchar> status;
-    std::vector<float> err;
-    cv::calcOpticalFlowPyrLK(from, to, p0, p1, status, err, cv::Size(window, window), levels, crit);
-    Positions out = xy;
-    for (size_t i = 0; i < out.size(); ++i)
-        if (status[i] && std::isfinite(p1[i].x) && std::isfinite(p1[i].y)) out[i] = cv::Point2d(p1[i].x, p1[i].y);
-    return out;
-}
-
-int lucasKanadeWindow(double scale) { return static_cast<int>(std::lround(31 * scale)) | 1; }
-
-int lucasKanadeLevels(double scale) {
-    return 3 + std::max(0, static_cast<int>(std::floor(std::log2(std::max(scale, 1.0)))));
-}
-
-// LK's 31 px window averages over the compression blocks and grain of real footage, which DIS (its
-// 8 px patches, no propagation) follows pixel by pixel; on flat vector colours DIS holds better.
-Tracks lucasKanadeTrack(const Shot& shot, const Subsequence& sub, const std::map<int, cv::Mat>& plates, int dir,
-                        double scale) {
-    const int window = lucasKanadeWindow(scale), levels = lucasKanadeLevels(scale);
-    Tracks out;
-    const int from = dir == 0 ? sub.firstKey : sub.lastKey, step = dir == 0 ? 1 : -1;
-    out[from] = shot.keyPositions.at(from);
-    cv::Mat before = grey(plates.at(from));
-    for (int f = from + step; f >= sub.firstKey && f <= sub.lastKey; f += step) {
-        const cv::Mat now = grey(plates.at(f));
-        out[f] = lucasKanadeStep(before, now, out[f - step], window, levels);
-        before = now;
-    }
-    return out;
-}
-
-double loopMiss(const Shot& shot, const Subsequence& sub, const Tracks track[2], size_t p) {
-    return std::max(cv::norm(track[0].at(sub.lastKey)[p] - shot.keyPositions.at(sub.lastKey)[p]),
-                    cv::norm(track[1].at(sub.firstKey)[p] - shot.keyPositions.at(sub.firstKey)[p]));
-}
-
-std::vector<double> loopTrust(const Shot& shot, const Subsequence& sub, const Tracks track[2], double tolerance) {
-    std::vector<double> trust;
-    for (size_t p = 0; p < shot.keyPositions.at(sub.firstKey).size(); ++p) {
-        const double miss = loopMiss(shot, sub, track, p);
-        trust.push_back(std::exp(-(miss / tolerance) * (miss / tolerance)));
-    }
-    return trust;
-}
-
-int takeBetterClosingTracks(const Shot& shot, const Subsequence& sub, Tracks track[2], const Tracks other[2]) {
-    int replaced = 0;
-    for (size_t p = 0; p < shot.keyPositions.at(sub.firstKey).size(); ++p) {
-        if (loopMiss(shot, sub, other, p) >= loopMiss(shot, sub, track, p)) continue;
-        for (int d = 0; d < 2; ++d)
-            for (auto& [f, xy] : track[d]) xy[p] = other[d].at(f)[p];
-        ++replaced;
-    }
-    return replaced;
-}
-
-}  // namespace detail
 }  // namespace ccap
 }  // namespace cv

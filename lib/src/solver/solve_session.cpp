@@ -9,7 +9,7 @@
 
 #include <opencv2/ccap/error.hpp>
 
-#include "solve_internal.hpp"
+#include "solver/solve_internal.hpp"
 
 namespace cv {
 namespace ccap {

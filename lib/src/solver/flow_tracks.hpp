@@ -1,5 +1,5 @@
 // Point tracks through a subsequence, by the dense flow and by Lucas-Kanade, and how far to trust them
-// (the improved solve's flow start, centre check and evidence; lib/src/solver.cpp).
+// (the improved solve's flow start, centre check and evidence; lib/src/solver/evidence.cpp).
 #ifndef CCAP_SRC_FLOW_TRACKS_HPP
 #define CCAP_SRC_FLOW_TRACKS_HPP
 
@@ -12,6 +12,9 @@
 namespace cv {
 namespace ccap {
 namespace detail {
+
+//! @p m as one grey channel: CV_8UC1 as it is, BGR converted (both trackers and the dense flow run on grey).
+cv::Mat greyPlate(const cv::Mat& m);
 
 //! Every point on every frame of a subsequence (keys included): frame -> positions.
 using Tracks = std::map<int, Positions>;

@@ -1,5 +1,5 @@
-// The solve of one subsequence on evidence built apart from it: shared by solveShot (lib/src/solver.cpp)
-// and SolveSession (lib/src/solve_session.cpp), so both run one code path.
+// The solve of one subsequence on evidence built apart from it: shared by solveShot (solver/solve_shot.cpp)
+// and SolveSession (solver/solve_session.cpp), so both run one code path.
 #ifndef CCAP_SRC_SOLVE_INTERNAL_HPP
 #define CCAP_SRC_SOLVE_INTERNAL_HPP
 
@@ -16,7 +16,7 @@ namespace detail {
 
 /** What one subsequence's solve reads that depends only on the shot, its fields and plates and the
 options: the loaded fields and plates, their blurred copies, the dense flow both ways, the flow tracks
-and loop trust, the key lines, the key colours (lib/src/solver.cpp). */
+and loop trust, the key lines, the key colours (solver/evidence.hpp). */
 class SubsequenceEvidence;
 
 //! Reads the subsequence's fields and plates through the loaders and builds its evidence.

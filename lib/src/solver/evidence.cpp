@@ -1,0 +1,88 @@
+// The evidence of one subsequence: fields, plates, dense flow, the flow and LK tracks, key lines, key colours.
+#include "solver/evidence.hpp"
+
+#include <opencv2/ccap/edges.hpp>
+
+#include "solver/solve_internal.hpp"
+
+namespace cv {
+namespace ccap {
+namespace detail {
+
+SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s, const FieldLoader& fieldLoader,
+                                         const FieldLoader& plateLoader, const SolveOptions& o)
+    : sub(s), improved(o.mode == EnergyMode::Improved), useAppearance(improved && plateLoader && o.appearanceWeight > 0),
+      useFlow(improved && plateLoader && o.flowWeight > 0),
+      scale(shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0), data(fields, plates, o.outsidePenalty) {
+    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) fields[f] = fieldLoader(f);
+    if (useAppearance || useFlow)
+        for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = plateLoader(f);
+    if (!improved || sub.numFrames() < 3) return;  // only the improved solve reads the rest
+    if (useFlow) {
+        for (int f = sub.firstKey; f < sub.lastKey; ++f) {
+            flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
+            flowBackward[f] = FlowSampler(denseFlow(plates.at(f + 1), plates.at(f)));
+        }
+        track[0] = denseFlowTrack(shot, sub, flowForward, 0);
+        track[1] = denseFlowTrack(shot, sub, flowBackward, 1);
+        const double tolerance = o.flowLoopTolerance * scale;
+        flowTrust = loopTrust(shot, sub, track, tolerance);
+        if (o.lucasKanadeTracks) {
+            // The flow start, the centre check and the evidence read, per point, the better-closing
+            // tracks of the two trackers; the flow term keeps the dense flow's own trust.
+            const Tracks lk[2] = {lucasKanadeTrack(shot, sub, plates, 0, scale),
+                                  lucasKanadeTrack(shot, sub, plates, 1, scale)};
+            takeBetterClosingTracks(shot, sub, track, lk);
+        }
+        trackTrust = loopTrust(shot, sub, track, tolerance);
+    }
+    if (o.edgeFromKeys)
+        for (int k = 0; k < 2; ++k) {
+            const int key = k == 0 ? sub.firstKey : sub.lastKey;
+            const DistanceSampler keyField(fieldLoader(key), FieldInterpolation::Paper, o.outsidePenalty);
+            const Positions& xy = shot.keyPositions.at(key);
+            for (const Segment& seg : shot.rig.segments())
+                keyLine[k].push_back(keyLineWeights(keyField, xy[static_cast<size_t>(seg.a)], xy[static_cast<size_t>(seg.b)],
+                                                    o.edgeSamples, o.keyLineNear * scale, o.keyLineFar * scale));
+        }
+    // Appearance samples of every part on both keys (their colours re-read per blur level in refsFor).
+    if (useAppearance)
+        for (int k = 0; k < 2; ++k) {
+            const int key = k == 0 ? sub.firstKey : sub.lastKey;
+            for (const Part& part : shot.rig.parts())
+                keySamples[k].push_back(
+                    appearanceSamples(plates.at(key), partPolygon(part, shot.keyPositions.at(key)), o.appearanceSamples));
+        }
+}
+
+const std::vector<AppearanceSamples>& SubsequenceEvidence::colouredSamples(int k, double sigma) {
+    auto it = coloured[k].find(sigma);
+    if (it != coloured[k].end()) return it->second;
+    const ImageSampler& image = data.images(sigma).at(k == 0 ? sub.firstKey : sub.lastKey);
+    std::vector<AppearanceSamples>& out = coloured[k][sigma];
+    for (const auto& smp : keySamples[k]) out.push_back(recolour(smp, image));
+    return out;
+}
+
+std::shared_ptr<SubsequenceEvidence> buildSubsequenceEvidence(const Shot& shot, const Subsequence& sub,
+                                                              const FieldLoader& fields, const FieldLoader& plates,
+                                                              const SolveOptions& options) {
+    return std::make_shared<SubsequenceEvidence>(shot, sub, fields, plates, options);
+}
+
+void warmForResolve(SubsequenceEvidence& ev, const SolveOptions& o) {
+    ev.data.fields(0, FieldInterpolation::Paper);  // the reported (paper) energy's
+    if (!ev.improved || ev.sub.numFrames() < 3) {
+        ev.data.fields(0, o.interpolation);
+        return;
+    }
+    // A re-solve from init runs the finest space-time stage only (ImprovedSolve::run).
+    const double sigma = (o.blurSigmas.empty() ? 0.0 : o.blurSigmas.back()) * ev.scale;
+    ev.data.fields(sigma, o.interpolation);
+    if (ev.useAppearance)
+        for (int k = 0; k < 2; ++k) ev.colouredSamples(k, sigma);
+}
+
+}  // namespace detail
+}  // namespace ccap
+}  // namespace cv
