@@ -19,7 +19,7 @@ set(sources
   src/energy.cpp src/flow.cpp
   src/solver/problem.cpp src/solver/flow_tracks.cpp src/solver/evidence.cpp src/solver/improved.cpp src/solver/solve_shot.cpp
   src/solver/solve_session.cpp src/solver/solve_options.cpp
-  src/snap.cpp src/mattes.cpp src/merge.cpp
+  src/snap.cpp src/snap_outputs.cpp src/mattes.cpp src/merge.cpp
   src/edit/document.cpp src/edit/view.cpp src/edit/controller.cpp src/edit/services.cpp)
 
 file(GLOB schema_files CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/data/schema/*.schema.json")

@@ -13,9 +13,6 @@ namespace fs = std::filesystem;
 using namespace cv::ccap;
 
 namespace {
-std::string framePath(const std::string& dir, const std::string& stem, int frame, const std::string& ext) {
-    return (fs::path(dir) / cv::format("%s.%04d.%s", stem.c_str(), frame, ext.c_str())).string();
-}
 std::string absolute(const std::string& p) { return fs::absolute(p).lexically_normal().string(); }
 }  // namespace
 
@@ -136,8 +133,8 @@ int main(int argc, char** argv) {
         for (const auto& kv : positions) {
             const int f = kv.first;
             inputs.push_back({"plate", plates.framePath(f)});
-            if (!mattesDir.empty()) outputs.push_back({"--mattes", framePath(mattesDir, "matte", f, "exr")});
-            if (!svgDir.empty()) outputs.push_back({"--svg", framePath(svgDir, "snapped", f, "svg")});
+            if (!mattesDir.empty()) outputs.push_back({"--mattes", frameFilePath(mattesDir, "matte", f, "exr")});
+            if (!svgDir.empty()) outputs.push_back({"--svg", frameFilePath(svgDir, "snapped", f, "svg")});
             if (!overlayDir.empty()) outputs.push_back({"--overlay", framePngPath(overlayDir, "snap", f)});
         }
         ccap_tool::refuseOutputsOverInputs(outputs, inputs);
@@ -146,61 +143,25 @@ int main(int argc, char** argv) {
         // Mattes, SVGs, overlays and SNAPPED.json are one unit, SNAPPED.json renamed into place last.
         ccap_tool::prepareOutputFolder(outPath);
         OutputBatch batch;
-        const std::string mattesAbs = mattesDir.empty() ? "" : absolute(mattesDir);
-
-        std::vector<std::string> partNames;
-        for (const auto& p : rig.parts()) partNames.push_back(p.name);
-        const std::vector<std::string> channels = matteChannelNames(rig);
-        Json channelOf = Json::object();
-        for (int p = 0; p < rig.numParts(); ++p) channelOf[partNames[size_t(p)]] = channels[size_t(p) + 1];
-        MatteFileOptions matteOptions;
-        matteOptions.cryptomatteRanks = noCryptomatte ? 0 : 6;
-        matteOptions.metadata = {{"ccap:source", mattesDir.empty() ? std::string()
-                                                  : fs::path(absolute(slice.present ? mergedPath : outPath))
-                                                        .lexically_relative(mattesAbs)
-                                                        .string()},
-                                 {"ccap:holdout", noHoldout ? "none" : "layers"},
-                                 {"ccap:channels", channelOf.dump()}};
-        auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
-            if (!mattesDir.empty()) {
-                const std::vector<int> order = partsBackToFront(shot, frame);
-                const FrameMattes heldOut = computeMattes(f.outlines, size, supersample, &order);
-                MatteFileOptions o = matteOptions;
-                o.metadata["ccap:frame"] = std::to_string(frame);
-                writeMatteFile(framePath(mattesDir, "matte", frame, "exr"), rig,
-                               noHoldout ? computeMattes(f.outlines, size, supersample) : heldOut, heldOut, size, o);
-            }
-            if (!svgDir.empty()) {
-                const std::string svgPath = framePath(svgDir, "snapped", frame, "svg");
-                SvgWriteOptions opt;
-                opt.plateHref = fs::relative(fs::absolute(plates.framePath(frame)), fs::absolute(svgDir)).string();
-                opt.title = "frame " + std::to_string(frame);
-                writeSvgFile(svgPath, partNames, f.outlines, size, opt);
-            }
-            if (!overlayDir.empty())
-                writeImageAtomic(framePngPath(overlayDir, "snap", frame),
-                                 snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)));
-        };
+        SnapOutputs sideOutputs;
+        sideOutputs.mattes = mattesDir;
+        sideOutputs.svg = svgDir;
+        sideOutputs.overlay = overlayDir;
+        sideOutputs.source = slice.present ? mergedPath : outPath;
+        sideOutputs.supersample = supersample;
+        sideOutputs.holdout = !noHoldout;
+        sideOutputs.cryptomatte = !noCryptomatte;
         ccap_tool::Progress progress(common, "snap");
         Snapped out;
-        out.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); }, perFrame,
-                                progress.callback(), outlineSide);
+        out.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); },
+                                snapOutputWriter(shot, plates, positions, sideOutputs), progress.callback(), outlineSide);
 
         out.solvedPath = absolute(solvedPath);
         out.shotPath = solved.shotPath;
         out.plates = shot.plates;
         out.imageSize = size;
-        out.options = params.write();
-        out.options["outline"] = outlineSideName(outlineSide);
-        out.options["supersample"] = supersample;
-        out.options["holdout"] = !noHoldout;
-        out.options["cryptomatte"] = !noCryptomatte;
-        out.partNames = partNames;
+        recordSnapOutputs(out, rig, params, outlineSide, sideOutputs);
         out.slice = slice;
-        for (const auto& s : rig.segments()) out.segments.push_back({s.a, s.b});
-        if (!mattesDir.empty()) out.mattes = absolute((fs::path(mattesDir) / "matte.####.exr").string());
-        if (!svgDir.empty()) out.svg = absolute((fs::path(svgDir) / "snapped.####.svg").string());
-        if (!overlayDir.empty()) out.overlay = absolute((fs::path(overlayDir) / "snap.####.png").string());
         writeSnappedFile(outPath, out);
         batch.commit(outPath);
 

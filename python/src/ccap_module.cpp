@@ -256,21 +256,17 @@ Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& 
     return solved;
 }
 
-struct SnapOutputs {
+struct SnapRequest {
     std::string output, mattes, svg, overlay;
     std::string outline = "centre";
     int supersample = 4;
     bool holdout = true, cryptomatte = true;
 };
 
-std::string framePath(const std::string& dir, const std::string& stem, int frame, const std::string& ext) {
-    return (fs::path(dir) / cv::format("%s.%04d.%s", stem.c_str(), frame, ext.c_str())).string();
-}
-
 /** ccap-snap over a whole solve: the snapped frames, and with @p out's folders the mattes, SVGs and overlays;
 with out.output SNAPPED.json too, all renamed into place together (SNAPPED.json last) as the tool does. */
 Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Shot& shot, const SnapParams& params,
-                  const SnapOutputs& out, PythonProgress& progress) {
+                  const SnapRequest& out, PythonProgress& progress) {
     params.validate();
     if (solvedPath.empty())
         throw py::value_error("snap: the solve has no SOLVED.json (write it with write_solved_file first; SNAPPED.json names it)");
@@ -291,57 +287,24 @@ Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Sho
     for (const auto* dir : {&out.mattes, &out.overlay, &out.svg})
         if (!dir->empty()) ensureDirectory(*dir);
     OutputBatch batch;
-
-    std::vector<std::string> partNames;
-    for (const auto& p : rig.parts()) partNames.push_back(p.name);
-    const std::vector<std::string> channels = matteChannelNames(rig);
-    Json channelOf = Json::object();
-    for (int p = 0; p < rig.numParts(); ++p) channelOf[partNames[size_t(p)]] = channels[size_t(p) + 1];
-    MatteFileOptions matteOptions;
-    matteOptions.cryptomatteRanks = out.cryptomatte ? 6 : 0;
-    matteOptions.metadata = {
-        {"ccap:source", out.mattes.empty() ? std::string()
-                                           : fs::path(absolute(out.output)).lexically_relative(absolute(out.mattes)).string()},
-        {"ccap:holdout", out.holdout ? "layers" : "none"},
-        {"ccap:channels", channelOf.dump()}};
-    auto perFrame = [&](int frame, const SnappedFrame& f, const cv::Mat& image) {
-        if (!out.mattes.empty()) {
-            const std::vector<int> order = partsBackToFront(shot, frame);
-            const FrameMattes heldOut = computeMattes(f.outlines, size, out.supersample, &order);
-            MatteFileOptions o = matteOptions;
-            o.metadata["ccap:frame"] = std::to_string(frame);
-            writeMatteFile(framePath(out.mattes, "matte", frame, "exr"), rig,
-                           out.holdout ? heldOut : computeMattes(f.outlines, size, out.supersample), heldOut, size, o);
-        }
-        if (!out.svg.empty()) {
-            SvgWriteOptions opt;
-            opt.plateHref = fs::relative(fs::absolute(plates.framePath(frame)), fs::absolute(out.svg)).string();
-            opt.title = "frame " + std::to_string(frame);
-            writeSvgFile(framePath(out.svg, "snapped", frame, "svg"), partNames, f.outlines, size, opt);
-        }
-        if (!out.overlay.empty())
-            writeImageAtomic(framePngPath(out.overlay, "snap", frame),
-                             snapOverlay(image, rig, positions.at(frame), f, "frame " + std::to_string(frame)));
-    };
+    cv::ccap::SnapOutputs sideOutputs;
+    sideOutputs.mattes = out.mattes;
+    sideOutputs.svg = out.svg;
+    sideOutputs.overlay = out.overlay;
+    sideOutputs.source = out.output;
+    sideOutputs.supersample = out.supersample;
+    sideOutputs.holdout = out.holdout;
+    sideOutputs.cryptomatte = out.cryptomatte;
     Snapped result;
-    result.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); }, perFrame,
-                               progress.step("snap"), outlineSide);
+    result.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); },
+                               snapOutputWriter(shot, plates, positions, sideOutputs), progress.step("snap"), outlineSide);
     result.solvedPath = absolute(solvedPath);
     result.shotPath = solved.shotPath;
     result.plates = shot.plates;
     result.imageSize = size;
-    result.options = params.write();
-    result.options["outline"] = outlineSideName(outlineSide);
-    result.options["supersample"] = out.supersample;
-    result.options["holdout"] = out.holdout;
-    result.options["cryptomatte"] = out.cryptomatte;
-    result.partNames = partNames;
+    recordSnapOutputs(result, rig, params, outlineSide, sideOutputs);
     result.slice.wholeFirst = first;
     result.slice.wholeLast = last;
-    for (const auto& s : rig.segments()) result.segments.push_back({s.a, s.b});
-    if (!out.mattes.empty()) result.mattes = absolute((fs::path(out.mattes) / "matte.####.exr").string());
-    if (!out.svg.empty()) result.svg = absolute((fs::path(out.svg) / "snapped.####.svg").string());
-    if (!out.overlay.empty()) result.overlay = absolute((fs::path(out.overlay) / "snap.####.png").string());
     if (!out.output.empty()) {
         writeSnappedFile(out.output, result);
         batch.commit(out.output);
@@ -822,7 +785,7 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
     m.def("_snap", [](const Solved& solved, const std::string& solvedPath, const Shot& shot, const SnapParams& params,
                       const std::string& output, const std::string& mattes, const std::string& svg, const std::string& overlay,
                       const std::string& outline, int supersample, bool holdout, bool cryptomatte, py::object progress) {
-        SnapOutputs out{output, mattes, svg, overlay, outline, supersample, holdout, cryptomatte};
+        SnapRequest out{output, mattes, svg, overlay, outline, supersample, holdout, cryptomatte};
         PythonProgress report(std::move(progress));
         Snapped s;
         {

@@ -168,6 +168,35 @@ std::map<int, SnappedFrame> snapFrames(const Snapper& snapper, const Rig& rig,
                                        const ProgressFn& progress = {},
                                        OutlineSide side = OutlineSide::Centre);
 
+class PlateSequence;
+
+/** @brief What the snap stage writes beside SNAPPED.json for each frame (ccap-snap's --mattes, --svg,
+--overlay): an empty folder is not written. */
+struct SnapOutputs {
+    std::string mattes, svg, overlay;  //!< folders: matte.FFFF.exr, snapped.FFFF.svg, snap.FFFF.png
+    std::string source;                //!< the SNAPPED.json the mattes name (ccap:source); needed with mattes
+    int supersample = 4;               //!< samples per pixel side of the mattes (1..16)
+    bool holdout = true;               //!< mattes held out by the parts' depth order (Shot layers)
+    bool cryptomatte = true;           //!< Cryptomatte channels in the mattes (6 ranks)
+};
+
+//! DIR/STEM.FRAME.EXT (frame padded to 4 digits), e.g. mattes/matte.1004.exr.
+std::string frameFilePath(const std::string& dir, const std::string& stem, int frame, const std::string& ext);
+
+/** @brief The per-frame writer ccap-snap gives snapFrames as its perFrame: frame f's matte EXR
+(writeMatteFile, with its frame, source, holdout and channel metadata), its SVG outlines over the plate
+(writeSvgFile, the plate linked relative to the SVG folder) and its overlay (snapOverlay), each written
+atomically. Safe to call from snapFrames' workers. @p shot, @p plates and @p positions must outlive it. */
+std::function<void(int, const SnappedFrame&, const cv::Mat&)> snapOutputWriter(const Shot& shot,
+                                                                               const PlateSequence& plates,
+                                                                               const std::map<int, Positions>& positions,
+                                                                               const SnapOutputs& outputs);
+
+/** @brief Fills what SNAPPED.json records of the snap itself: the options (@p params, the outline side and
+@p outputs' matte settings), the part names and segments of @p rig, and the output patterns. */
+void recordSnapOutputs(Snapped& snapped, const Rig& rig, const SnapParams& params, OutlineSide side,
+                       const SnapOutputs& outputs);
+
 }  // namespace ccap
 }  // namespace cv
 
