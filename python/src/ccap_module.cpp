@@ -256,24 +256,18 @@ Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& 
     return solved;
 }
 
-struct SnapRequest {
-    std::string output, mattes, svg, overlay;
-    std::string outline = "centre";
-    int supersample = 4;
-    bool holdout = true, cryptomatte = true;
-};
-
 /** ccap-snap over a whole solve: the snapped frames, and with @p out's folders the mattes, SVGs and overlays;
-with out.output SNAPPED.json too, all renamed into place together (SNAPPED.json last) as the tool does. */
+with out.source (the SNAPPED.json to write; empty: none) SNAPPED.json too, all renamed into place together
+(SNAPPED.json last) as the tool does. */
 Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Shot& shot, const SnapParams& params,
-                  const SnapRequest& out, PythonProgress& progress) {
+                  const cv::ccap::SnapOutputs& out, const std::string& outline, PythonProgress& progress) {
     params.validate();
     if (solvedPath.empty())
         throw py::value_error("snap: the solve has no SOLVED.json (write it with write_solved_file first; SNAPPED.json names it)");
-    if (!out.mattes.empty() && out.output.empty())
+    if (!out.mattes.empty() && out.source.empty())
         throw py::value_error("snap: mattes need output= (the mattes name their SNAPPED.json)");
     require(!solved.frames.empty(), solvedPath, "/frames", "no frames");
-    const OutlineSide outlineSide = parseOutlineSide(out.outline);
+    const OutlineSide outlineSide = parseOutlineSide(outline);
     require(out.supersample >= 1 && out.supersample <= 16, "option", "--supersample", "must be 1 to 16");
     const auto snapper = Snapper::create(params);
     const Rig& rig = shot.rig;
@@ -287,27 +281,19 @@ Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Sho
     for (const auto* dir : {&out.mattes, &out.overlay, &out.svg})
         if (!dir->empty()) ensureDirectory(*dir);
     OutputBatch batch;
-    cv::ccap::SnapOutputs sideOutputs;
-    sideOutputs.mattes = out.mattes;
-    sideOutputs.svg = out.svg;
-    sideOutputs.overlay = out.overlay;
-    sideOutputs.source = out.output;
-    sideOutputs.supersample = out.supersample;
-    sideOutputs.holdout = out.holdout;
-    sideOutputs.cryptomatte = out.cryptomatte;
     Snapped result;
     result.frames = snapFrames(*snapper, rig, positions, [&](int frame) { return plates.readWorking(frame); },
-                               snapOutputWriter(shot, plates, positions, sideOutputs), progress.step("snap"), outlineSide);
+                               snapOutputWriter(shot, plates, positions, out), progress.step("snap"), outlineSide);
     result.solvedPath = absolute(solvedPath);
     result.shotPath = solved.shotPath;
     result.plates = shot.plates;
     result.imageSize = size;
-    recordSnapOutputs(result, rig, params, outlineSide, sideOutputs);
+    recordSnapOutputs(result, rig, params, outlineSide, out);
     result.slice.wholeFirst = first;
     result.slice.wholeLast = last;
-    if (!out.output.empty()) {
-        writeSnappedFile(out.output, result);
-        batch.commit(out.output);
+    if (!out.source.empty()) {
+        writeSnappedFile(out.source, result);
+        batch.commit(out.source);
     }
     return result;
 }
@@ -785,12 +771,12 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
     m.def("_snap", [](const Solved& solved, const std::string& solvedPath, const Shot& shot, const SnapParams& params,
                       const std::string& output, const std::string& mattes, const std::string& svg, const std::string& overlay,
                       const std::string& outline, int supersample, bool holdout, bool cryptomatte, py::object progress) {
-        SnapRequest out{output, mattes, svg, overlay, outline, supersample, holdout, cryptomatte};
+        const cv::ccap::SnapOutputs out{mattes, svg, overlay, output, supersample, holdout, cryptomatte};
         PythonProgress report(std::move(progress));
         Snapped s;
         {
             py::gil_scoped_release release;
-            s = snapStage(solved, solvedPath, shot, params, out, report);
+            s = snapStage(solved, solvedPath, shot, params, out, outline, report);
         }
         report.rethrow();
         return s;
