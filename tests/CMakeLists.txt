@@ -55,3 +55,11 @@ set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/plugins/CMakeLists.txt)
   add_subdirectory(plugins)
 endif()
+
+# A clean build has no CTestCostData.txt, so `ctest -j2` would start tests in the order they are declared
+# and the longest (BadInputs.Corpus, python_pytest, plugins_slurm) near the end, leaving one core idle at
+# the tail. Seed it with release-build seconds measured here; ctest refines it after every run.
+set(ctest_cost_file ${PROJECT_BINARY_DIR}/Testing/Temporary/CTestCostData.txt)
+if(NOT EXISTS ${ctest_cost_file})
+  configure_file(ctest_cost_seed.txt ${ctest_cost_file} COPYONLY)
+endif()
