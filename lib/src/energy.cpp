@@ -405,6 +405,12 @@ ceres::CostFunction* createVelocityCost(double weight) {
     return new ceres::AutoDiffCostFunction<VelocityResidual, 2, 2, 2, 2>(new VelocityResidual{std::sqrt(weight)});
 }
 
+ceres::CostFunction* createTrackCost(cv::Point2d target, double zone, double weight) {
+    if (zone <= 0) return createRegionCost(1, target, weight);
+    return new ceres::AutoDiffCostFunction<TrackResidual, 2, 2>(
+        new TrackResidual{std::sqrt(weight), target.x, target.y, zone * zone});
+}
+
 ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight) {
     CV_Assert(numVertices >= 1);
     auto* f = new ceres::DynamicAutoDiffCostFunction<RegionResidual, 4>(

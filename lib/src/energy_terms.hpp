@@ -144,6 +144,26 @@ struct RegionResidual {
     }
 };
 
+/** @brief ccap's track term (not in the paper): a point c minus its tracked position t, scaled by
+q / (q + z^2), q = |c - t|^2. Blocks: c (2). Two residuals. The squared norm grows as |c - t|^6 / z^4
+inside the dead zone z and as |c - t|^2 beyond it, so a track's pixel of drift does not pull a point
+off the ink the edge term found, while a part the image terms lost is pulled back to where the track
+holds it. Rational in c, so it is smooth at c = t (no square root). */
+struct TrackResidual {
+    double scale = 1;
+    double tx = 0, ty = 0;
+    double zone2 = 1;  //!< z^2 (px^2)
+    template <typename T>
+    bool operator()(const T* c, T* r) const {
+        const T dx = c[0] - T(tx), dy = c[1] - T(ty);
+        const T q = dx * dx + dy * dy;
+        const T k = T(scale) * q / (q + T(zone2));
+        r[0] = k * dx;
+        r[1] = k * dy;
+        return true;
+    }
+};
+
 /** @brief ccap's shape term (not in the paper): a vertex minus the affine image of the same vertex on
 a key frame, u = (x, y) in that key polygon's normalised coordinates (centred on its vertex mean,
 divided by its RMS radius). Blocks: the vertex (2), the part's 2x3 affine map of this frame
@@ -175,6 +195,8 @@ ceres::CostFunction* createLocalCurvatureCost(double weight);
 ceres::CostFunction* createAreaCost(int numVertices, double weight);
 ceres::CostFunction* createVelocityCost(double weight);
 ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight);
+//! TrackResidual pulling a point to @p target with dead zone @p zone (px; 0: a plain squared distance).
+ceres::CostFunction* createTrackCost(cv::Point2d target, double zone, double weight);
 //! ShapeResidual of the key vertex at normalised coordinates @p keyNormalised.
 ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight);
 /** @brief Edge term of one segment (Eqs. 7, 8) with analytic derivatives: the field lookup has no

@@ -1,6 +1,8 @@
 // The evidence of one subsequence: fields, plates, dense flow, the flow and LK tracks, key lines, key colours.
 #include "solver/evidence.hpp"
 
+#include <cmath>
+
 #include <opencv2/ccap/edges.hpp>
 
 #include "solver/solve_internal.hpp"
@@ -32,6 +34,15 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
             // tracks of the two trackers; the flow term keeps the dense flow's own trust.
             const Tracks lk[2] = {lucasKanadeTrack(shot, sub, plates, 0, scale),
                                   lucasKanadeTrack(shot, sub, plates, 1, scale)};
+            if (o.trackWeight > 0) {
+                const std::map<int, std::vector<double>> miss[2] = {lucasKanadeRoundTrip(sub, plates, lk[0], 0, scale),
+                                                                    lucasKanadeRoundTrip(sub, plates, lk[1], 1, scale)};
+                const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
+                const std::map<int, std::vector<double>> look[2] = {keyLookMiss(sub, plates, lk[0], 0, side),
+                                                                    keyLookMiss(sub, plates, lk[1], 1, side)};
+                trackTargets = roundTripTargets(sub, lk, miss, o.trackRoundTripTolerance * scale, track,
+                                                o.trackAgreeTolerance * scale, look, o.trackLookTolerance);
+            }
             takeBetterClosingTracks(shot, sub, track, lk);
         }
         trackTrust = loopTrust(shot, sub, track, tolerance);

@@ -45,6 +45,7 @@ public:
     Tracks track[2];                    // per point the better-closing of the dense flow's and LK's tracks
     std::vector<double> flowTrust;      // the dense flow's loop trust (the flow term)
     std::vector<double> trackTrust;     // the loop trust of track (the centre check, the evidence)
+    TrackTargets trackTargets;          // the LK tracks blended by their round-trip trust (the track term)
     std::vector<std::vector<double>> keyLine[2];
     std::vector<AppearanceSamples> keySamples[2];
     std::map<double, std::vector<AppearanceSamples>> coloured[2];  // keySamples' colours per blur level

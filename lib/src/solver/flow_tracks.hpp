@@ -49,6 +49,35 @@ std::vector<double> loopTrust(const Shot& shot, const Subsequence& sub, const Tr
 points were replaced. */
 int takeBetterClosingTracks(const Shot& shot, const Subsequence& sub, Tracks track[2], const Tracks other[2]);
 
+/** Per frame of an LK track from lucasKanadeTrack (direction @p dir), per point, the largest round-trip
+miss of its steps from its key to that frame: each step carried back by LK lands this far from where
+it started (Kalal et al.'s forward-backward error). A step LK got wrong rarely comes back, so the miss
+says on which frames a track still holds, where the key-to-key loop miss only says whether all held;
+once lost, a track stays lost (the maximum). The key: 0. */
+std::map<int, std::vector<double>> lucasKanadeRoundTrip(const Subsequence& sub, const std::map<int, cv::Mat>& plates,
+                                                        const Tracks& track, int dir, double scale);
+
+//! Per intermediate frame, a target position per point and how far to trust it (0..1).
+struct TrackTargets {
+    std::map<int, Positions> xy;
+    std::map<int, std::vector<double>> trust;
+};
+
+/** The two LK tracks of a subsequence blended per point and frame by their round-trip trust
+t_d = exp(-(miss_d / @p tolerance)^2) and the frame's place s between the keys: weights (1 - s) t_0 and
+s t_1; the target's trust is max(t_0, t_1) (one track that held is enough; none: 0, the time blend). */
+TrackTargets roundTripTargets(const Subsequence& sub, const Tracks track[2],
+                              const std::map<int, std::vector<double>> miss[2], double tolerance,
+                              const Tracks* other = nullptr, double agreeTolerance = 0,
+                              const std::map<int, std::vector<double>>* look = nullptr, double lookTolerance = 0);
+
+/** Per frame of a track (direction @p dir), per point, the mean absolute difference per channel (0..255)
+of the plates' colours in a square of side @p side around it and around the point on the key the track
+starts from: a track that followed an occluder or slid onto another part lands on pixels that look
+unlike the key's (in colour: parts of one grey can differ in hue). */
+std::map<int, std::vector<double>> keyLookMiss(const Subsequence& sub, const std::map<int, cv::Mat>& plates,
+                                               const Tracks& track, int dir, int side);
+
 }  // namespace detail
 }  // namespace ccap
 }  // namespace cv

@@ -85,6 +85,12 @@ public:
             base_.flowWeight = o_.flowWeight;
             base_.flowLoss = o_.flowLossScale * scale_;
             base_.flowTrust = &ev_.flowTrust;
+            if (o_.trackWeight > 0 && !ev_.trackTargets.xy.empty()) {
+                base_.trackTargets = &ev_.trackTargets;
+                base_.trackWeight = o_.trackWeight;
+                base_.trackLoss = o_.trackLossScale * scale_;
+                base_.trackZone = o_.trackDeadZone * scale_;
+            }
             // The centres may change between re-solves (SolveSession): their trust is not evidence.
             if (in_.centers && o_.flowCheckCentres) {
                 regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, ev_.track, ev_.trackTrust,

@@ -150,6 +150,18 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                         createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
                 }
         }
+        if (cfg.trackTargets && cfg.trackWeight > 0) {
+            const Positions& target = cfg.trackTargets->xy.at(f);
+            const std::vector<double>& trust = cfg.trackTargets->trust.at(f);
+            for (int p = 0; p < rig.numPoints(); ++p) {
+                const double weight = cfg.trackWeight * trust[static_cast<size_t>(p)];
+                if (weight < 1e-3 * cfg.trackWeight || pinned.count({f, p})) continue;
+                ceres::LossFunction* loss =
+                    cfg.trackLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.trackLoss) : nullptr;
+                pr.AddResidualBlock(createTrackCost(target[static_cast<size_t>(p)], cfg.trackZone, weight), loss,
+                                    blocks.at(f, p));
+            }
+        }
         const ShapeRefs& sh = cfg.shape;
         if (sh.weight > 0) {
             // Every part of the frame as an affine copy of each key's polygon (weighted by closeness

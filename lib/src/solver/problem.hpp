@@ -19,6 +19,7 @@
 #include <opencv2/ccap/solver.hpp>
 
 #include "energy_terms.hpp"
+#include "solver/flow_tracks.hpp"
 
 namespace cv {
 namespace ccap {
@@ -88,6 +89,10 @@ struct TermConfig {
     const std::vector<double>* flowTrust = nullptr;  //!< per point, factor on flowWeight (loopTrust); null: 1
     //! Per intermediate frame, a factor per part on the region weight (flowCheckedTrust); null: 1.
     const std::map<int, std::vector<double>>* regionTrust = nullptr;
+    //! Per intermediate frame, where the Lucas-Kanade tracks that held put each point (roundTripTargets),
+    //! a pull of trackWeight x trust each (Cauchy scale trackLoss px); null: no track term.
+    const TrackTargets* trackTargets = nullptr;
+    double trackWeight = 0, trackLoss = 0, trackZone = 0;  // trackZone: TrackResidual's dead zone (px)
 };
 
 struct BuiltProblem {

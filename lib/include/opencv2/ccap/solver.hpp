@@ -130,6 +130,15 @@ struct SolveOptions {
     //! with the flow term: per point, Lucas-Kanade's tracks instead of the dense flow's where their key-to-key
     //! loop closes better (for the flow start, the centre check and the evidence)
     bool lucasKanadeTracks = true;
+    //! with the flow term: per point and frame, a pull towards where the Lucas-Kanade tracks put it, times
+    //! their round-trip trust (lucasKanadeRoundTrip); 0: off
+    double trackWeight = 0.0;
+    double trackLossScale = 2.0;      //!< Cauchy scale of the track term (px); 0: none
+    double trackDeadZone = 0.0;       //!< within about this of its track a point is barely pulled (px; TrackResidual); 0: none
+    double trackRoundTripTolerance = 2.0;  //!< a track's trust is exp(-(miss / this)^2), miss: its largest LK round-trip miss so far (px)
+    double trackLookTolerance = 0.0;  //!< ... times exp(-(g / this)^2), g: mean colour difference per channel (0..255) of its square and the key's; 0: off
+    double trackLookSide = 9.0;       //!< ... that square's side (px)
+    double trackAgreeTolerance = 0.0;  //!< ... times exp(-(d / this)^2), d: how far the dense flow's track of the same direction is (px); 0: off
     bool pickWithoutCentres = true;  //!< starts compared by their final energy less the centres' (region) term
     double flagCentreDistance = 8.0; //!< a part this far from its centre in CENTERS.json is flagged (px)
     double flagEdgeShare = 0.7;      //!< ... and one with less of its outline on a line than this
