@@ -466,6 +466,108 @@ MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, Pipel
 // ------------------------------------------------------------------------------------------------
 // The simulated user (paper Table 1; policy in docs/benchmarks.md)
 
+//! Step 1 of the simulated user: centres more than @p radius from the true centre go onto it, as a
+//! person drags them (where the truth knows the centres). Returns how many moved.
+int moveCentresOntoTruth(Centers& centres, const BenchTruth& truth, double radius) {
+    int moved = 0;
+    for (auto& [f, parts] : centres.frames) {
+        if (!truth.has(f)) continue;
+        const auto& truthCentres = truth.at(f).centres;
+        if (truthCentres.size() != parts.size()) continue;
+        for (size_t j = 0; j < parts.size(); ++j)
+            if (cv::norm(parts[j].xy - truthCentres[j]) > radius) {
+                parts[j].xy = truthCentres[j];
+                parts[j].edited = true;
+                ++moved;
+            }
+    }
+    return moved;
+}
+
+int framesWithEditedCentres(const Centers& centres) {
+    std::set<int> frames;
+    for (const auto& [f, parts] : centres.frames)
+        for (const auto& c : parts)
+            if (c.edited) frames.insert(f);
+    return static_cast<int>(frames.size());
+}
+
+struct PinCandidate {
+    double err;
+    int frame, point;
+};
+
+//! The points of @p inter more than @p tau from the truth and not pinned yet, worst first.
+std::vector<PinCandidate> pinCandidates(const Solved& cur, const BenchTruth& truth, const std::vector<int>& inter,
+                                        double tau, const std::set<std::pair<int, int>>& pinned) {
+    const int np = truth.rig.numPoints();
+    std::vector<PinCandidate> cands;
+    for (int f : inter) {
+        const Positions& xy = cur.frames.at(f).xy;
+        const Positions& gt = truth.at(f).points;
+        for (int i = 0; i < np; ++i) {
+            const double e = cv::norm(xy[size_t(i)] - gt[size_t(i)]);
+            if (e > tau && !pinned.count({f, i})) cands.push_back({e, f, i});
+        }
+    }
+    std::sort(cands.begin(), cands.end(), [](const PinCandidate& a, const PinCandidate& b) {
+        return a.err != b.err ? a.err > b.err : (a.frame != b.frame ? a.frame < b.frame : a.point < b.point);
+    });
+    return cands;
+}
+
+/** One round's pins onto the truth, added to @p pins and @p pinned; returns the (frame, point) picked.
+"single": the one worst point per re-solve. "worst": the worst points of the whole shot, as many as
+there are intermediate frames, skipping a point already picked this round within 2 frames (one pin
+drags that point's neighbours in time along). */
+std::vector<std::pair<int, int>> pickPins(const std::vector<PinCandidate>& cands, int perRound, int pinBudget,
+                                          const BenchTruth& truth, std::vector<Pin>& pins,
+                                          std::set<std::pair<int, int>>& pinned) {
+    std::vector<std::pair<int, int>> picked;
+    for (const PinCandidate& c : cands) {
+        if (static_cast<int>(pins.size()) >= pinBudget || static_cast<int>(picked.size()) >= perRound) break;
+        bool near = false;
+        for (const auto& [pf, pp] : picked)
+            if (pp == c.point && std::abs(pf - c.frame) <= 2) near = true;
+        if (near) continue;
+        picked.push_back({c.frame, c.point});
+        pinned.insert({c.frame, c.point});
+        Pin p;
+        p.frame = c.frame;
+        p.point = c.point;
+        p.xy = truth.at(c.frame).points[size_t(c.point)];
+        pins.push_back(p);
+    }
+    return picked;
+}
+
+//! What the simulated user did, for its report (the paper's Table 1 measure and ccap-edit's actions).
+struct UserEffort {
+    int moved = 0;  // centres dragged
+    std::vector<Pin> pins;
+    int solves = 0, rounds = 0;
+    bool converged = false;
+    double solveSeconds = 0;
+    double ratioLoose = -1;  // effort when every point was first within 2 tau
+    int editDrags = 0, editFrameClicks = 0, editKeys = 1;
+    Json trajectory = Json::array();
+};
+
+void recordEffort(Json& report, const UserEffort& u, int total, int above) {
+    report["centresAdjusted"] = u.moved;
+    report["pointsAdjusted"] = static_cast<int>(u.pins.size());
+    report["ratio"] = total > 0 ? double(u.moved + static_cast<int>(u.pins.size())) / total : 0.0;
+    report["resolves"] = u.solves;
+    report["editActions"] = {{"drags", u.editDrags}, {"frameClicks", u.editFrameClicks}, {"keys", u.editKeys},
+                             {"total", u.editDrags + u.editFrameClicks + u.editKeys}};
+    report["rounds"] = u.rounds;
+    report["converged"] = u.converged;
+    report["pointsAboveTau"] = above;
+    report["solveSeconds"] = u.solveSeconds;
+    report["ratioMaxWithin2Tau"] = u.ratioLoose;
+    report["trajectory"] = u.trajectory;
+}
+
 MethodResult simulateUser(const std::string& config, ShotFiles& s, const PipelineOut& po) {
     MethodResult m;
     m.method = config + " + user";
@@ -486,121 +588,64 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
     Json report{{"tau", tau}, {"r", radius}, {"policy", g.userPolicy}, {"pinBudget", pinBudget},
                 {"roundBudget", maxRounds}, {"intermediatePoints", total}};
     try {
-        // Step 1: centres more than r from the true centre go onto it, as a person drags them (where
-        // the truth knows the centres).
+        UserEffort u;
         Centers centres = readCentersFile(po.centers, s.shotData);
-        int moved = 0;
-        for (auto& [f, parts] : centres.frames) {
-            if (!s.truth.has(f)) continue;
-            const auto& truthCentres = s.truth.at(f).centres;
-            if (truthCentres.size() != parts.size()) continue;
-            for (size_t j = 0; j < parts.size(); ++j)
-                if (cv::norm(parts[j].xy - truthCentres[j]) > radius) {
-                    parts[j].xy = truthCentres[j];
-                    parts[j].edited = true;
-                    ++moved;
-                }
-        }
+        u.moved = moveCentresOntoTruth(centres, s.truth, radius);
         // The same fixes made in ccap-edit: a drag per centre or pin, a timeline click per frame visited
         // each round, an `s` per re-solve and one `w` to save (docs/edit.md).
-        int editDrags = moved, editFrameClicks = 0, editKeys = 1;
-        {
-            std::set<int> frames;
-            for (const auto& [f, parts] : centres.frames)
-                for (const auto& c : parts)
-                    if (c.edited) frames.insert(f);
-            editFrameClicks += static_cast<int>(frames.size());
-        }
+        u.editDrags = u.moved;
+        u.editFrameClicks = framesWithEditedCentres(centres);
         const std::string centersPath = (fs::path(dir) / "centers.json").string();
         writeCentersFile(centersPath, centres);
         readCentersFile(centersPath, s.shotData);
 
-        int solves = 0;
         std::string current = po.solved;
-        double solveSeconds = 0;
         auto solve = [&](const std::vector<std::string>& extra) {
-            const std::string out = (fs::path(dir) / ("solved." + std::to_string(solves) + ".json")).string();
+            const std::string out = (fs::path(dir) / ("solved." + std::to_string(u.solves) + ".json")).string();
             std::vector<std::string> args = {s.shot, "--centers", centersPath, "--fields", po.fields, "-o", out};
             if (config == "ccap-paper") args.insert(args.end(), {"--energy", "paper"});
             args.insert(args.end(), extra.begin(), extra.end());
             StageRun st = runStage("ccap-solve", args, log, [&] { readSolvedFile(out); });
             m.stages.push_back(st);
             if (!st.ok) throw std::runtime_error("ccap-solve " + st.error);
-            solveSeconds += st.run.seconds;
-            ++solves;
+            u.solveSeconds += st.run.seconds;
+            ++u.solves;
             current = out;
         };
-        if (moved > 0) {
+        if (u.moved > 0) {
             solve({});
-            ++editKeys;
+            ++u.editKeys;
         }
 
         // Step 2: pin the worst points onto the truth and re-solve from the last result.
-        std::vector<Pin> pins;
         std::set<std::pair<int, int>> pinned;
-        bool converged = false;
         const std::string pinsPath = (fs::path(dir) / "pins.json").string();
-        int rounds = 0;
-        Json trajectory = Json::array();
-        double ratioLoose = -1;  // effort when every point was first within 2 tau
         for (;;) {
             const Solved cur = readSolvedFile(current);
             {
                 std::map<int, Positions> pos = solvedPositions(cur);
                 const ErrorStats es = errorStats(pointErrors(s.truth, pos));
-                const int effort = moved + static_cast<int>(pins.size());
-                trajectory.push_back({{"resolves", solves}, {"centres", moved}, {"pins", static_cast<int>(pins.size())},
-                                      {"mean", es.mean}, {"median", es.median}, {"p95", es.p95}, {"max", es.max}});
-                if (ratioLoose < 0 && es.max <= 2 * tau) ratioLoose = total > 0 ? double(effort) / total : 0.0;
+                const int effort = u.moved + static_cast<int>(u.pins.size());
+                u.trajectory.push_back({{"resolves", u.solves}, {"centres", u.moved}, {"pins", static_cast<int>(u.pins.size())},
+                                        {"mean", es.mean}, {"median", es.median}, {"p95", es.p95}, {"max", es.max}});
+                if (u.ratioLoose < 0 && es.max <= 2 * tau) u.ratioLoose = total > 0 ? double(effort) / total : 0.0;
             }
-            struct Cand {
-                double err;
-                int frame, point;
-            };
-            std::vector<Cand> cands;
-            for (int f : inter) {
-                const Positions& xy = cur.frames.at(f).xy;
-                const Positions& gt = s.truth.at(f).points;
-                for (int i = 0; i < np; ++i) {
-                    const double e = cv::norm(xy[size_t(i)] - gt[size_t(i)]);
-                    if (e > tau && !pinned.count({f, i})) cands.push_back({e, f, i});
-                }
-            }
+            const std::vector<PinCandidate> cands = pinCandidates(cur, s.truth, inter, tau, pinned);
             if (cands.empty()) {
-                converged = true;
+                u.converged = true;
                 break;
             }
-            if (rounds >= maxRounds || static_cast<int>(pins.size()) >= pinBudget) break;
-            std::sort(cands.begin(), cands.end(), [](const Cand& a, const Cand& b) {
-                return a.err != b.err ? a.err > b.err : (a.frame != b.frame ? a.frame < b.frame : a.point < b.point);
-            });
-            // "single": the one worst point per re-solve. "worst": the worst points of the whole shot,
-            // as many as there are intermediate frames, skipping a point already picked this round
-            // within 2 frames (one pin drags that point's neighbours in time along).
-            std::vector<std::pair<int, int>> picked;
-            for (const Cand& c : cands) {
-                if (static_cast<int>(pins.size()) >= pinBudget || static_cast<int>(picked.size()) >= perRound) break;
-                bool near = false;
-                for (const auto& [pf, pp] : picked)
-                    if (pp == c.point && std::abs(pf - c.frame) <= 2) near = true;
-                if (near) continue;
-                picked.push_back({c.frame, c.point});
-                pinned.insert({c.frame, c.point});
-                Pin p;
-                p.frame = c.frame;
-                p.point = c.point;
-                p.xy = s.truth.at(c.frame).points[size_t(c.point)];
-                pins.push_back(p);
-            }
+            if (u.rounds >= maxRounds || static_cast<int>(u.pins.size()) >= pinBudget) break;
+            const auto picked = pickPins(cands, perRound, pinBudget, s.truth, u.pins, pinned);
             std::set<int> pickedFrames;
             for (const auto& [pf, pp] : picked) pickedFrames.insert(pf);
-            editDrags += static_cast<int>(picked.size());
-            editFrameClicks += static_cast<int>(pickedFrames.size());
-            ++editKeys;
-            writePinsFile(pinsPath, pins);
+            u.editDrags += static_cast<int>(picked.size());
+            u.editFrameClicks += static_cast<int>(pickedFrames.size());
+            ++u.editKeys;
+            writePinsFile(pinsPath, u.pins);
             readPinsFile(pinsPath, s.shotData);
             solve({"--pins", pinsPath, "--init", current});
-            ++rounds;
+            ++u.rounds;
         }
         m.ok = true;
         m.positions = solvedPositions(readSolvedFile(current));
@@ -608,18 +653,7 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
         int above = 0;
         for (double e : pointErrors(s.truth, m.positions))
             if (e > tau) ++above;
-        report["centresAdjusted"] = moved;
-        report["pointsAdjusted"] = static_cast<int>(pins.size());
-        report["ratio"] = total > 0 ? double(moved + static_cast<int>(pins.size())) / total : 0.0;
-        report["resolves"] = solves;
-        report["editActions"] = {{"drags", editDrags}, {"frameClicks", editFrameClicks}, {"keys", editKeys},
-                                 {"total", editDrags + editFrameClicks + editKeys}};
-        report["rounds"] = rounds;
-        report["converged"] = converged;
-        report["pointsAboveTau"] = above;
-        report["solveSeconds"] = solveSeconds;
-        report["ratioMaxWithin2Tau"] = ratioLoose;
-        report["trajectory"] = trajectory;
+        recordEffort(report, u, total, above);
         m.user = report;
         snapAndScore(m, s, current, dir, log);
     } catch (const std::exception& e) {
@@ -1122,10 +1156,42 @@ ShotReport loadSharedShot(const std::string& group, const fs::path& shotDir) {
     return rep;
 }
 
-}  // namespace
+const std::vector<std::string> kSections = {"synthetic", "real", "realmotion", "speed", "scaling", "kernels"};
+using SpeedRuns = std::map<std::string, std::vector<Json>>;  // resolution -> per-run stage timings
 
-int main(int argc, char** argv) {
-    CLI::App app{"ccap-bench: accuracy, user effort and speed of the ccap pipeline on synthetic shots"};
+//! One run: its clock, what a tight budget skipped, and what the command line made of it.
+struct Run {
+    std::chrono::steady_clock::time_point start;
+    double loadStart = 0;
+    std::vector<std::string> skipped;
+    std::string freshArg;     // --fresh's SEED as given
+    std::string commandLine;  // what the report's first line says was run, beyond bench/run
+    bool partial = false;     // some sections or shots, not the whole report
+    uint64_t freshBase = 0;   // the fresh draw's seeds start here
+
+    bool overBudget(const std::string& what) {
+        if (g.budgetMinutes > 0 && secondsSince(start) > 60 * g.budgetMinutes) {
+            skipped.push_back(what);
+            progress("time budget spent: skipping " + what);
+            return true;
+        }
+        return false;
+    }
+    BudgetCheck budgetCheck() {
+        return [this](const std::string& what) { return overBudget(what); };
+    }
+};
+
+bool inSection(const std::string& name) {
+    return std::find(g.sections.begin(), g.sections.end(), name) != g.sections.end();
+}
+
+bool selectedShot(const std::string& name) {
+    return g.only.empty() || std::find(g.only.begin(), g.only.end(), name) != g.only.end();
+}
+
+void addOptions(CLI::App& app, Run& run) {
+    std::string& freshArg = run.freshArg;
     app.add_flag("--quick", g.quick, "A small subset: 3 shots, no 4K, short scaling (a few minutes)");
     app.add_option("--tools", g.toolsDir, "Folder of the ccap-* tools")->capture_default_str();
     app.add_option("--kernels", g.kernels, "The ccap-bench-kernels executable")->capture_default_str();
@@ -1150,7 +1216,6 @@ int main(int argc, char** argv) {
     app.add_flag("!--no-scaling", g.scaling, "Skip the solve scaling runs");
     app.add_flag("!--no-kernels", g.runKernels, "Skip the Google Benchmark kernels");
     app.add_option("--only", g.only, "Run only these shots (names), in any section");
-    const std::vector<std::string> kSections = {"synthetic", "real", "realmotion", "speed", "scaling", "kernels"};
     app.add_option("--sections", g.sections,
                    "Run only these sections, comma-separated: synthetic (the generator's shots, accuracy and user "
                    "effort), real (shared/real), realmotion (shared/realmotion), speed, scaling, kernels "
@@ -1158,7 +1223,6 @@ int main(int argc, char** argv) {
         ->delimiter(',')
         ->check(CLI::IsMember(kSections));
     app.add_option("--shared", g.shared, "The shared/ folder holding real/ and realmotion/ (default: <source>/../shared)");
-    std::string freshArg;
     app.add_option("--fresh", freshArg,
                    "Also run a fresh draw of generator seeds, one per synthetic kind, from SEED (default: the date, "
                    "YYYYMMDD); reported beside the fixed seeds, never used for a decision")
@@ -1175,7 +1239,25 @@ int main(int argc, char** argv) {
                    "Minutes after which the optional sections (paper-mode user, 1080p/2160p speed, scaling, "
                    "kernels) are skipped and reported as such (0: no limit)")
         ->capture_default_str();
-    CLI11_PARSE(app, argc, argv);
+}
+
+std::string commandLineOf(const CLI::App& app, const std::string& freshArg) {
+    std::string commandLine;
+    if (app.count("--sections") > 0) {
+        commandLine += " --sections ";
+        for (size_t i = 0; i < g.sections.size(); ++i) commandLine += (i ? "," : "") + g.sections[i];
+    }
+    for (size_t i = 0; i < g.only.size(); ++i) commandLine += (i ? " " : " --only ") + g.only[i];
+    if (g.fresh) commandLine += " --fresh" + (freshArg.empty() ? std::string() : " " + freshArg);
+    if (!g.user) commandLine += " --no-user";
+    if (!g.layersRow) commandLine += " --no-layers";
+    if (g.update) commandLine += " --update";
+    return commandLine;
+}
+
+//! What the parsed command line implies for g; 0 when the run goes on, else its exit status.
+int settleOptions(const CLI::App& app, Run& run) {
+    const std::string& freshArg = run.freshArg;
     if (app.count("--fresh") > 0) {
         g.fresh = true;
         if (!freshArg.empty()) {
@@ -1191,28 +1273,17 @@ int main(int argc, char** argv) {
     }
     if (g.sections.empty())
         g.sections = g.quick ? std::vector<std::string>{"synthetic", "speed", "scaling", "kernels"} : kSections;
-    auto section = [&](const std::string& name) {
-        return std::find(g.sections.begin(), g.sections.end(), name) != g.sections.end();
-    };
-    const bool partial = g.sections.size() < kSections.size() || !g.only.empty();
+    run.partial = g.sections.size() < kSections.size() || !g.only.empty();
+    const bool partial = run.partial;
     if (g.update && (!g.only.empty() || g.quick || !partial)) {
         std::cerr << "ccap-bench: --update: only with --sections (and without --only or --quick, which would drop "
                      "shots from the report)\n";
         return 2;
     }
-    std::string commandLine;  // what the report's first line says was run, beyond bench/run
-    if (app.count("--sections") > 0) {
-        commandLine += " --sections ";
-        for (size_t i = 0; i < g.sections.size(); ++i) commandLine += (i ? "," : "") + g.sections[i];
-    }
-    for (size_t i = 0; i < g.only.size(); ++i) commandLine += (i ? " " : " --only ") + g.only[i];
-    if (g.fresh) commandLine += " --fresh" + (freshArg.empty() ? std::string() : " " + freshArg);
-    if (!g.user) commandLine += " --no-user";
-    if (!g.layersRow) commandLine += " --no-layers";
-    if (g.update) commandLine += " --update";
-    g.speed = g.speed && section("speed");
-    g.scaling = g.scaling && section("scaling");
-    g.runKernels = g.runKernels && section("kernels");
+    run.commandLine = commandLineOf(app, freshArg);
+    g.speed = g.speed && inSection("speed");
+    g.scaling = g.scaling && inSection("scaling");
+    g.runKernels = g.runKernels && inSection("kernels");
     if (g.shared.empty()) g.shared = (fs::path(g.sourceDir) / ".." / "shared").lexically_normal().string();
 
     if (g.work.empty()) g.work = (fs::path(g.toolsDir).parent_path() / "bench-work").string();
@@ -1224,20 +1295,12 @@ int main(int argc, char** argv) {
                              : (fs::path(g.sourceDir) / "docs" / "benchmarks.md").string();
     if (g.jsonDir.empty()) g.jsonDir = (fs::path(g.sourceDir) / "bench" / "results").string();
     if (g.repeats <= 0) g.repeats = g.quick ? 1 : 3;
-    fs::create_directories(g.work);
-    cv::setNumThreads(g.threads);
-    const auto tStart = std::chrono::steady_clock::now();
-    const double loadStart = loadAverage();
-    std::vector<std::string> skipped;
-    auto overBudget = [&](const std::string& what) {
-        if (g.budgetMinutes > 0 && secondsSince(tStart) > 60 * g.budgetMinutes) {
-            skipped.push_back(what);
-            progress("time budget spent: skipping " + what);
-            return true;
-        }
-        return false;
-    };
+    return 0;
+}
 
+/** The generator's shots of this run (the fresh draw after the fixed seeds); @p speedSource gets the
+selected fixed shots the speed runs pick from, whether or not the synthetic section runs. */
+std::vector<ShotSpec> syntheticShots(uint64_t freshBase, std::vector<ShotSpec>& speedSource) {
     // The shots: six kinds and a middle-key shot at 960x540 (accuracy and speed), the same at
     // 1920x1080 (speed) and one at 3840x2160 (speed).
     std::vector<ShotSpec> shots = {
@@ -1246,8 +1309,6 @@ int main(int argc, char** argv) {
         {"midkey", "sample", 17, 107, 960, 540, true},
     };
     if (g.quick) shots = {shots[0], shots[2], shots[6]};
-    // The fresh draw: the same kinds, seeds from the date or --fresh SEED (never >= 1000 apart from them).
-    const uint64_t freshBase = g.freshBase > 0 ? g.freshBase : dateSeed(std::time(nullptr));
     std::vector<ShotSpec> freshShots;
     if (g.fresh) {
         const std::vector<uint64_t> seeds = freshSeeds(freshBase, shots.size());
@@ -1259,20 +1320,19 @@ int main(int argc, char** argv) {
             freshShots.push_back(f);
         }
     }
-    auto selected = [&](const std::string& name) {
-        return g.only.empty() || std::find(g.only.begin(), g.only.end(), name) != g.only.end();
-    };
-    std::vector<ShotSpec> speedSource;  // the fixed shots the speed runs pick from
     for (const auto& s : shots)
-        if (selected(s.name)) speedSource.push_back(s);
+        if (selectedShot(s.name)) speedSource.push_back(s);
     shots.insert(shots.end(), freshShots.begin(), freshShots.end());
     {
         std::vector<ShotSpec> keep;
         for (const auto& s : shots)
-            if (section("synthetic") && selected(s.name)) keep.push_back(s);
+            if (inSection("synthetic") && selectedShot(s.name)) keep.push_back(s);
         shots = keep;
     }
+    return shots;
+}
 
+Json resultsHeader(const std::vector<ShotSpec>& shots, uint64_t freshBase) {
     Json results;
     results["ccap"] = "bench";
     results["version"] = 1;
@@ -1291,10 +1351,20 @@ int main(int argc, char** argv) {
             if (sp.fresh) fj["seeds"][sp.preset + (sp.middleKey ? " (middle key)" : "")] = sp.seed;
         results["fresh"] = fj;
     }
+    return results;
+}
 
-    // ---- accuracy at 960x540 --------------------------------------------------------------------
-    std::vector<ShotReport> reports;
-    std::map<std::string, std::vector<Json>> speedRuns;  // resolution -> per-run stage timings
+void recordSpeed(std::vector<Json>& runs, const std::string& shot, const MethodResult& m, int frames,
+                 const DecodeTimes& decode) {
+    for (const auto& st : m.stages)
+        runs.push_back({{"shot", shot}, {"stage", st.stage}, {"ok", st.ok}, {"spf", st.run.seconds / frames},
+                        {"peakMiB", st.run.peakMiB}, {"decode", decode.decode}, {"working", decode.working},
+                        {"error", st.error}});
+}
+
+//! Accuracy at 960x540: every method on every generated shot.
+void runSynthetic(const std::vector<ShotSpec>& shots, Run& run, std::vector<ShotReport>& reports,
+                  SpeedRuns& speedRuns) {
     for (const ShotSpec& spec : shots) {
         ShotReport rep;
         progress("shot " + spec.name + " (" + spec.preset + ", " + std::to_string(spec.frames) + " frames)");
@@ -1310,7 +1380,7 @@ int main(int argc, char** argv) {
         // Timing repeats on the first shot only (the median), single runs elsewhere.
         const int reps = &spec == &shots.front() ? g.repeats : 1;
         rep.decode = decodeFloor(s, 3);
-        runMethods(rep, reps, overBudget);
+        runMethods(rep, reps, run.budgetCheck());
         if (!s.labelled) {
             reports.push_back(rep);
             continue;
@@ -1324,24 +1394,21 @@ int main(int argc, char** argv) {
         rep.json["motion"] = {{"meanStep", ms.meanStep}, {"p95Step", ms.p95Step}, {"maxStep", ms.maxStep}};
         // Speed record of the default pipeline at this size (the fixed seeds, as in every report).
         for (const auto& m : rep.methods)
-            if (m.method == "ccap" && !spec.fresh)
-                for (const auto& st : m.stages)
-                    speedRuns["960x540"].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
-                                                    {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
-                                                    {"decode", rep.decode.decode}, {"working", rep.decode.working},
-                                                    {"error", st.error}});
+            if (m.method == "ccap" && !spec.fresh) recordSpeed(speedRuns["960x540"], spec.name, m, s.frames, rep.decode);
         reports.push_back(rep);
-        progress("  done, " + num(secondsSince(tStart), 0) + " s so far");
+        progress("  done, " + num(secondsSince(run.start), 0) + " s so far");
     }
+}
 
-    // ---- real footage and real motion (shared/real, shared/realmotion), read in place ------------
+//! Real footage and real motion (shared/real, shared/realmotion), read in place.
+void runShared(Run& run, std::vector<ShotReport>& reports) {
     for (const std::string group : {"real", "realmotion"}) {
-        if (!section(group)) continue;
+        if (!inSection(group)) continue;
         const fs::path root = fs::path(g.shared) / group;
         std::vector<fs::path> dirs;
         std::error_code ec;
         for (const auto& e : fs::directory_iterator(root, ec))
-            if (e.is_directory() && fs::exists(e.path() / "rig.json") && selected(e.path().filename().string()))
+            if (e.is_directory() && fs::exists(e.path() / "rig.json") && selectedShot(e.path().filename().string()))
                 dirs.push_back(e.path());
         if (ec) {
             progress("cannot read " + root.string() + ": " + ec.message());
@@ -1359,86 +1426,77 @@ int main(int argc, char** argv) {
                 g_failed = true;
                 continue;
             }
-            runMethods(rep, 1, overBudget);
+            runMethods(rep, 1, run.budgetCheck());
             reports.push_back(rep);
-            progress("  done, " + num(secondsSince(tStart), 0) + " s so far");
+            progress("  done, " + num(secondsSince(run.start), 0) + " s so far");
         }
     }
+}
 
-    // Kernels first: cheap, and they should not be the part a tight budget drops.
-    Json kernels;
-    if (g.runKernels && !overBudget("kernels")) {
-        progress("kernels");
-        kernels = runKernels(g.work);
-    }
-
-    // ---- speed at 1920x1080 and 3840x2160 -------------------------------------------------------
-    if (g.speed) {
-        std::vector<ShotSpec> big;
-        // To fit the run in ~20 minutes on 2 cores: two of the shots at 1080p, and a 6-frame version
-        // of the first at 2160p (docs/benchmarks.md says so).
-        for (ShotSpec s : speedSource) {
-            if (s.name != "easy" && s.name != "nonhuman") continue;
-            s.width = 1920;
-            s.height = 1080;
+//! Speed at 1920x1080 and 3840x2160.
+void runSpeed(const std::vector<ShotSpec>& speedSource, Run& run, SpeedRuns& speedRuns) {
+    std::vector<ShotSpec> big;
+    // To fit the run in ~20 minutes on 2 cores: two of the shots at 1080p, and a 6-frame version
+    // of the first at 2160p (docs/benchmarks.md says so).
+    for (ShotSpec s : speedSource) {
+        if (s.name != "easy" && s.name != "nonhuman") continue;
+        s.width = 1920;
+        s.height = 1080;
+        big.push_back(s);
+        if (s.name == "easy" && !g.quick) {  // 2160p right after, so a tight budget drops 1080p first
+            s.width = 3840;
+            s.height = 2160;
+            s.frames = 6;
             big.push_back(s);
-            if (s.name == "easy" && !g.quick) {  // 2160p right after, so a tight budget drops 1080p first
-                s.width = 3840;
-                s.height = 2160;
-                s.frames = 6;
-                big.push_back(s);
-            }
-        }
-        if (g.quick && big.size() > 1) big.resize(1);
-        for (const ShotSpec& spec : big) {
-            const std::string res = std::to_string(spec.width) + "x" + std::to_string(spec.height);
-            if (overBudget("speed " + spec.name + " at " + res)) continue;
-            progress("speed " + spec.name + " at " + res);
-            try {
-                ShotFiles s = generate(spec, (fs::path(g.work) / std::to_string(spec.height) / spec.name).string());
-                const int reps = 1;
-                const DecodeTimes decode = decodeFloor(s, 3);
-                PipelineOut po;
-                MethodResult m = runCcap("ccap", s, reps, po);
-                for (const auto& st : m.stages)
-                    speedRuns[res].push_back({{"shot", spec.name}, {"stage", st.stage}, {"ok", st.ok},
-                                              {"spf", st.run.seconds / s.frames}, {"peakMiB", st.run.peakMiB},
-                                              {"decode", decode.decode}, {"working", decode.working},
-                                              {"error", st.error}});
-                if (m.ok) {
-                    speedRuns[res].back()["pointsMean"] = m.points.mean;
-                }
-            } catch (const std::exception& e) {
-                progress(std::string("speed run failed: ") + e.what());
-                g_failed = true;
-            }
-            progress("  " + num(secondsSince(tStart), 0) + " s so far");
         }
     }
+    if (g.quick && big.size() > 1) big.resize(1);
+    for (const ShotSpec& spec : big) {
+        const std::string res = std::to_string(spec.width) + "x" + std::to_string(spec.height);
+        if (run.overBudget("speed " + spec.name + " at " + res)) continue;
+        progress("speed " + spec.name + " at " + res);
+        try {
+            ShotFiles s = generate(spec, (fs::path(g.work) / std::to_string(spec.height) / spec.name).string());
+            const int reps = 1;
+            const DecodeTimes decode = decodeFloor(s, 3);
+            PipelineOut po;
+            MethodResult m = runCcap("ccap", s, reps, po);
+            recordSpeed(speedRuns[res], spec.name, m, s.frames, decode);
+            if (m.ok) {
+                speedRuns[res].back()["pointsMean"] = m.points.mean;
+            }
+        } catch (const std::exception& e) {
+            progress(std::string("speed run failed: ") + e.what());
+            g_failed = true;
+        }
+        progress("  " + num(secondsSince(run.start), 0) + " s so far");
+    }
+}
 
-    // ---- solve scaling ---------------------------------------------------------------------------
+std::vector<ScalePoint> runScaling(Run& run) {
     std::vector<ScalePoint> scale;
-    if (g.scaling) {
-        const std::vector<int> copies = g.quick ? std::vector<int>{1, 2} : std::vector<int>{1, 3, 10};
-        const std::vector<int> lengths = g.quick ? std::vector<int>{16, 32} : std::vector<int>{16, 50, 200};
-        const int maxIt = 20;
-        for (int c : copies) {
-            if (overBudget("scaling " + std::to_string(c) + "x points")) continue;
-            progress("scaling: " + std::to_string(c) + "x points");
-            scale.push_back(scaleRun("points", 16, c, (fs::path(g.work) / "scale" / ("p" + std::to_string(c))).string(),
-                                     480, 270, maxIt));
-        }
-        for (int n : lengths) {
-            if (overBudget("scaling " + std::to_string(n) + " frames")) continue;
-            progress("scaling: " + std::to_string(n) + " frames");
-            scale.push_back(scaleRun("frames", n, 1, (fs::path(g.work) / "scale" / ("f" + std::to_string(n))).string(),
-                                     480, 270, maxIt));
-        }
+    const std::vector<int> copies = g.quick ? std::vector<int>{1, 2} : std::vector<int>{1, 3, 10};
+    const std::vector<int> lengths = g.quick ? std::vector<int>{16, 32} : std::vector<int>{16, 50, 200};
+    const int maxIt = 20;
+    for (int c : copies) {
+        if (run.overBudget("scaling " + std::to_string(c) + "x points")) continue;
+        progress("scaling: " + std::to_string(c) + "x points");
+        scale.push_back(scaleRun("points", 16, c, (fs::path(g.work) / "scale" / ("p" + std::to_string(c))).string(),
+                                 480, 270, maxIt));
     }
+    for (int n : lengths) {
+        if (run.overBudget("scaling " + std::to_string(n) + " frames")) continue;
+        progress("scaling: " + std::to_string(n) + " frames");
+        scale.push_back(scaleRun("frames", n, 1, (fs::path(g.work) / "scale" / ("f" + std::to_string(n))).string(),
+                                 480, 270, maxIt));
+    }
+    return scale;
+}
 
-
-    // ---- tables -----------------------------------------------------------------------------------
-    std::ostringstream md;
+void writeHeader(std::ostream& md, const Json& results, const Run& run) {
+    const std::string& commandLine = run.commandLine;
+    const bool partial = run.partial;
+    const double loadStart = run.loadStart;
     const double loadEnd = loadAverage();
     md << "# Benchmarks\n\n"
        << "Generated by `bench/run" << (g.quick ? " --quick" : "") << commandLine << "` (ccap-bench); do not edit by hand. "
@@ -1449,11 +1507,16 @@ int main(int argc, char** argv) {
        << " run(s) per timed stage (median). Raw numbers: `bench/results/latest"
        << (g.quick ? "-quick" : partial && !g.update ? "-sections" : "") << ".json`. "
        << "How each number is measured: [below](#what-is-measured).\n\n";
+}
 
-    // Accuracy, one row per shot and method.
-    const auto inGroup = [&](const std::string& gname) {
-        return std::any_of(reports.begin(), reports.end(), [&](const ShotReport& r) { return r.files.group == gname; });
-    };
+bool hasGroup(const std::vector<ShotReport>& reports, const std::string& group) {
+    return std::any_of(reports.begin(), reports.end(), [&](const ShotReport& r) { return r.files.group == group; });
+}
+
+//! Accuracy on the generator's shots, one row per shot and method, and the user effort there.
+void writeSyntheticAccuracy(std::ostream& md, Json& results, const std::vector<ShotReport>& reports,
+                            const std::vector<ShotSpec>& shots, uint64_t freshBase) {
+    const auto inGroup = [&](const std::string& gname) { return hasGroup(reports, gname); };
     if (inGroup("synthetic") || inGroup("fresh")) {
         md << "## Accuracy on intermediate frames (960x540)\n\n"
            << "Control-point error against the true positions, and contour error of the snapped curves "
@@ -1475,7 +1538,10 @@ int main(int argc, char** argv) {
     // User effort.
     userTable(md, reports, {"synthetic", "fresh"}, "\n## User effort (paper Table 1 measure)\n\n");
 
-    // Real footage and real motion.
+}
+
+void writeSharedAccuracy(std::ostream& md, Json& results, const std::vector<ShotReport>& reports) {
+    const auto inGroup = [&](const std::string& gname) { return hasGroup(reports, gname); };
     if (inGroup("real")) {
         md << "\n## Real footage (hand-labelled, `shared/real`)\n\n"
            << "Three shots of real cartoon footage (`../shared/real`, README there), keys first and last, "
@@ -1509,8 +1575,53 @@ int main(int argc, char** argv) {
         results["realmotion"] = {{"summary", accuracyTable(md, reports, "realmotion", cols)}};
         userTable(md, reports, {"realmotion"}, "\n### User effort, real motion\n\n");
     }
+}
 
-    // Speed.
+std::string ratioCell(double v) { return v < 10 ? num(v, 1) : num(v, 0); }
+
+//! One row of the speed table (medians over the runs at one size) and its JSON.
+Json speedRow(std::ostream& md, const std::string& res, const std::vector<Json>& runs) {
+    const auto ratio = ratioCell;
+    std::set<std::string> shotNames;
+    std::vector<double> decodes, workings;
+    std::map<std::string, std::vector<double>> spf;
+    std::map<std::string, double> peak;
+    std::map<std::string, std::string> broken;
+    for (const auto& r : runs) {
+        shotNames.insert(r["shot"].get<std::string>());
+        decodes.push_back(r["decode"].get<double>());
+        workings.push_back(r["working"].get<double>());
+        const std::string st = r["stage"].get<std::string>();
+        if (!r["ok"].get<bool>()) {
+            broken[st] = r["error"].get<std::string>();
+            continue;
+        }
+        spf[st].push_back(r["spf"].get<double>());
+        peak[st] = std::max(peak[st], r["peakMiB"].get<double>());
+    }
+    const double dec = median(decodes), work = median(workings);
+    md << "| " << res << " | " << shotNames.size() << " | " << num(dec, 4) << " | " << num(work, 4) << " ("
+       << ratio(work / dec) << "x) | ";
+    Json sj{{"decodeSecondsPerFrame", dec}, {"readWorkingSecondsPerFrame", work},
+            {"shots", std::vector<std::string>(shotNames.begin(), shotNames.end())}};
+    for (const auto& st : kStages) {
+        if (spf[st].empty()) {
+            md << (broken.count(st) ? "**broken**" : "-") << " | ";
+            continue;
+        }
+        const double v = median(spf[st]);
+        md << num(v, 3) << " (" << ratio(v / dec) << "x) | ";
+        sj[st] = {{"secondsPerFrame", v}, {"ratioToDecode", v / dec}, {"peakMiB", peak[st]}};
+    }
+    for (size_t i = 0; i < kStages.size(); ++i)
+        md << (i ? " / " : "") << (peak.count(kStages[i]) ? num(peak[kStages[i]], 0) : "-");
+    md << " |\n";
+    sj["runs"] = runs;
+    return sj;
+}
+
+//! Speed and memory of the stages, and the baselines' own time at 540; the JSON of results["speed"].
+Json writeSpeedSection(std::ostream& md, const SpeedRuns& speedRuns, const std::vector<ShotReport>& reports) {
     Json speedJson = Json::object();
     if (!speedRuns.empty())
     md << "\n## Speed and memory of the stages\n\n"
@@ -1526,46 +1637,7 @@ int main(int argc, char** argv) {
     std::sort(sizes.begin(), sizes.end(), [](const std::string& a, const std::string& b) {
         return std::stoi(a) < std::stoi(b);  // by width
     });
-    auto ratio = [](double v) { return v < 10 ? num(v, 1) : num(v, 0); };
-    for (const std::string& res : sizes) {
-        const auto& runs = speedRuns.at(res);
-        std::set<std::string> shotNames;
-        std::vector<double> decodes, workings;
-        std::map<std::string, std::vector<double>> spf;
-        std::map<std::string, double> peak;
-        std::map<std::string, std::string> broken;
-        for (const auto& r : runs) {
-            shotNames.insert(r["shot"].get<std::string>());
-            decodes.push_back(r["decode"].get<double>());
-            workings.push_back(r["working"].get<double>());
-            const std::string st = r["stage"].get<std::string>();
-            if (!r["ok"].get<bool>()) {
-                broken[st] = r["error"].get<std::string>();
-                continue;
-            }
-            spf[st].push_back(r["spf"].get<double>());
-            peak[st] = std::max(peak[st], r["peakMiB"].get<double>());
-        }
-        const double dec = median(decodes), work = median(workings);
-        md << "| " << res << " | " << shotNames.size() << " | " << num(dec, 4) << " | " << num(work, 4) << " ("
-           << ratio(work / dec) << "x) | ";
-        Json sj{{"decodeSecondsPerFrame", dec}, {"readWorkingSecondsPerFrame", work},
-                {"shots", std::vector<std::string>(shotNames.begin(), shotNames.end())}};
-        for (const auto& st : kStages) {
-            if (spf[st].empty()) {
-                md << (broken.count(st) ? "**broken**" : "-") << " | ";
-                continue;
-            }
-            const double v = median(spf[st]);
-            md << num(v, 3) << " (" << ratio(v / dec) << "x) | ";
-            sj[st] = {{"secondsPerFrame", v}, {"ratioToDecode", v / dec}, {"peakMiB", peak[st]}};
-        }
-        for (size_t i = 0; i < kStages.size(); ++i)
-            md << (i ? " / " : "") << (peak.count(kStages[i]) ? num(peak[kStages[i]], 0) : "-");
-        md << " |\n";
-        sj["runs"] = runs;
-        speedJson[res] = sj;
-    }
+    for (const std::string& res : sizes) speedJson[res] = speedRow(md, res, speedRuns.at(res));
     // Baselines' own time at 540.
     {
         std::map<std::string, std::vector<double>> b;
@@ -1579,78 +1651,72 @@ int main(int argc, char** argv) {
             md << "\n";
         }
     }
-    results["speed"] = speedJson;
+    return speedJson;
+}
 
-    // Scaling.
-    if (!scale.empty()) {
-        md << "\n## Solve scaling\n\n"
-           << "`ccap-solve -j 1 --max-iterations 20` (per stage) on a 480x270 `easy` shot, keys first and last, fields "
-              "from Canny without prefilter and the true centres (only the solve is measured). Points grow by copying the "
-              "rig (the copies overlap, so each converges like the original); frames by longer shots. Exponent b of "
-              "time ~ size^b by least squares on logs.\n\n"
-           << "| axis | copies | frames | points | unknowns | seconds | iterations | ms / iteration |\n"
-           << "|---|---|---|---|---|---|---|---|\n";
-        Json sj = Json::array();
-        std::map<std::string, std::array<std::vector<double>, 3>> fit;  // size, seconds, per-iteration
-        for (const auto& sp : scale) {
-            md << "| " << sp.axis << " | " << sp.copies << " | " << sp.frames << " | ";
-            if (!sp.ok) {
-                std::string e = sp.error;
-                for (char& c : e)
-                    if (c == '|') c = ' ';
-                md << "**broken**: " << e.substr(0, 80) << " | | | | |\n";
-                sj.push_back({{"axis", sp.axis}, {"copies", sp.copies}, {"frames", sp.frames}, {"error", sp.error}});
-                continue;
-            }
-            const double perIt = sp.iterations > 0 ? sp.seconds / sp.iterations : 0;
-            md << sp.points << " | " << sp.unknowns << " | " << num(sp.seconds, 2) << " | " << sp.iterations << " | "
-               << num(1000 * perIt, 1) << " |\n";
-            const double size = sp.axis == "points" ? sp.points : sp.frames;
-            fit[sp.axis][0].push_back(size);
-            fit[sp.axis][1].push_back(sp.seconds);
-            fit[sp.axis][2].push_back(perIt);
-            sj.push_back({{"axis", sp.axis}, {"copies", sp.copies}, {"frames", sp.frames}, {"points", sp.points},
-                          {"unknowns", sp.unknowns}, {"seconds", sp.seconds}, {"iterations", sp.iterations},
-                          {"secondsPerIteration", perIt}});
+void writeScalingSection(std::ostream& md, const std::vector<ScalePoint>& scale, Json& results) {
+    if (scale.empty()) return;
+    md << "\n## Solve scaling\n\n"
+       << "`ccap-solve -j 1 --max-iterations 20` (per stage) on a 480x270 `easy` shot, keys first and last, fields "
+          "from Canny without prefilter and the true centres (only the solve is measured). Points grow by copying the "
+          "rig (the copies overlap, so each converges like the original); frames by longer shots. Exponent b of "
+          "time ~ size^b by least squares on logs.\n\n"
+       << "| axis | copies | frames | points | unknowns | seconds | iterations | ms / iteration |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
+    Json sj = Json::array();
+    std::map<std::string, std::array<std::vector<double>, 3>> fit;  // size, seconds, per-iteration
+    for (const auto& sp : scale) {
+        md << "| " << sp.axis << " | " << sp.copies << " | " << sp.frames << " | ";
+        if (!sp.ok) {
+            std::string e = sp.error;
+            for (char& c : e)
+                if (c == '|') c = ' ';
+            md << "**broken**: " << e.substr(0, 80) << " | | | | |\n";
+            sj.push_back({{"axis", sp.axis}, {"copies", sp.copies}, {"frames", sp.frames}, {"error", sp.error}});
+            continue;
         }
-        Json ex = Json::object();
-        md << "\n";
-        for (const auto& [axis, v] : fit) {
-            const double bt = fitPowerExponent(v[0], v[1]), bi = fitPowerExponent(v[0], v[2]);
-            md << "Exponent over " << axis << ": total time b = " << num(bt, 2) << ", time per iteration b = " << num(bi, 2)
-               << ".  ";
-            ex[axis] = {{"total", bt}, {"perIteration", bi}};
-        }
-        md << "\n";
-        results["scaling"] = {{"runs", sj}, {"exponents", ex}};
+        const double perIt = sp.iterations > 0 ? sp.seconds / sp.iterations : 0;
+        md << sp.points << " | " << sp.unknowns << " | " << num(sp.seconds, 2) << " | " << sp.iterations << " | "
+           << num(1000 * perIt, 1) << " |\n";
+        const double size = sp.axis == "points" ? sp.points : sp.frames;
+        fit[sp.axis][0].push_back(size);
+        fit[sp.axis][1].push_back(sp.seconds);
+        fit[sp.axis][2].push_back(perIt);
+        sj.push_back({{"axis", sp.axis}, {"copies", sp.copies}, {"frames", sp.frames}, {"points", sp.points},
+                      {"unknowns", sp.unknowns}, {"seconds", sp.seconds}, {"iterations", sp.iterations},
+                      {"secondsPerIteration", perIt}});
     }
-
-    // Kernels.
-    if (!kernels.is_null()) {
-        md << "\n## Kernels (Google Benchmark, `ccap-bench-kernels`)\n\n";
-        if (kernels.contains("error")) {
-            md << "**broken**: " << kernels["error"].get<std::string>() << "\n";
-        } else {
-            md << "| kernel | real time | CPU time | iterations |\n|---|---|---|---|\n";
-            for (const auto& b : kernels["benchmarks"])
-                md << "| `" << b["name"].get<std::string>() << "` | " << num(b["realTime"].get<double>(), 3) << " "
-                   << b["unit"].get<std::string>() << " | " << num(b["cpuTime"].get<double>(), 3) << " "
-                   << b["unit"].get<std::string>() << " | " << b["iterations"].get<long long>() << " |\n";
-        }
-        results["kernels"] = kernels;
+    Json ex = Json::object();
+    md << "\n";
+    for (const auto& [axis, v] : fit) {
+        const double bt = fitPowerExponent(v[0], v[1]), bi = fitPowerExponent(v[0], v[2]);
+        md << "Exponent over " << axis << ": total time b = " << num(bt, 2) << ", time per iteration b = " << num(bi, 2)
+           << ".  ";
+        ex[axis] = {{"total", bt}, {"perIteration", bi}};
     }
+    md << "\n";
+    results["scaling"] = {{"runs", sj}, {"exponents", ex}};
+}
 
-    Json sh = Json::array();
-    for (const auto& r : reports) {
-        if (r.files.group == "real" || r.files.group == "realmotion")
-            results[r.files.group]["shots"].push_back(r.json);
-        else
-            sh.push_back(r.json);
+void writeKernelsSection(std::ostream& md, const Json& kernels, Json& results) {
+    if (kernels.is_null()) return;
+    md << "\n## Kernels (Google Benchmark, `ccap-bench-kernels`)\n\n";
+    if (kernels.contains("error")) {
+        md << "**broken**: " << kernels["error"].get<std::string>() << "\n";
+    } else {
+        md << "| kernel | real time | CPU time | iterations |\n|---|---|---|---|\n";
+        for (const auto& b : kernels["benchmarks"])
+            md << "| `" << b["name"].get<std::string>() << "` | " << num(b["realTime"].get<double>(), 3) << " "
+               << b["unit"].get<std::string>() << " | " << num(b["cpuTime"].get<double>(), 3) << " "
+               << b["unit"].get<std::string>() << " | " << b["iterations"].get<long long>() << " |\n";
     }
-    results["shots"] = sh;
-    results["seconds"] = secondsSince(tStart);
-    results["failed"] = g_failed;
+    results["kernels"] = kernels;
+}
 
+//! The closing line (what ran, how long, what the budget skipped) and the notes of bench/benchmarks_notes.md.
+void writeRunLine(std::ostream& md, Json& results, const Run& run) {
+    const std::string& commandLine = run.commandLine;
+    const std::vector<std::string>& skipped = run.skipped;
     // The explanation lives in bench/benchmarks_notes.md and is appended verbatim.
     std::string notes;
     {
@@ -1659,8 +1725,8 @@ int main(int argc, char** argv) {
         ss << in.rdbuf();
         notes = ss.str();
     }
-    md << (partial ? "\nThis run (" + commandLine.substr(commandLine.empty() ? 0 : 1) + "): " : std::string("\nWhole run: "))
-       << num(secondsSince(tStart), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
+    md << (run.partial ? "\nThis run (" + commandLine.substr(commandLine.empty() ? 0 : 1) + "): " : std::string("\nWhole run: "))
+       << num(secondsSince(run.start), 0) << " s" << (g_failed ? "; **some method failed (exit 1)**" : "")
        << ".";
     if (!skipped.empty()) {
         md << " Skipped after the " << num(g.budgetMinutes, 0) << "-minute budget (`--budget`):";
@@ -1669,46 +1735,50 @@ int main(int argc, char** argv) {
     }
     results["skipped"] = skipped;
     md << "\n\n" << notes;
+}
 
-    std::string report = md.str();
+/** --update: the previous report and results keep every section this run did not make; @p report
+becomes the merged report, and the merged results are returned. */
+Json mergeWithPrevious(std::string& report, const Json& results) {
     Json mergedResults;
-    if (g.update) {
-        // The previous report and results keep every section this run did not make.
-        std::string previous;
-        {
-            std::ifstream in(g.markdown);
-            std::stringstream ss;
-            ss << in.rdbuf();
-            previous = ss.str();
-        }
-        // Say where the kept sections come from: the previous report's own first line.
-        std::string kept = "a previous run";
-        const size_t c = previous.find("Commit `");
-        if (c != std::string::npos) kept = previous.substr(c, previous.find(',', previous.find(',', c) + 1) - c);
-        std::string sections;
-        for (size_t i = 0; i < g.sections.size(); ++i) sections += (i ? ", " : "") + g.sections[i];
-        const size_t end = report.find("\n## ");
-        report.insert(end == std::string::npos ? report.size() : end,
-                      "This run made the sections " + sections + "; the others are kept from the previous report (" +
-                          kept + ").\n");
-        report = mergeReports(previous, report, kReportOrder);
-        std::ifstream in(fs::path(g.jsonDir) / "latest.json");
-        mergedResults = Json::parse(in, nullptr, false);
-        if (mergedResults.is_discarded() || !mergedResults.is_object()) mergedResults = Json::object();
-        const std::map<std::string, std::vector<std::string>> keysOf = {
-            {"synthetic", {"shots", "summary", "summaryFresh", "fresh"}}, {"real", {"real"}}, {"realmotion", {"realmotion"}},
-            {"speed", {"speed"}}, {"scaling", {"scaling"}}, {"kernels", {"kernels"}}};
-        for (const std::string& sec : g.sections)
-            for (const std::string& key : keysOf.at(sec)) {
-                mergedResults.erase(key);
-                if (results.contains(key)) mergedResults[key] = results[key];
-            }
-        Json run{{"sections", g.sections}};
-        for (const char* key : {"commit", "date", "machine", "options", "seconds", "failed", "skipped"})
-            run[key] = results[key];
-        mergedResults["updated"].push_back(run);
+    std::string previous;
+    {
+        std::ifstream in(g.markdown);
+        std::stringstream ss;
+        ss << in.rdbuf();
+        previous = ss.str();
     }
-    std::cout << report;
+    // Say where the kept sections come from: the previous report's own first line.
+    std::string kept = "a previous run";
+    const size_t c = previous.find("Commit `");
+    if (c != std::string::npos) kept = previous.substr(c, previous.find(',', previous.find(',', c) + 1) - c);
+    std::string sections;
+    for (size_t i = 0; i < g.sections.size(); ++i) sections += (i ? ", " : "") + g.sections[i];
+    const size_t end = report.find("\n## ");
+    report.insert(end == std::string::npos ? report.size() : end,
+                  "This run made the sections " + sections + "; the others are kept from the previous report (" +
+                      kept + ").\n");
+    report = mergeReports(previous, report, kReportOrder);
+    std::ifstream in(fs::path(g.jsonDir) / "latest.json");
+    mergedResults = Json::parse(in, nullptr, false);
+    if (mergedResults.is_discarded() || !mergedResults.is_object()) mergedResults = Json::object();
+    const std::map<std::string, std::vector<std::string>> keysOf = {
+        {"synthetic", {"shots", "summary", "summaryFresh", "fresh"}}, {"real", {"real"}}, {"realmotion", {"realmotion"}},
+        {"speed", {"speed"}}, {"scaling", {"scaling"}}, {"kernels", {"kernels"}}};
+    for (const std::string& sec : g.sections)
+        for (const std::string& key : keysOf.at(sec)) {
+            mergedResults.erase(key);
+            if (results.contains(key)) mergedResults[key] = results[key];
+        }
+    Json run{{"sections", g.sections}};
+    for (const char* key : {"commit", "date", "machine", "options", "seconds", "failed", "skipped"})
+        run[key] = results.at(key);
+    mergedResults["updated"].push_back(run);
+    return mergedResults;
+}
+
+//! The markdown report and the JSON results (a dated copy and latest*.json); 1 when they cannot be written.
+int writeOutputs(const std::string& report, const Json& results, const Json& mergedResults, bool partial) {
     try {
         fs::create_directories(fs::path(g.markdown).parent_path());
         writeFileAtomic(g.markdown, report);
@@ -1725,6 +1795,67 @@ int main(int argc, char** argv) {
         std::cerr << "ccap-bench: cannot write results: " << e.what() << "\n";
         return 1;
     }
-    progress(std::string("wrote ") + g.markdown + " in " + num(secondsSince(tStart), 0) + " s");
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"ccap-bench: accuracy, user effort and speed of the ccap pipeline on synthetic shots"};
+    Run run;
+    addOptions(app, run);
+    CLI11_PARSE(app, argc, argv);
+    if (const int status = settleOptions(app, run)) return status;
+    fs::create_directories(g.work);
+    cv::setNumThreads(g.threads);
+    run.start = std::chrono::steady_clock::now();
+    run.loadStart = loadAverage();
+
+    // The fresh draw: the same kinds, seeds from the date or --fresh SEED (never >= 1000 apart from them).
+    run.freshBase = g.freshBase > 0 ? g.freshBase : dateSeed(std::time(nullptr));
+    std::vector<ShotSpec> speedSource;
+    const std::vector<ShotSpec> shots = syntheticShots(run.freshBase, speedSource);
+    Json results = resultsHeader(shots, run.freshBase);
+
+    std::vector<ShotReport> reports;
+    SpeedRuns speedRuns;
+    runSynthetic(shots, run, reports, speedRuns);
+    runShared(run, reports);
+    // Kernels first: cheap, and they should not be the part a tight budget drops.
+    Json kernels;
+    if (g.runKernels && !run.overBudget("kernels")) {
+        progress("kernels");
+        kernels = runKernels(g.work);
+    }
+    if (g.speed) runSpeed(speedSource, run, speedRuns);
+    std::vector<ScalePoint> scale;
+    if (g.scaling) scale = runScaling(run);
+
+    std::ostringstream md;
+    writeHeader(md, results, run);
+    writeSyntheticAccuracy(md, results, reports, shots, run.freshBase);
+    writeSharedAccuracy(md, results, reports);
+    results["speed"] = writeSpeedSection(md, speedRuns, reports);
+    writeScalingSection(md, scale, results);
+    writeKernelsSection(md, kernels, results);
+
+    Json sh = Json::array();
+    for (const auto& r : reports) {
+        if (r.files.group == "real" || r.files.group == "realmotion")
+            results[r.files.group]["shots"].push_back(r.json);
+        else
+            sh.push_back(r.json);
+    }
+    results["shots"] = sh;
+    results["seconds"] = secondsSince(run.start);
+    results["failed"] = g_failed;
+    writeRunLine(md, results, run);
+
+    std::string report = md.str();
+    Json mergedResults;
+    if (g.update) mergedResults = mergeWithPrevious(report, results);
+    std::cout << report;
+    if (writeOutputs(report, results, mergedResults, run.partial) != 0) return 1;
+    progress(std::string("wrote ") + g.markdown + " in " + num(secondsSince(run.start), 0) + " s");
     return g_failed ? 1 : 0;
 }

@@ -67,7 +67,7 @@ TEST(EnergyResidual, LengthMatchesHandValue) {
     double r = 0;
     LengthResidual{std::sqrt(8.0)}(a0, b0, a1, b1, &r);
     EXPECT_NEAR(r, std::sqrt(8.0) * (5.0 - 10.0), 1e-12);
-    std::unique_ptr<ceres::CostFunction> c(createLengthCost(8));
+    std::unique_ptr<ceres::CostFunction> c(LengthResidual::Create(8));
     EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {3, 4}, {1, 1}, {7, 9}}), std::sqrt(8.0) * -5.0, 1e-12);
 }
 
@@ -99,7 +99,7 @@ TEST(EnergyResidual, LocalCurvatureIgnoresRotationButNotBending) {
 TEST(EnergyResidual, AreaIsShoelaceDifference) {
     // Unit square, then the square scaled by 2 (area 4).
     std::vector<std::vector<double>> v = {{0, 0}, {1, 0}, {1, 1}, {0, 1}, {0, 0}, {2, 0}, {2, 2}, {0, 2}};
-    std::unique_ptr<ceres::CostFunction> c(createAreaCost(4, 3));
+    std::unique_ptr<ceres::CostFunction> c(AreaResidual::Create(4, 3));
     EXPECT_NEAR(evalResidual(c.get(), v), std::sqrt(3.0) * (1.0 - 4.0), 1e-12);
     // Same sign convention as rig.hpp signedArea().
     std::vector<const double*> ptrs;
@@ -108,14 +108,14 @@ TEST(EnergyResidual, AreaIsShoelaceDifference) {
 }
 
 TEST(EnergyResidual, VelocityIsSecondDifference) {
-    std::unique_ptr<ceres::CostFunction> c(createVelocityCost(4));
+    std::unique_ptr<ceres::CostFunction> c(VelocityResidual::Create(4));
     // (c1 - c0) - (c2 - c1) = (1,0) - (2,0) = (-1, 0)
     EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {1, 0}, {3, 0}}, 0), -2.0, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {1, 0}, {3, 0}}, 1), 0.0, 1e-12);
 }
 
 TEST(EnergyResidual, RegionIsVertexMeanMinusCentre) {
-    std::unique_ptr<ceres::CostFunction> c(createRegionCost(4, {1, 2}, 32));
+    std::unique_ptr<ceres::CostFunction> c(RegionResidual::Create(4, {1, 2}, 32));
     const std::vector<std::vector<double>> sq = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};  // mean (0.5, 0.5)
     EXPECT_NEAR(evalResidual(c.get(), sq, 0), std::sqrt(32.0) * -0.5, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), sq, 1), std::sqrt(32.0) * -1.5, 1e-12);
@@ -123,7 +123,7 @@ TEST(EnergyResidual, RegionIsVertexMeanMinusCentre) {
 
 TEST(EnergyResidual, ShapeIsVertexMinusItsAffineKeyImage) {
     // u = (1, 2) under [2 0 1; 0 3 -1] lands at (3, 5); the vertex at (5, 6) is off by (2, 1).
-    std::unique_ptr<ceres::CostFunction> c(createShapeCost({1, 2}, 4));
+    std::unique_ptr<ceres::CostFunction> c(ShapeResidual::Create({1, 2}, 4));
     EXPECT_NEAR(evalResidual(c.get(), {{5, 6}, {2, 0, 1, 0, 3, -1}}, 0), 2 * 2.0, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), {{5, 6}, {2, 0, 1, 0, 3, -1}}, 1), 2 * 1.0, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), {{3, 5}, {2, 0, 1, 0, 3, -1}}, 0), 0.0, 1e-12);
@@ -189,10 +189,10 @@ TEST(EnergyResidual, EdgeIsSegmentDistanceOfEq7) {
     const DistanceSampler s(d, FieldInterpolation::Paper);
     // t = 3 samples on (12,7)-(14,9): (12,7), (13,8), (14,9) -> 2 + 4 + 6.
     EXPECT_NEAR(segmentDistance(s, {12, 7}, {14, 9}, 3), 12.0, 1e-12);
-    std::unique_ptr<ceres::CostFunction> sum(createEdgeCost(s, 3, EdgeResidualKind::SegmentSum, 4));
+    std::unique_ptr<ceres::CostFunction> sum(EdgeResidual::Create(s, 3, EdgeResidualKind::SegmentSum, 4));
     EXPECT_EQ(sum->num_residuals(), 1);
     EXPECT_NEAR(evalResidual(sum.get(), {{12, 7}, {14, 9}}), 2.0 * 12.0, 1e-12);
-    std::unique_ptr<ceres::CostFunction> per(createEdgeCost(s, 3, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> per(EdgeResidual::Create(s, 3, EdgeResidualKind::PerSample, 4));
     EXPECT_EQ(per->num_residuals(), 3);
     EXPECT_NEAR(evalResidual(per.get(), {{12, 7}, {14, 9}}, 1), 2.0 * 4.0, 1e-12);
     EXPECT_DOUBLE_EQ(segmentSampleParameter(0, 4), 0.0);
@@ -203,19 +203,20 @@ TEST(EnergyGradient, AutodiffTermsMatchNumericDifferences) {
     cv::RNG rng(11);
     auto pt = [&]() { return std::vector<double>{rng.uniform(0.0, 50.0), rng.uniform(0.0, 50.0)}; };
     for (int trial = 0; trial < 5; ++trial) {
-        std::unique_ptr<ceres::CostFunction> length(createLengthCost(8));
+        std::unique_ptr<ceres::CostFunction> length(LengthResidual::Create(8));
         expectGradientsMatch(length.get(), {pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> curv(createCurvatureCost(9));
+        std::unique_ptr<ceres::CostFunction> curv(CurvatureResidual::Create(9));
         expectGradientsMatch(curv.get(), {pt(), pt(), pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> local(createLocalCurvatureCost(9));
+        std::unique_ptr<ceres::CostFunction> local(LocalCurvatureResidual::Create(9));
         expectGradientsMatch(local.get(), {pt(), pt(), pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> area(createAreaCost(5, 3));
+        std::unique_ptr<ceres::CostFunction> area(AreaResidual::Create(5, 3));
         expectGradientsMatch(area.get(), {pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> vel(createVelocityCost(4));
+        std::unique_ptr<ceres::CostFunction> vel(VelocityResidual::Create(4));
         expectGradientsMatch(vel.get(), {pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> region(createRegionCost(3, {20, 30}, 32));
+        std::unique_ptr<ceres::CostFunction> region(RegionResidual::Create(3, {20, 30}, 32));
         expectGradientsMatch(region.get(), {pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> shape(createShapeCost({rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)}, 20));
+        std::unique_ptr<ceres::CostFunction> shape(
+            ShapeResidual::Create({rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)}, 20));
         expectGradientsMatch(shape.get(), {pt(), {rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0), pt()[0],
                                                   rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0), pt()[1]}});
     }
@@ -227,7 +228,7 @@ TEST(EnergyGradient, EdgeAnalyticDerivativesMatchNumericDifferences) {
     for (auto interp : {FieldInterpolation::Paper, FieldInterpolation::Bilinear, FieldInterpolation::Bicubic}) {
         const DistanceSampler s(d, interp);
         for (auto kind : {EdgeResidualKind::SegmentSum, EdgeResidualKind::PerSample}) {
-            std::unique_ptr<ceres::CostFunction> edge(createEdgeCost(s, 5, kind, 4));
+            std::unique_ptr<ceres::CostFunction> edge(EdgeResidual::Create(s, 5, kind, 4));
             for (int trial = 0; trial < 20; ++trial) {
                 // Random points; Eq. 12 is piecewise linear, a central difference straddles a kink
                 // with negligible probability at the checker's step.
@@ -239,7 +240,7 @@ TEST(EnergyGradient, EdgeAnalyticDerivativesMatchNumericDifferences) {
     }
     // Outside the image the penalty slope is checked too.
     const DistanceSampler s(d, FieldInterpolation::Bilinear, 1.5);
-    std::unique_ptr<ceres::CostFunction> edge(createEdgeCost(s, 4, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> edge(EdgeResidual::Create(s, 4, EdgeResidualKind::PerSample, 4));
     expectGradientsMatch(edge.get(), {{-7.3, 20.2}, {70.6, 52.1}}, 1e-5);
 }
 
@@ -355,7 +356,7 @@ TEST(EnergyAppearance, SamplesAreAffineCoordinatesOfTheKeyPolygon) {
         EXPECT_NEAR(back.y, s.points[i].y, 1e-9);
     }
     // At the key polygon itself every residual is zero.
-    std::unique_ptr<ceres::CostFunction> c(createAppearanceCost(ImageSampler(quadImage(0, 0)), s, 0.2, 1.0));
+    std::unique_ptr<ceres::CostFunction> c(AppearanceResidual::Create(ImageSampler(quadImage(0, 0)), s, 0.2, 1.0));
     std::vector<std::vector<double>> v;
     for (const auto& p : kQuad) v.push_back({p.x, p.y});
     std::vector<const double*> ptrs;
@@ -368,7 +369,7 @@ TEST(EnergyAppearance, SamplesAreAffineCoordinatesOfTheKeyPolygon) {
 TEST(EnergyAppearance, GradientMatchesNumericDifferencesAndPointsTowardsTheMotion) {
     const AppearanceSamples s = appearanceSamples(quadImage(0, 0), kQuad, 40);
     const ImageSampler moved(quadImage(2.5, -1.5));
-    std::unique_ptr<ceres::CostFunction> c(createAppearanceCost(moved, s, 0.2, 3.0));
+    std::unique_ptr<ceres::CostFunction> c(AppearanceResidual::Create(moved, s, 0.2, 3.0));
     std::vector<std::vector<double>> v;
     for (const auto& p : kQuad) v.push_back({p.x + 0.3, p.y + 0.2});
     expectGradientsMatch(c.get(), v, 1e-4);
@@ -412,9 +413,9 @@ TEST(EnergyKeyLine, ZeroWeightSamplesAddNothingToTheEdgeResidual) {
     const cv::Mat d = polygonField();
     const DistanceSampler s(d, FieldInterpolation::Bilinear);
     const std::vector<double> a = {12.3, 20.1}, b = {40.2, 31.7};
-    std::unique_ptr<ceres::CostFunction> all(createEdgeCost(s, 5, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> all(EdgeResidual::Create(s, 5, EdgeResidualKind::PerSample, 4));
     std::unique_ptr<ceres::CostFunction> some(
-        createEdgeCost(s, 5, EdgeResidualKind::PerSample, 4, {1.0, 0.0, 0.5, 0.0, 1.0}));
+        EdgeResidual::Create(s, 5, EdgeResidualKind::PerSample, 4, {1.0, 0.0, 0.5, 0.0, 1.0}));
     EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 0), evalResidual(all.get(), {a, b}, 0));
     EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 1), 0.0);
     EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 2), 0.5 * evalResidual(all.get(), {a, b}, 2));
@@ -443,7 +444,7 @@ TEST(EnergyFlow, ResidualIsTheMissAfterTheFlowAndItsGradientIsRight) {
         for (int x = 0; x < flow.cols; ++x)
             flow.at<cv::Vec2f>(y, x) = {static_cast<float>(3 + std::sin(0.2 * x)), static_cast<float>(-2 + std::cos(0.15 * y))};
     const FlowSampler s(flow);
-    std::unique_ptr<ceres::CostFunction> cost(createFlowCost(s, 9));
+    std::unique_ptr<ceres::CostFunction> cost(FlowResidual::Create(s, 9));
     const double x = 21.4, y = 13.2;
     const cv::Vec2d u = s(x, y);
     // Landing exactly where the flow says costs nothing; 1 px off in x costs sqrt(9) * 1.

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <sstream>
 
@@ -137,6 +138,22 @@ cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize) {
         throw InputError(path, "pixel (" + std::to_string(bad.x) + ", " + std::to_string(bad.y) + ")",
                          "distance field value " + std::to_string(img.at<float>(bad)) + " is not a finite distance >= 0");
     return img;
+}
+
+void checkDistanceFields(const std::string& fieldsDir, cv::Size expectedSize, int first, int last) {
+    const int n = last - first + 1;
+    std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max(0, n)));
+    cv::parallel_for_(cv::Range(0, std::max(0, n)), [&](const cv::Range& r) {
+        for (int i = r.start; i < r.end; ++i) {
+            try {
+                readDistanceField(distanceFieldPath(fieldsDir, first + i), expectedSize);
+            } catch (...) {
+                errors[static_cast<size_t>(i)] = std::current_exception();
+            }
+        }
+    });
+    for (const auto& e : errors)
+        if (e) std::rethrow_exception(e);
 }
 
 double paperDistance(const cv::Mat& field, double x, double y, double outsidePenalty) {

@@ -368,32 +368,32 @@ private:
 };
 }  // namespace
 
-ceres::CostFunction* createFlowCost(const FlowSampler& flow, double weight) {
+ceres::CostFunction* FlowResidual::Create(const FlowSampler& flow, double weight) {
     CV_Assert(!flow.empty());
     return new FlowCost(flow, std::sqrt(weight));
 }
 
-ceres::CostFunction* createAppearanceCost(const ImageSampler& image, const AppearanceSamples& samples,
-                                          double robustScale, double weight) {
+ceres::CostFunction* AppearanceResidual::Create(const ImageSampler& image, const AppearanceSamples& samples,
+                                                double robustScale, double weight) {
     CV_Assert(!image.empty() && !samples.points.empty());
     return new AppearanceCost(image.impl(), samples, std::sqrt(weight), robustScale);
 }
 
-ceres::CostFunction* createLengthCost(double weight) {
+ceres::CostFunction* LengthResidual::Create(double weight) {
     return new ceres::AutoDiffCostFunction<LengthResidual, 1, 2, 2, 2, 2>(new LengthResidual{std::sqrt(weight)});
 }
 
-ceres::CostFunction* createCurvatureCost(double weight) {
+ceres::CostFunction* CurvatureResidual::Create(double weight) {
     return new ceres::AutoDiffCostFunction<CurvatureResidual, 2, 2, 2, 2, 2, 2, 2>(
         new CurvatureResidual{std::sqrt(weight)});
 }
 
-ceres::CostFunction* createLocalCurvatureCost(double weight) {
+ceres::CostFunction* LocalCurvatureResidual::Create(double weight) {
     return new ceres::AutoDiffCostFunction<LocalCurvatureResidual, 2, 2, 2, 2, 2, 2, 2>(
         new LocalCurvatureResidual{std::sqrt(weight)});
 }
 
-ceres::CostFunction* createAreaCost(int numVertices, double weight) {
+ceres::CostFunction* AreaResidual::Create(int numVertices, double weight) {
     CV_Assert(numVertices >= 3);
     auto* f = new ceres::DynamicAutoDiffCostFunction<AreaResidual, 4>(new AreaResidual{numVertices, std::sqrt(weight)});
     for (int i = 0; i < 2 * numVertices; ++i) f->AddParameterBlock(2);
@@ -401,11 +401,11 @@ ceres::CostFunction* createAreaCost(int numVertices, double weight) {
     return f;
 }
 
-ceres::CostFunction* createVelocityCost(double weight) {
+ceres::CostFunction* VelocityResidual::Create(double weight) {
     return new ceres::AutoDiffCostFunction<VelocityResidual, 2, 2, 2, 2>(new VelocityResidual{std::sqrt(weight)});
 }
 
-ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight) {
+ceres::CostFunction* RegionResidual::Create(int numVertices, cv::Point2d target, double weight) {
     CV_Assert(numVertices >= 1);
     auto* f = new ceres::DynamicAutoDiffCostFunction<RegionResidual, 4>(
         new RegionResidual{numVertices, std::sqrt(weight), target.x, target.y});
@@ -414,13 +414,13 @@ ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, doubl
     return f;
 }
 
-ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight) {
+ceres::CostFunction* ShapeResidual::Create(cv::Point2d keyNormalised, double weight) {
     return new ceres::AutoDiffCostFunction<ShapeResidual, 2, 2, 6>(
         new ShapeResidual{std::sqrt(weight), keyNormalised.x, keyNormalised.y});
 }
 
-ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind, double weight,
-                                    std::vector<double> sampleWeights) {
+ceres::CostFunction* EdgeResidual::Create(const DistanceSampler& field, int samples, EdgeResidualKind kind,
+                                          double weight, std::vector<double> sampleWeights) {
     CV_Assert(!field.empty());
     return new EdgeCost(field, samples, kind, std::sqrt(weight), std::move(sampleWeights));
 }

@@ -4,6 +4,7 @@
 #define CCAP_SRC_ENERGY_TERMS_HPP
 
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -11,7 +12,7 @@
 #include <opencv2/ccap/energy.hpp>
 #include <opencv2/ccap/flow.hpp>
 
-// The factories return Ceres objects that only code linking Ceres (the solver, the tests) dereferences.
+// Create() returns Ceres objects that only code linking Ceres (the solver, the tests) dereferences.
 namespace ceres {
 class CostFunction;
 }
@@ -21,11 +22,15 @@ namespace ccap {
 
 /* Residual functors, Ceres style: templated operator() over double or ceres::Jet, each point a
 2-vector parameter block. `scale` multiplies the residual (sqrt of the term weight). They use only
-+, -, *, / and sqrt, so the header needs no Ceres include. */
++, -, *, / and sqrt, so the header needs no Ceres include. Each has a static Create(weight, ...), as
+Ceres' examples do (SnavelyReprojectionError::Create): the cost function of term weight w, residuals
+scaled by sqrt(w), ownership passed to the caller (normally a ceres::Problem). */
 
 //! Eq. 2 summand: |s_i(j)| - |s_{i+1}(j)|. Blocks: a_i, b_i, a_{i+1}, b_{i+1}. One residual.
 struct LengthResidual {
     double scale = 1;
+    //! The cost of term weight @p weight (residual scaled by sqrt(w)); ownership passes to the caller.
+    static ceres::CostFunction* Create(double weight);
     template <typename T>
     bool operator()(const T* a0, const T* b0, const T* a1, const T* b1, T* r) const {
         r[0] = T(scale) * (length(a0, b0) - length(a1, b1));
@@ -50,6 +55,7 @@ inline void discreteCurvature(const T* c, const T* n1, const T* n2, T* f) {
 //! Two residuals (the vector whose squared norm Eq. 3 sums).
 struct CurvatureResidual {
     double scale = 1;
+    static ceres::CostFunction* Create(double weight);
     template <typename T>
     bool operator()(const T* c0, const T* n10, const T* n20, const T* c1, const T* n11, const T* n21,
                     T* r) const {
@@ -67,6 +73,7 @@ of the chord u = c_{a1} - c_{a2}, i.e. (f.u, f x u) / |u|. The paper's f_C is a 
 a part that merely rotates pays for it; this one only pays for bending. Same blocks as CurvatureResidual. */
 struct LocalCurvatureResidual {
     double scale = 1;
+    static ceres::CostFunction* Create(double weight);
     template <typename T>
     static void local(const T* c, const T* n1, const T* n2, T* g) {
         using std::sqrt;
@@ -107,6 +114,7 @@ Blocks: the n vertices on frame i, then the same n on frame i+1 (dynamic). One r
 struct AreaResidual {
     int n = 0;
     double scale = 1;
+    static ceres::CostFunction* Create(int numVertices, double weight);
     template <typename T>
     bool operator()(T const* const* v, T* r) const {
         r[0] = T(scale) * (shoelaceArea(v, n) - shoelaceArea(v + n, n));
@@ -117,6 +125,7 @@ struct AreaResidual {
 //! Eq. 6 summand: (c_{i+1} - c_i) - (c_{i+2} - c_{i+1}). Blocks: c_i, c_{i+1}, c_{i+2}. Two residuals.
 struct VelocityResidual {
     double scale = 1;
+    static ceres::CostFunction* Create(double weight);
     template <typename T>
     bool operator()(const T* c0, const T* c1, const T* c2, T* r) const {
         for (int k = 0; k < 2; ++k) r[k] = T(scale) * ((c1[k] - c0[k]) - (c2[k] - c1[k]));
@@ -130,6 +139,7 @@ struct RegionResidual {
     int n = 0;
     double scale = 1;
     double cx = 0, cy = 0;  //!< the target centre (CENTERS.json)
+    static ceres::CostFunction* Create(int numVertices, cv::Point2d target, double weight);
     template <typename T>
     bool operator()(T const* const* v, T* r) const {
         T sx(0), sy(0);
@@ -152,6 +162,8 @@ divided by its RMS radius). Blocks: the vertex (2), the part's 2x3 affine map of
 struct ShapeResidual {
     double scale = 1;
     double ux = 0, uy = 0;
+    //! The key vertex at normalised coordinates @p keyNormalised.
+    static ceres::CostFunction* Create(cv::Point2d keyNormalised, double weight);
     template <typename T>
     bool operator()(const T* c, const T* a, T* r) const {
         r[0] = T(scale) * (c[0] - (a[0] * T(ux) + a[1] * T(uy) + a[2]));
@@ -166,36 +178,61 @@ enum class EdgeResidualKind {
     PerSample    //!< one residual per sample, D(x_k, y_k) (what a robust loss needs)
 };
 
-// Cost-function factories (ownership passes to the caller, normally a ceres::Problem). `weight` is
-// the term weight w; residuals are scaled by sqrt(w).
-ceres::CostFunction* createLengthCost(double weight);
-ceres::CostFunction* createCurvatureCost(double weight);
-//! LocalCurvatureResidual (rotation-invariant curvature change).
-ceres::CostFunction* createLocalCurvatureCost(double weight);
-ceres::CostFunction* createAreaCost(int numVertices, double weight);
-ceres::CostFunction* createVelocityCost(double weight);
-ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight);
-//! ShapeResidual of the key vertex at normalised coordinates @p keyNormalised.
-ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight);
+/* The terms without a closed form autodiff could see through: their Create() builds an analytic
+ceres::CostFunction defined in energy.cpp. */
+
 /** @brief Edge term of one segment (Eqs. 7, 8) with analytic derivatives: the field lookup has no
 closed form autodiff could see through. Blocks: a, b (2 each). Residuals: 1 (SegmentSum) or t.
 @p sampleWeights (empty, or one per sample) multiplies each sample's residual: 0 leaves a sample
 out (the improved mode's samples that lie off every line on the keys, see keyLineWeights). */
-ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind,
-                                    double weight, std::vector<double> sampleWeights = {});
+struct EdgeResidual {
+    static ceres::CostFunction* Create(const DistanceSampler& field, int samples, EdgeResidualKind kind, double weight,
+                                       std::vector<double> sampleWeights = {});
+};
 
 /** @brief Flow term of one point from frame f to its neighbour g (improved mode, not in the paper):
 r = sqrt(w) (c_g - c_f - u(c_f)), u the dense flow from f to g read where the point is on f. It ties
 consecutive frames, not a point to a tracked position, so flow errors do not accumulate: the keys
 anchor both ends. Blocks: c_f, c_g (2 each). Residuals: 2. */
-ceres::CostFunction* createFlowCost(const FlowSampler& flow, double weight);
+struct FlowResidual {
+    static ceres::CostFunction* Create(const FlowSampler& flow, double weight);
+};
 
 /** @brief Appearance term of one part on one frame (improved mode): for every sample, the colour of
 @p image at sum_i m_i c_i minus the key colour, per channel, passed through a*tanh(r/a) with a =
 @p robustScale so that occluded or changed pixels cost at most a bounded amount. Blocks: the part's
 vertices on this frame (dynamic). Residuals: 3 per sample. */
-ceres::CostFunction* createAppearanceCost(const ImageSampler& image, const AppearanceSamples& samples,
-                                          double robustScale, double weight);
+struct AppearanceResidual {
+    static ceres::CostFunction* Create(const ImageSampler& image, const AppearanceSamples& samples, double robustScale,
+                                       double weight);
+};
+
+// The former free factories, kept only while lib/src/solver/problem.cpp and improved.cpp call them
+// (another change is editing those files); they forward to the Create() above. To be removed.
+inline ceres::CostFunction* createLengthCost(double weight) { return LengthResidual::Create(weight); }
+inline ceres::CostFunction* createCurvatureCost(double weight) { return CurvatureResidual::Create(weight); }
+inline ceres::CostFunction* createLocalCurvatureCost(double weight) { return LocalCurvatureResidual::Create(weight); }
+inline ceres::CostFunction* createAreaCost(int numVertices, double weight) {
+    return AreaResidual::Create(numVertices, weight);
+}
+inline ceres::CostFunction* createVelocityCost(double weight) { return VelocityResidual::Create(weight); }
+inline ceres::CostFunction* createRegionCost(int numVertices, cv::Point2d target, double weight) {
+    return RegionResidual::Create(numVertices, target, weight);
+}
+inline ceres::CostFunction* createShapeCost(cv::Point2d keyNormalised, double weight) {
+    return ShapeResidual::Create(keyNormalised, weight);
+}
+inline ceres::CostFunction* createEdgeCost(const DistanceSampler& field, int samples, EdgeResidualKind kind,
+                                           double weight, std::vector<double> sampleWeights = {}) {
+    return EdgeResidual::Create(field, samples, kind, weight, std::move(sampleWeights));
+}
+inline ceres::CostFunction* createFlowCost(const FlowSampler& flow, double weight) {
+    return FlowResidual::Create(flow, weight);
+}
+inline ceres::CostFunction* createAppearanceCost(const ImageSampler& image, const AppearanceSamples& samples,
+                                                 double robustScale, double weight) {
+    return AppearanceResidual::Create(image, samples, robustScale, weight);
+}
 
 }  // namespace ccap
 }  // namespace cv

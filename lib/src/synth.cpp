@@ -445,6 +445,17 @@ struct Bones {
     cv::Point2d local(int b, double u, double v) const { return origin[b] + dir(b) * (u * length[b]) + perp(b) * (v * wscale[b]); }
 };
 
+//! Maps image coordinates into a supersampled ROI canvas, in OpenCV fixed point.
+struct Canvas {
+    cv::Rect roi;
+    int ss = 1;
+    cv::Point fix(cv::Point2d p) const {
+        const double x = (p.x - roi.x + 0.5) * ss - 0.5, y = (p.y - roi.y + 0.5) * ss - 0.5;
+        return {static_cast<int>(std::lround(x * kFix)), static_cast<int>(std::lround(y * kFix))};
+    }
+    int fixLen(double px) const { return std::max(1, static_cast<int>(std::lround(px * ss * kFix))); }
+};
+
 }  // namespace
 
 // ----------------------------------------------------------------------------------------------
@@ -614,6 +625,19 @@ struct SynthScene::Impl {
 
     explicit Impl(const SynthParams& p);
     Pose pose(double f) const;
+    //! What every motion's pose reads: the frame, its share of the shot, the pace, the root's path.
+    struct PoseTime {
+        double f = 0, tau = 0, speed = 1, squash = 0, hipY = 0, x = 0, swing = 1;
+        int frames = 1;
+    };
+    size_t boneIndex(const char* name) const;
+    size_t partIndex(const char* name) const;
+    //! The bone turned by @p deltaDeg times the motion's amplitude.
+    void turnBone(Pose& ps, const char* name, double deltaDeg) const;
+    void walkPose(Pose& ps, const PoseTime& pt) const;
+    void jumpPose(Pose& ps, const PoseTime& pt) const;
+    void dancePose(Pose& ps, const PoseTime& pt) const;
+    void gallopPose(Pose& ps, const PoseTime& pt) const;
     Bones evalBones(const Pose& pose) const;
     cv::Point2d toImage(const Pose& pose, cv::Point2d p) const;
     Positions pointsOf(const Pose& pose, const Bones& bones) const;
@@ -621,7 +645,19 @@ struct SynthScene::Impl {
     void curvesOf(Geometry& g) const;
     std::vector<cv::Point2d> contour(const Geometry& g, int part) const;
     cv::Mat renderFrame(int frame, GroundTruthFrame* truth) const;
+    // The steps of renderFrame.
+    cv::Rect characterRegion(const Geometry& g) const;
+    void paintCharacter(cv::Mat& out, const Geometry& g, const std::vector<std::vector<cv::Point2d>>& contours,
+                        cv::Rect roi) const;
+    void paintShadow(cv::Mat& colour, const Canvas& cvs, const std::vector<cv::Point2d>& contour,
+                     const cv::Vec3b& fill) const;
+    void paintDetails(cv::Mat& colour, const Canvas& cvs, const Geometry& g, int part) const;
+    GroundTruthFrame truthOf(int frame, const Geometry& g, const std::vector<std::vector<cv::Point2d>>& contours) const;
+    std::vector<std::string> visibility(const Geometry& g, const std::vector<std::vector<cv::Point2d>>& contours) const;
     void paintBackground(cv::RNG& rng);
+    void addPaintTexture(cv::RNG& rng);  // the last step of paintBackground
+    void indexSegments();                 // incident, partEdges
+    void dampUntilValid();                // amp, lowered until every frame's polygons are valid
     //! Painted on first use: positions-only users (tests, statistics) never pay for it.
     const cv::Mat& backgroundImage() const {
         std::call_once(backgroundOnce, [this]() {
@@ -686,25 +722,9 @@ SynthScene::Impl::Impl(const SynthParams& p) : params(p) {
     if (params.character == "quadruped") motion.startX -= 75 * k;  // root is the rump
     motion.groundY = p.height * 0.9;
 
+    indexSegments();
     // Per-segment bulge and ink width, fixed for the shot. Outline segments bulge outwards.
     const auto& segs = rig.segments();
-    incident.assign(static_cast<size_t>(rig.numPoints()), {});
-    for (size_t i = 0; i < segs.size(); ++i) {
-        incident[static_cast<size_t>(segs[i].a)].push_back(static_cast<int>(i));
-        incident[static_cast<size_t>(segs[i].b)].push_back(static_cast<int>(i));
-    }
-    std::map<std::pair<int, int>, int> segIndex;
-    for (size_t i = 0; i < segs.size(); ++i)
-        segIndex[{std::min(segs[i].a, segs[i].b), std::max(segs[i].a, segs[i].b)}] = static_cast<int>(i);
-    partEdges.resize(ch.parts.size());
-    for (size_t pi = 0; pi < ch.parts.size(); ++pi) {
-        const auto& pts = ch.parts[pi].points;
-        for (size_t j = 0; j < pts.size(); ++j) {
-            const int a = pts[j], b = pts[(j + 1) % pts.size()];
-            const int si = segIndex.at({std::min(a, b), std::max(a, b)});
-            partEdges[pi].push_back({si, segs[static_cast<size_t>(si)].a != a});
-        }
-    }
     amp = 1.0;
     const Pose restPose = pose(0);
     const Bones restBones = evalBones(restPose);
@@ -730,15 +750,40 @@ SynthScene::Impl::Impl(const SynthParams& p) : params(p) {
     const uint64_t hi = rng.next();
     backgroundSeed = mix64(lo ^ (hi << 32));
 
+    dampUntilValid();
+}
+
+void SynthScene::Impl::indexSegments() {
+    const auto& segs = rig.segments();
+    incident.assign(static_cast<size_t>(rig.numPoints()), {});
+    for (size_t i = 0; i < segs.size(); ++i) {
+        incident[static_cast<size_t>(segs[i].a)].push_back(static_cast<int>(i));
+        incident[static_cast<size_t>(segs[i].b)].push_back(static_cast<int>(i));
+    }
+    std::map<std::pair<int, int>, int> segIndex;
+    for (size_t i = 0; i < segs.size(); ++i)
+        segIndex[{std::min(segs[i].a, segs[i].b), std::max(segs[i].a, segs[i].b)}] = static_cast<int>(i);
+    partEdges.resize(ch.parts.size());
+    for (size_t pi = 0; pi < ch.parts.size(); ++pi) {
+        const auto& pts = ch.parts[pi].points;
+        for (size_t j = 0; j < pts.size(); ++j) {
+            const int a = pts[j], b = pts[(j + 1) % pts.size()];
+            const int si = segIndex.at({std::min(a, b), std::max(a, b)});
+            partEdges[pi].push_back({si, segs[static_cast<size_t>(si)].a != a});
+        }
+    }
+}
+
+void SynthScene::Impl::dampUntilValid() {
     // Damp the motion until every part polygon is valid on every frame.
     for (int attempt = 0;; ++attempt) {
         bool ok = true;
         std::string why;
-        for (int f = 0; f < p.frames && ok; ++f) {
+        for (int f = 0; f < params.frames && ok; ++f) {
             const Pose ps = pose(f);
             const Positions xy = pointsOf(ps, evalBones(ps));
             try {
-                rig.validatePositions(xy, "synth", "frame " + std::to_string(p.firstFrame + f));
+                rig.validatePositions(xy, "synth", "frame " + std::to_string(params.firstFrame + f));
             } catch (const InputError& e) {
                 ok = false;
                 why = e.what();
@@ -750,6 +795,22 @@ SynthScene::Impl::Impl(const SynthParams& p) : params(p) {
     }
 }
 
+size_t SynthScene::Impl::boneIndex(const char* name) const {
+    for (size_t b = 0; b < ch.bones.size(); ++b)
+        if (ch.bones[b].name == name) return b;
+    throw std::logic_error(std::string("synth: no bone ") + name);
+}
+
+size_t SynthScene::Impl::partIndex(const char* name) const {
+    for (size_t i = 0; i < ch.parts.size(); ++i)
+        if (ch.parts[i].name == name) return i;
+    throw std::logic_error(std::string("synth: no part ") + name);
+}
+
+void SynthScene::Impl::turnBone(Pose& ps, const char* name, double deltaDeg) const {
+    ps.rel[boneIndex(name)] += amp * rad(deltaDeg);
+}
+
 Pose SynthScene::Impl::pose(double f) const {
     Pose ps;
     const size_t nb = ch.bones.size();
@@ -758,136 +819,151 @@ Pose SynthScene::Impl::pose(double f) const {
     ps.stretch.assign(nb, 1.0);
     ps.depth.resize(ch.parts.size());
     for (size_t i = 0; i < ch.parts.size(); ++i) ps.depth[i] = ch.parts[i].depth;
-    const int N = params.frames;
-    const double tau = N > 1 ? f / (N - 1) : 0.0;
-    const double sp = params.speed;
-    const double a = amp;
-    const double sq = params.squash * amp;
-    auto bone = [&](const char* name) {
-        for (size_t b = 0; b < nb; ++b)
-            if (ch.bones[b].name == name) return b;
-        throw std::logic_error(std::string("synth: no bone ") + name);
-    };
-    auto partIdx = [&](const char* name) {
-        for (size_t i = 0; i < ch.parts.size(); ++i)
-            if (ch.parts[i].name == name) return i;
-        throw std::logic_error(std::string("synth: no part ") + name);
-    };
-    auto set = [&](const char* name, double deltaDeg) { ps.rel[bone(name)] += a * rad(deltaDeg); };
-    const double hipY = motion.groundY - ch.groundToRoot * k;
-    const double x = motion.startX + motion.travel * tau;
-    const double swing = std::min(1.5, std::sqrt(sp));
+    PoseTime t;
+    t.f = f;
+    t.frames = params.frames;
+    t.tau = t.frames > 1 ? f / (t.frames - 1) : 0.0;
+    t.speed = params.speed;
+    t.squash = params.squash * amp;
+    t.hipY = motion.groundY - ch.groundToRoot * k;
+    t.x = motion.startX + motion.travel * t.tau;
+    t.swing = std::min(1.5, std::sqrt(t.speed));
     ps.squashAxis = kPi / 2;
-
-    if (motion.kind == "walk") {
-        const double period = std::min(12.0, std::max(5.0, 8.0 / std::sqrt(sp)));
-        const double ph = 2 * kPi * f / period + motion.phase;
-        const double bob = 14 * k * sp * (0.5 - 0.5 * std::cos(2 * ph));
-        ps.root = {x, hipY - bob + 4 * k};
-        ps.rel[0] += a * rad(6 + 3 * motion.lean + 4 * std::sin(2 * ph));
-        set("head", -6 * std::sin(2 * ph + 0.7));
-        const double A = 30 * swing * motion.legAmp, B = 45 * swing * motion.armAmp;
-        set("r_thigh", -A * std::sin(ph));
-        set("l_thigh", A * std::sin(ph));
-        set("r_shin", 35 * (0.5 + 0.5 * std::sin(ph - 1.2)));
-        set("l_shin", 35 * (0.5 + 0.5 * std::sin(ph + kPi - 1.2)));
-        set("r_upper_arm", B * std::sin(ph));
-        set("l_upper_arm", -B * std::sin(ph));
-        set("r_forearm", -22 * (0.5 + 0.5 * std::sin(ph + 0.8)));
-        set("l_forearm", -22 * (0.5 + 0.5 * std::sin(ph + kPi + 0.8)));
-        ps.squash = 1 + sq * 0.07 * std::cos(2 * ph);
-        ps.stretch[0] = 1 + sq * 0.05 * std::sin(2 * ph);
-        ps.squashCentre = {x, motion.groundY};
-    } else if (motion.kind == "jump") {
-        // One jump per ~11 frames, so the pace per frame stays the same in longer shots.
-        const int jumps = std::max(1, static_cast<int>(std::lround((N - 1) / 11.0)));
-        const auto localTime = [&](double t, int* index) {
-            const int j = std::min(jumps - 1, std::max(0, static_cast<int>(std::floor(t * jumps))));
-            if (index) *index = j;
-            return t * jumps - j;
-        };
-        const double ta = 0.2, tb = 0.84;
-        const double lt = localTime(tau, nullptr);
-        const double crouch = bump(lt, 0.0, ta + 0.03), land = bump(lt, tb - 0.03, 1.0);
-        const double u = clamp01((lt - ta) / (tb - ta));
-        const double inAir = lt > ta && lt < tb ? 1.0 : 0.0;
-        const double hj = std::min(90 * k * sp, 0.3 * params.height);
-        auto rootAt = [&](double t) {
-            int j = 0;
-            const double l = localTime(t, &j);
-            const double xs = motion.startX + motion.travel * (j + l - 0.6 * std::sin(2 * kPi * l) / (2 * kPi)) / jumps;
-            const double uu = clamp01((l - ta) / (tb - ta));
-            const double lift = (l > ta && l < tb) ? hj * 4 * uu * (1 - uu) : 0.0;
-            const double dip = 20 * k * (bump(l, 0.0, ta + 0.03) + bump(l, tb - 0.03, 1.0));
-            return cv::Point2d(xs, hipY - lift + dip + 4 * k);
-        };
-        ps.root = rootAt(tau);
-        const cv::Point2d vel = rootAt(tau + 0.01) - rootAt(tau - 0.01);
-        const double air = inAir * std::sin(kPi * u);
-        ps.rel[0] += a * rad(16 * crouch + 14 * land + 10 * air + 3 * motion.lean);
-        set("head", -12 * crouch + 8 * air);
-        set("r_upper_arm", 30 * crouch - 70 * air * motion.armAmp + 15 * land);
-        set("l_upper_arm", 30 * crouch - 60 * air * motion.armAmp + 15 * land);
-        set("r_forearm", -12 - 25 * air);
-        set("l_forearm", -12 - 20 * air);
-        set("r_thigh", -28 * crouch - 40 * air * motion.legAmp - 25 * land);
-        set("l_thigh", -22 * crouch - 30 * air * motion.legAmp - 28 * land);
-        set("r_shin", 45 * crouch + 55 * air + 40 * land);
-        set("l_shin", 40 * crouch + 45 * air + 45 * land);
-        const double stretchAir = inAir * std::abs(1 - 2 * u);
-        ps.squash = 1 - sq * 0.2 * (crouch + land) + sq * 0.18 * stretchAir;
-        ps.squashAxis = stretchAir > 0 && std::hypot(vel.x, vel.y) > 1e-9 ? std::atan2(vel.y, vel.x) : kPi / 2;
-        ps.squashCentre = (crouch + land) > 0 ? cv::Point2d(ps.root.x, motion.groundY) : ps.root;
-    } else if (motion.kind == "dance") {
-        const double cycles = std::max(1.0, (N - 1) / 10.0) * std::sqrt(sp);
-        const double th = 2 * kPi * cycles * tau + motion.phase;
-        const double hops = 12 * k * sp * std::abs(std::sin(kPi * tau * std::max(2.0, (N - 1) / 4.0)));
-        ps.root = {x, hipY - 45 * k * sp * std::sin(kPi * tau) - hops + 4 * k};
-        ps.rel[0] += a * rad(10 * std::sin(th * 0.5) + 3 * motion.lean);
-        set("head", -8 * std::sin(th + 1));
-        // Windmill arms: each crosses the body; which side of the torso it passes switches at its
-        // outermost point, so draw order changes without a visible pop.
-        const double A = 72 * swing * motion.armAmp;
-        set("r_upper_arm", A * std::sin(th));
-        set("r_forearm", -45 * (0.5 + 0.5 * std::sin(th)));
-        set("l_upper_arm", -A * std::sin(th + kPi));
-        set("l_forearm", -45 * (0.5 + 0.5 * std::sin(th + kPi)));
-        const auto cycleOf = [](double angle) { return static_cast<int>(std::floor((angle + kPi / 2) / (2 * kPi))); };
-        const bool rFront = (cycleOf(th) % 2 + 2) % 2 == 0;
-        const bool lFront = (cycleOf(th + kPi) % 2 + 2) % 2 == 1;
-        ps.depth[partIdx("r_upper_arm")] = rFront ? 2.0 : -2.5;
-        ps.depth[partIdx("r_forearm")] = rFront ? 2.1 : -2.4;
-        ps.depth[partIdx("l_upper_arm")] = lFront ? 2.2 : -2.0;
-        ps.depth[partIdx("l_forearm")] = lFront ? 2.3 : -1.9;
-        const double kick = std::sin(th * 0.5 + 0.6);
-        set("r_thigh", -40 * std::max(0.0, kick) * motion.legAmp + 15 * std::max(0.0, -kick));
-        set("l_thigh", -40 * std::max(0.0, -kick) * motion.legAmp + 15 * std::max(0.0, kick));
-        set("r_shin", 10 + 50 * std::max(0.0, kick));
-        set("l_shin", 10 + 50 * std::max(0.0, -kick));
-        ps.squash = 1 + sq * 0.08 * std::cos(2 * kPi * tau * std::max(2.0, (N - 1) / 4.0));
-        ps.squashCentre = {ps.root.x, motion.groundY};
-    } else {  // gallop
-        const double period = std::min(10.0, std::max(5.0, 7.0 / std::sqrt(sp)));
-        const double ph = 2 * kPi * f / period + motion.phase;
-        const double hop = 30 * k * sp * (0.5 - 0.5 * std::cos(ph));
-        ps.root = {x, hipY - hop + 6 * k};
-        ps.rel[0] = a * rad(10 * std::sin(ph + 0.8) + 2 * motion.lean);
-        set("head", 12 * std::sin(ph + 2.0));
-        set("tail", 22 * std::sin(ph + 1.0));
-        const double A = 32 * swing * motion.legAmp;
-        set("nf_upper_leg", -A * std::sin(ph));
-        set("ff_upper_leg", -A * std::sin(ph + 0.6));
-        set("nf_lower_leg", 12 + 38 * (0.5 + 0.5 * std::sin(ph + 1.4)));
-        set("ff_lower_leg", 12 + 38 * (0.5 + 0.5 * std::sin(ph + 2.0)));
-        set("nh_upper_leg", A * std::sin(ph + kPi * 0.55));
-        set("fh_upper_leg", A * std::sin(ph + kPi * 0.55 + 0.6));
-        set("nh_lower_leg", -(12 + 35 * (0.5 + 0.5 * std::sin(ph + 3.0))));
-        set("fh_lower_leg", -(12 + 35 * (0.5 + 0.5 * std::sin(ph + 3.6))));
-        ps.squash = 1 + sq * 0.08 * std::sin(ph + 0.3);
-        ps.squashAxis = ps.rel[0];
-        ps.squashCentre = ps.root + cv::Point2d(75 * k, 0);
-    }
+    if (motion.kind == "walk")
+        walkPose(ps, t);
+    else if (motion.kind == "jump")
+        jumpPose(ps, t);
+    else if (motion.kind == "dance")
+        dancePose(ps, t);
+    else
+        gallopPose(ps, t);
     return ps;
+}
+
+void SynthScene::Impl::walkPose(Pose& ps, const PoseTime& pt) const {
+    const double f = pt.f, sp = pt.speed, a = amp, sq = pt.squash, hipY = pt.hipY, x = pt.x, swing = pt.swing;
+    auto set = [&](const char* name, double deltaDeg) { turnBone(ps, name, deltaDeg); };
+    const double period = std::min(12.0, std::max(5.0, 8.0 / std::sqrt(sp)));
+    const double ph = 2 * kPi * f / period + motion.phase;
+    const double bob = 14 * k * sp * (0.5 - 0.5 * std::cos(2 * ph));
+    ps.root = {x, hipY - bob + 4 * k};
+    ps.rel[0] += a * rad(6 + 3 * motion.lean + 4 * std::sin(2 * ph));
+    set("head", -6 * std::sin(2 * ph + 0.7));
+    const double A = 30 * swing * motion.legAmp, B = 45 * swing * motion.armAmp;
+    set("r_thigh", -A * std::sin(ph));
+    set("l_thigh", A * std::sin(ph));
+    set("r_shin", 35 * (0.5 + 0.5 * std::sin(ph - 1.2)));
+    set("l_shin", 35 * (0.5 + 0.5 * std::sin(ph + kPi - 1.2)));
+    set("r_upper_arm", B * std::sin(ph));
+    set("l_upper_arm", -B * std::sin(ph));
+    set("r_forearm", -22 * (0.5 + 0.5 * std::sin(ph + 0.8)));
+    set("l_forearm", -22 * (0.5 + 0.5 * std::sin(ph + kPi + 0.8)));
+    ps.squash = 1 + sq * 0.07 * std::cos(2 * ph);
+    ps.stretch[0] = 1 + sq * 0.05 * std::sin(2 * ph);
+    ps.squashCentre = {x, motion.groundY};
+}
+
+void SynthScene::Impl::jumpPose(Pose& ps, const PoseTime& pt) const {
+    const int N = pt.frames;
+    const double tau = pt.tau, sp = pt.speed, a = amp, sq = pt.squash, hipY = pt.hipY;
+    auto set = [&](const char* name, double deltaDeg) { turnBone(ps, name, deltaDeg); };
+    // One jump per ~11 frames, so the pace per frame stays the same in longer shots.
+    const int jumps = std::max(1, static_cast<int>(std::lround((N - 1) / 11.0)));
+    const auto localTime = [&](double t, int* index) {
+        const int j = std::min(jumps - 1, std::max(0, static_cast<int>(std::floor(t * jumps))));
+        if (index) *index = j;
+        return t * jumps - j;
+    };
+    const double ta = 0.2, tb = 0.84;
+    const double lt = localTime(tau, nullptr);
+    const double crouch = bump(lt, 0.0, ta + 0.03), land = bump(lt, tb - 0.03, 1.0);
+    const double u = clamp01((lt - ta) / (tb - ta));
+    const double inAir = lt > ta && lt < tb ? 1.0 : 0.0;
+    const double hj = std::min(90 * k * sp, 0.3 * params.height);
+    auto rootAt = [&](double t) {
+        int j = 0;
+        const double l = localTime(t, &j);
+        const double xs = motion.startX + motion.travel * (j + l - 0.6 * std::sin(2 * kPi * l) / (2 * kPi)) / jumps;
+        const double uu = clamp01((l - ta) / (tb - ta));
+        const double lift = (l > ta && l < tb) ? hj * 4 * uu * (1 - uu) : 0.0;
+        const double dip = 20 * k * (bump(l, 0.0, ta + 0.03) + bump(l, tb - 0.03, 1.0));
+        return cv::Point2d(xs, hipY - lift + dip + 4 * k);
+    };
+    ps.root = rootAt(tau);
+    const cv::Point2d vel = rootAt(tau + 0.01) - rootAt(tau - 0.01);
+    const double air = inAir * std::sin(kPi * u);
+    ps.rel[0] += a * rad(16 * crouch + 14 * land + 10 * air + 3 * motion.lean);
+    set("head", -12 * crouch + 8 * air);
+    set("r_upper_arm", 30 * crouch - 70 * air * motion.armAmp + 15 * land);
+    set("l_upper_arm", 30 * crouch - 60 * air * motion.armAmp + 15 * land);
+    set("r_forearm", -12 - 25 * air);
+    set("l_forearm", -12 - 20 * air);
+    set("r_thigh", -28 * crouch - 40 * air * motion.legAmp - 25 * land);
+    set("l_thigh", -22 * crouch - 30 * air * motion.legAmp - 28 * land);
+    set("r_shin", 45 * crouch + 55 * air + 40 * land);
+    set("l_shin", 40 * crouch + 45 * air + 45 * land);
+    const double stretchAir = inAir * std::abs(1 - 2 * u);
+    ps.squash = 1 - sq * 0.2 * (crouch + land) + sq * 0.18 * stretchAir;
+    ps.squashAxis = stretchAir > 0 && std::hypot(vel.x, vel.y) > 1e-9 ? std::atan2(vel.y, vel.x) : kPi / 2;
+    ps.squashCentre = (crouch + land) > 0 ? cv::Point2d(ps.root.x, motion.groundY) : ps.root;
+}
+
+void SynthScene::Impl::dancePose(Pose& ps, const PoseTime& pt) const {
+    const int N = pt.frames;
+    const double tau = pt.tau, sp = pt.speed, a = amp, sq = pt.squash, hipY = pt.hipY, x = pt.x, swing = pt.swing;
+    auto set = [&](const char* name, double deltaDeg) { turnBone(ps, name, deltaDeg); };
+    auto partIdx = [&](const char* name) { return partIndex(name); };
+    const double cycles = std::max(1.0, (N - 1) / 10.0) * std::sqrt(sp);
+    const double th = 2 * kPi * cycles * tau + motion.phase;
+    const double hops = 12 * k * sp * std::abs(std::sin(kPi * tau * std::max(2.0, (N - 1) / 4.0)));
+    ps.root = {x, hipY - 45 * k * sp * std::sin(kPi * tau) - hops + 4 * k};
+    ps.rel[0] += a * rad(10 * std::sin(th * 0.5) + 3 * motion.lean);
+    set("head", -8 * std::sin(th + 1));
+    // Windmill arms: each crosses the body; which side of the torso it passes switches at its
+    // outermost point, so draw order changes without a visible pop.
+    const double A = 72 * swing * motion.armAmp;
+    set("r_upper_arm", A * std::sin(th));
+    set("r_forearm", -45 * (0.5 + 0.5 * std::sin(th)));
+    set("l_upper_arm", -A * std::sin(th + kPi));
+    set("l_forearm", -45 * (0.5 + 0.5 * std::sin(th + kPi)));
+    const auto cycleOf = [](double angle) { return static_cast<int>(std::floor((angle + kPi / 2) / (2 * kPi))); };
+    const bool rFront = (cycleOf(th) % 2 + 2) % 2 == 0;
+    const bool lFront = (cycleOf(th + kPi) % 2 + 2) % 2 == 1;
+    ps.depth[partIdx("r_upper_arm")] = rFront ? 2.0 : -2.5;
+    ps.depth[partIdx("r_forearm")] = rFront ? 2.1 : -2.4;
+    ps.depth[partIdx("l_upper_arm")] = lFront ? 2.2 : -2.0;
+    ps.depth[partIdx("l_forearm")] = lFront ? 2.3 : -1.9;
+    const double kick = std::sin(th * 0.5 + 0.6);
+    set("r_thigh", -40 * std::max(0.0, kick) * motion.legAmp + 15 * std::max(0.0, -kick));
+    set("l_thigh", -40 * std::max(0.0, -kick) * motion.legAmp + 15 * std::max(0.0, kick));
+    set("r_shin", 10 + 50 * std::max(0.0, kick));
+    set("l_shin", 10 + 50 * std::max(0.0, -kick));
+    ps.squash = 1 + sq * 0.08 * std::cos(2 * kPi * tau * std::max(2.0, (N - 1) / 4.0));
+    ps.squashCentre = {ps.root.x, motion.groundY};
+}
+
+void SynthScene::Impl::gallopPose(Pose& ps, const PoseTime& pt) const {
+    const double f = pt.f, sp = pt.speed, a = amp, sq = pt.squash, hipY = pt.hipY, x = pt.x, swing = pt.swing;
+    auto set = [&](const char* name, double deltaDeg) { turnBone(ps, name, deltaDeg); };
+    const double period = std::min(10.0, std::max(5.0, 7.0 / std::sqrt(sp)));
+    const double ph = 2 * kPi * f / period + motion.phase;
+    const double hop = 30 * k * sp * (0.5 - 0.5 * std::cos(ph));
+    ps.root = {x, hipY - hop + 6 * k};
+    ps.rel[0] = a * rad(10 * std::sin(ph + 0.8) + 2 * motion.lean);
+    set("head", 12 * std::sin(ph + 2.0));
+    set("tail", 22 * std::sin(ph + 1.0));
+    const double A = 32 * swing * motion.legAmp;
+    set("nf_upper_leg", -A * std::sin(ph));
+    set("ff_upper_leg", -A * std::sin(ph + 0.6));
+    set("nf_lower_leg", 12 + 38 * (0.5 + 0.5 * std::sin(ph + 1.4)));
+    set("ff_lower_leg", 12 + 38 * (0.5 + 0.5 * std::sin(ph + 2.0)));
+    set("nh_upper_leg", A * std::sin(ph + kPi * 0.55));
+    set("fh_upper_leg", A * std::sin(ph + kPi * 0.55 + 0.6));
+    set("nh_lower_leg", -(12 + 35 * (0.5 + 0.5 * std::sin(ph + 3.0))));
+    set("fh_lower_leg", -(12 + 35 * (0.5 + 0.5 * std::sin(ph + 3.6))));
+    ps.squash = 1 + sq * 0.08 * std::sin(ph + 0.3);
+    ps.squashAxis = ps.rel[0];
+    ps.squashCentre = ps.root + cv::Point2d(75 * k, 0);
 }
 
 Bones SynthScene::Impl::evalBones(const Pose& ps) const {
@@ -1015,17 +1091,6 @@ std::vector<cv::Point2d> SynthScene::Impl::contour(const Geometry& g, int part) 
 
 namespace {
 
-//! Maps image coordinates into a supersampled ROI canvas, in OpenCV fixed point.
-struct Canvas {
-    cv::Rect roi;
-    int ss = 1;
-    cv::Point fix(cv::Point2d p) const {
-        const double x = (p.x - roi.x + 0.5) * ss - 0.5, y = (p.y - roi.y + 0.5) * ss - 0.5;
-        return {static_cast<int>(std::lround(x * kFix)), static_cast<int>(std::lround(y * kFix))};
-    }
-    int fixLen(double px) const { return std::max(1, static_cast<int>(std::lround(px * ss * kFix))); }
-};
-
 void fillPolygon(cv::Mat& img, const Canvas& cv_, const std::vector<cv::Point2d>& poly, const cv::Scalar& colour) {
     std::vector<cv::Point> pts;
     pts.reserve(poly.size());
@@ -1061,12 +1126,8 @@ const cv::Scalar kInk(28, 22, 20);
 
 }  // namespace
 
-cv::Mat SynthScene::Impl::renderFrame(int frame, GroundTruthFrame* truth) const {
-    const Geometry g = geometry(frame);
-    const auto& segs = rig.segments();
-    const cv::Size size(params.width, params.height);
-
-    // Region the character covers (plus ink and a margin).
+cv::Rect SynthScene::Impl::characterRegion(const Geometry& g) const {
+    // The curves' bounds plus ink and a margin, inside the image.
     double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
     for (const auto& c : g.curves)
         for (const auto& p : c) {
@@ -1079,138 +1140,157 @@ cv::Mat SynthScene::Impl::renderFrame(int frame, GroundTruthFrame* truth) const 
     cv::Rect roi(static_cast<int>(std::floor(x0 - margin)), static_cast<int>(std::floor(y0 - margin)), 0, 0);
     roi.width = static_cast<int>(std::ceil(x1 + margin)) - roi.x + 1;
     roi.height = static_cast<int>(std::ceil(y1 + margin)) - roi.y + 1;
-    roi &= cv::Rect(0, 0, size.width, size.height);
+    return roi & cv::Rect(0, 0, params.width, params.height);
+}
 
+void SynthScene::Impl::paintShadow(cv::Mat& colour, const Canvas& cvs, const std::vector<cv::Point2d>& contour,
+                                   const cv::Vec3b& fill) const {
+    // Cel shadow: the part minus itself moved towards the light (top left) leaves a flat
+    // darker crescent on the far side; a colour edge with no ink, on purpose.
+    const double d = 8.0 * k;
+    std::vector<cv::Point2d> moved = contour;
+    for (auto& q : moved) q += cv::Point2d(-0.6 * d, -0.8 * d);
+    cv::Mat partMask(colour.size(), CV_8UC1, cv::Scalar(0)), litMask(colour.size(), CV_8UC1, cv::Scalar(0));
+    fillPolygon(partMask, cvs, contour, cv::Scalar(255));
+    fillPolygon(litMask, cvs, moved, cv::Scalar(255));
+    cv::bitwise_and(partMask, ~litMask, partMask);
+    const double f = 1.0 - 0.28 * params.shading;
+    colour.setTo(cv::Scalar(fill[0] * f, fill[1] * f, fill[2] * f), partMask);
+}
+
+void SynthScene::Impl::paintDetails(cv::Mat& colour, const Canvas& cvs, const Geometry& g, int part) const {
+    // Interior details move with the part's bone (through the same squash and mirror).
+    const int b = ch.parts[static_cast<size_t>(part)].bone;
+    auto at = [&](double upx, double v) {
+        return toImage(g.pose, g.bones.local(b, upx / ch.bones[static_cast<size_t>(b)].length, v));
+    };
+    auto ellipse = [&](double cu, double cv0, double ru, double rv) {
+        std::vector<cv::Point2d> e;
+        for (int i = 0; i < 28; ++i) {
+            const double t = 2 * kPi * i / 28;
+            e.push_back(at(cu + ru * std::cos(t), cv0 + rv * std::sin(t)));
+        }
+        return e;
+    };
+    for (const auto& d : ch.details) {
+        if (d.part != part) continue;
+        if (d.kind == DetailKind::Eye) {
+            auto white = ellipse(d.u, d.v, d.size, d.size * 0.72);
+            fillPolygon(colour, cvs, white, cv::Scalar(250, 250, 250));
+            white.push_back(white.front());
+            strokeCurve(colour, cvs, white, 0.55 * inkBase, kInk);
+            fillPolygon(colour, cvs, ellipse(d.u - 0.1 * d.size, d.v + 0.25 * d.size, d.size * 0.45, d.size * 0.38), kInk);
+        } else if (d.kind == DetailKind::Nose) {
+            fillPolygon(colour, cvs, ellipse(d.u, d.v, d.size * 0.8, d.size), kInk);
+        } else {
+            std::vector<cv::Point2d> m;
+            for (int i = 0; i <= 12; ++i) {
+                const double t = i / 12.0;
+                m.push_back(at(d.u - 0.3 * d.size * std::sin(kPi * t) + 0.1 * d.size, d.v + d.size * (t - 0.5)));
+            }
+            strokeCurve(colour, cvs, m, 0.7 * inkBase, kInk);
+        }
+    }
+}
+
+void SynthScene::Impl::paintCharacter(cv::Mat& out, const Geometry& g, const std::vector<std::vector<cv::Point2d>>& contours,
+                                      cv::Rect roi) const {
+    Canvas cvs;
+    cvs.roi = roi;
+    cvs.ss = params.height <= 1200 ? 4 : 2;
+    cv::Mat colour(roi.height * cvs.ss, roi.width * cvs.ss, CV_8UC3, cv::Scalar::all(0));
+    cv::Mat cover(colour.size(), CV_8UC1, cv::Scalar(0));
+    for (int p : g.drawOrder) {
+        const PartDef& pd = ch.parts[static_cast<size_t>(p)];
+        const std::vector<cv::Point2d>& contour = contours[static_cast<size_t>(p)];
+        fillPolygon(colour, cvs, contour, cv::Scalar(pd.colour[0], pd.colour[1], pd.colour[2]));
+        fillPolygon(cover, cvs, contour, cv::Scalar(255));
+        if (params.shading > 0) paintShadow(colour, cvs, contour, pd.colour);
+        paintDetails(colour, cvs, g, p);
+        for (const auto& e : partEdges[static_cast<size_t>(p)]) {
+            strokeCurve(colour, cvs, g.curves[static_cast<size_t>(e.first)], inkWidth[static_cast<size_t>(e.first)], kInk);
+            strokeCurve(cover, cvs, g.curves[static_cast<size_t>(e.first)], inkWidth[static_cast<size_t>(e.first)], cv::Scalar(255));
+        }
+    }
+    cv::Mat colourLo, coverLo;
+    cv::resize(colour, colourLo, roi.size(), 0, 0, cv::INTER_AREA);
+    cv::resize(cover, coverLo, roi.size(), 0, 0, cv::INTER_AREA);
+    // The canvas is black where nothing was drawn, so the averaged colour is premultiplied.
+    cv::Mat dst = out(roi);
+    for (int y = 0; y < roi.height; ++y) {
+        cv::Vec3b* o = dst.ptr<cv::Vec3b>(y);
+        const cv::Vec3b* c = colourLo.ptr<cv::Vec3b>(y);
+        const uchar* a = coverLo.ptr<uchar>(y);
+        for (int x = 0; x < roi.width; ++x) {
+            const int inv = 255 - a[x];
+            for (int ch_ = 0; ch_ < 3; ++ch_) o[x][ch_] = cv::saturate_cast<uchar>(c[x][ch_] + (o[x][ch_] * inv + 127) / 255);
+        }
+    }
+}
+
+std::vector<std::string> SynthScene::Impl::visibility(const Geometry& g,
+                                                      const std::vector<std::vector<cv::Point2d>>& contours) const {
+    // Which part is on top at each curve sample (part fills and their ink, no AA).
+    const auto& segs = rig.segments();
+    const cv::Size size(params.width, params.height);
+    cv::Mat ids(size, CV_8UC1, cv::Scalar(0));
+    Canvas one;
+    one.roi = cv::Rect(0, 0, size.width, size.height);
+    one.ss = 1;
+    for (int p : g.drawOrder) {
+        const cv::Scalar id(p + 1);
+        fillPolygon(ids, one, contours[static_cast<size_t>(p)], id);
+        for (const auto& e : partEdges[static_cast<size_t>(p)])
+            strokeCurve(ids, one, g.curves[static_cast<size_t>(e.first)], 0.8 * inkWidth[static_cast<size_t>(e.first)], id);
+    }
+    std::vector<std::string> visible(segs.size());
+    for (size_t i = 0; i < segs.size(); ++i) {
+        std::string& v = visible[i];
+        v.reserve(g.curves[i].size());
+        for (const auto& p : g.curves[i]) {
+            const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
+            bool vis = false;
+            if (x >= 0 && y >= 0 && x < size.width && y < size.height) {
+                const int top = ids.at<uchar>(y, x) - 1;
+                vis = std::find(segs[i].parts.begin(), segs[i].parts.end(), top) != segs[i].parts.end();
+            }
+            v.push_back(vis ? '1' : '0');
+        }
+    }
+    return visible;
+}
+
+GroundTruthFrame SynthScene::Impl::truthOf(int frame, const Geometry& g,
+                                           const std::vector<std::vector<cv::Point2d>>& contours) const {
+    const auto& segs = rig.segments();
+    GroundTruthFrame t;
+    t.frame = frame;
+    t.points = g.points;
+    for (const auto& pd : ch.parts) t.centres.push_back(round3(vertexMean(partPolygon({pd.name, pd.points}, g.points))));
+    t.drawOrder = g.drawOrder;
+    t.bezier = g.bezier;
+    t.curves = g.curves;
+    t.inkWidth.resize(segs.size());
+    t.bulge.resize(segs.size());
+    for (size_t i = 0; i < segs.size(); ++i) {
+        t.inkWidth[i] = round3(inkWidth[i]);
+        const auto& bz = g.bezier[i];
+        const cv::Point2d mid = (bz[0] + bz[1] * 3.0 + bz[2] * 3.0 + bz[3]) * 0.125;
+        const cv::Point2d n = unit(cv::Point2d(-(bz[3] - bz[0]).y, (bz[3] - bz[0]).x));
+        t.bulge[i] = round3(n.dot(mid - (bz[0] + bz[3]) * 0.5));
+    }
+    t.visible = visibility(g, contours);
+    return t;
+}
+
+cv::Mat SynthScene::Impl::renderFrame(int frame, GroundTruthFrame* truth) const {
+    const Geometry g = geometry(frame);
+    const cv::Rect roi = characterRegion(g);
     cv::Mat out = backgroundImage().clone();
     std::vector<std::vector<cv::Point2d>> contours(ch.parts.size());
     for (size_t p = 0; p < ch.parts.size(); ++p) contours[p] = contour(g, static_cast<int>(p));
-
-    if (roi.area() > 0) {
-        Canvas cvs;
-        cvs.roi = roi;
-        cvs.ss = params.height <= 1200 ? 4 : 2;
-        cv::Mat colour(roi.height * cvs.ss, roi.width * cvs.ss, CV_8UC3, cv::Scalar::all(0));
-        cv::Mat cover(colour.size(), CV_8UC1, cv::Scalar(0));
-        cv::Mat partMask, litMask;
-        for (int p : g.drawOrder) {
-            const PartDef& pd = ch.parts[static_cast<size_t>(p)];
-            const cv::Scalar fill(pd.colour[0], pd.colour[1], pd.colour[2]);
-            fillPolygon(colour, cvs, contours[static_cast<size_t>(p)], fill);
-            fillPolygon(cover, cvs, contours[static_cast<size_t>(p)], cv::Scalar(255));
-            if (params.shading > 0) {
-                // Cel shadow: the part minus itself moved towards the light (top left) leaves a flat
-                // darker crescent on the far side; a colour edge with no ink, on purpose.
-                const double d = 8.0 * k;
-                std::vector<cv::Point2d> moved = contours[static_cast<size_t>(p)];
-                for (auto& q : moved) q += cv::Point2d(-0.6 * d, -0.8 * d);
-                partMask.create(colour.size(), CV_8UC1);
-                litMask.create(colour.size(), CV_8UC1);
-                partMask.setTo(0);
-                litMask.setTo(0);
-                fillPolygon(partMask, cvs, contours[static_cast<size_t>(p)], cv::Scalar(255));
-                fillPolygon(litMask, cvs, moved, cv::Scalar(255));
-                cv::bitwise_and(partMask, ~litMask, partMask);
-                const double f = 1.0 - 0.28 * params.shading;
-                colour.setTo(cv::Scalar(pd.colour[0] * f, pd.colour[1] * f, pd.colour[2] * f), partMask);
-            }
-            // Interior details move with the part's bone (through the same squash and mirror).
-            for (const auto& d : ch.details) {
-                if (d.part != p) continue;
-                const int b = pd.bone;
-                auto at = [&](double upx, double v) {
-                    return toImage(g.pose, g.bones.local(b, upx / ch.bones[static_cast<size_t>(b)].length, v));
-                };
-                auto ellipse = [&](double cu, double cv0, double ru, double rv) {
-                    std::vector<cv::Point2d> e;
-                    for (int i = 0; i < 28; ++i) {
-                        const double t = 2 * kPi * i / 28;
-                        e.push_back(at(cu + ru * std::cos(t), cv0 + rv * std::sin(t)));
-                    }
-                    return e;
-                };
-                if (d.kind == DetailKind::Eye) {
-                    auto white = ellipse(d.u, d.v, d.size, d.size * 0.72);
-                    fillPolygon(colour, cvs, white, cv::Scalar(250, 250, 250));
-                    white.push_back(white.front());
-                    strokeCurve(colour, cvs, white, 0.55 * inkBase, kInk);
-                    fillPolygon(colour, cvs, ellipse(d.u - 0.1 * d.size, d.v + 0.25 * d.size, d.size * 0.45, d.size * 0.38), kInk);
-                } else if (d.kind == DetailKind::Nose) {
-                    fillPolygon(colour, cvs, ellipse(d.u, d.v, d.size * 0.8, d.size), kInk);
-                } else {
-                    std::vector<cv::Point2d> m;
-                    for (int i = 0; i <= 12; ++i) {
-                        const double t = i / 12.0;
-                        m.push_back(at(d.u - 0.3 * d.size * std::sin(kPi * t) + 0.1 * d.size, d.v + d.size * (t - 0.5)));
-                    }
-                    strokeCurve(colour, cvs, m, 0.7 * inkBase, kInk);
-                }
-            }
-            for (const auto& e : partEdges[static_cast<size_t>(p)]) {
-                strokeCurve(colour, cvs, g.curves[static_cast<size_t>(e.first)], inkWidth[static_cast<size_t>(e.first)], kInk);
-                strokeCurve(cover, cvs, g.curves[static_cast<size_t>(e.first)], inkWidth[static_cast<size_t>(e.first)], cv::Scalar(255));
-            }
-        }
-        cv::Mat colourLo, coverLo;
-        cv::resize(colour, colourLo, roi.size(), 0, 0, cv::INTER_AREA);
-        cv::resize(cover, coverLo, roi.size(), 0, 0, cv::INTER_AREA);
-        // The canvas is black where nothing was drawn, so the averaged colour is premultiplied.
-        cv::Mat dst = out(roi);
-        for (int y = 0; y < roi.height; ++y) {
-            cv::Vec3b* o = dst.ptr<cv::Vec3b>(y);
-            const cv::Vec3b* c = colourLo.ptr<cv::Vec3b>(y);
-            const uchar* a = coverLo.ptr<uchar>(y);
-            for (int x = 0; x < roi.width; ++x) {
-                const int inv = 255 - a[x];
-                for (int ch_ = 0; ch_ < 3; ++ch_) o[x][ch_] = cv::saturate_cast<uchar>(c[x][ch_] + (o[x][ch_] * inv + 127) / 255);
-            }
-        }
-    }
-
-    if (truth) {
-        GroundTruthFrame& t = *truth;
-        t = GroundTruthFrame();
-        t.frame = frame;
-        t.points = g.points;
-        for (const auto& pd : ch.parts) t.centres.push_back(round3(vertexMean(partPolygon({pd.name, pd.points}, g.points))));
-        t.drawOrder = g.drawOrder;
-        t.bezier = g.bezier;
-        t.curves = g.curves;
-        t.inkWidth.resize(segs.size());
-        t.bulge.resize(segs.size());
-        for (size_t i = 0; i < segs.size(); ++i) {
-            t.inkWidth[i] = round3(inkWidth[i]);
-            const auto& bz = g.bezier[i];
-            const cv::Point2d mid = (bz[0] + bz[1] * 3.0 + bz[2] * 3.0 + bz[3]) * 0.125;
-            const cv::Point2d n = unit(cv::Point2d(-(bz[3] - bz[0]).y, (bz[3] - bz[0]).x));
-            t.bulge[i] = round3(n.dot(mid - (bz[0] + bz[3]) * 0.5));
-        }
-        // Visibility: which part is on top at each curve sample (part fills and their ink, no AA).
-        cv::Mat ids(size, CV_8UC1, cv::Scalar(0));
-        Canvas one;
-        one.roi = cv::Rect(0, 0, size.width, size.height);
-        one.ss = 1;
-        for (int p : g.drawOrder) {
-            const cv::Scalar id(p + 1);
-            fillPolygon(ids, one, contours[static_cast<size_t>(p)], id);
-            for (const auto& e : partEdges[static_cast<size_t>(p)])
-                strokeCurve(ids, one, g.curves[static_cast<size_t>(e.first)], 0.8 * inkWidth[static_cast<size_t>(e.first)], id);
-        }
-        t.visible.resize(segs.size());
-        for (size_t i = 0; i < segs.size(); ++i) {
-            std::string& v = t.visible[i];
-            v.reserve(g.curves[i].size());
-            for (const auto& p : g.curves[i]) {
-                const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
-                bool vis = false;
-                if (x >= 0 && y >= 0 && x < size.width && y < size.height) {
-                    const int top = ids.at<uchar>(y, x) - 1;
-                    vis = std::find(segs[i].parts.begin(), segs[i].parts.end(), top) != segs[i].parts.end();
-                }
-                v.push_back(vis ? '1' : '0');
-            }
-        }
-    }
-
+    if (roi.area() > 0) paintCharacter(out, g, contours, roi);
+    if (truth) *truth = truthOf(frame, g, contours);
     degrade(out, frame);
     return out;
 }
@@ -1307,6 +1387,13 @@ void SynthScene::Impl::paintBackground(cv::RNG& rng) {
         }
     }
     cv::resize(bg, background, cv::Size(W, H), 0, 0, cv::INTER_AREA);
+    addPaintTexture(rng);
+}
+
+void SynthScene::Impl::addPaintTexture(cv::RNG& rng) {
+    const int W = params.width, H = params.height;
+    const double s = H / 540.0;
+    const double c = params.clutter;
     // Paint texture: low-frequency wash plus fine paper fibre, fixed for the shot.
     cv::Mat low(8, 14, CV_32F), fine(H, W, CV_32F);
     rng.fill(low, cv::RNG::NORMAL, 0.0, 1.0);

@@ -448,7 +448,7 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
                       [](PartCenter& c, std::pair<double, double> p) { c.xy = fromPair(p); })
         .def_property("pretracked", [](const PartCenter& c) { return toTuple(c.pretracked); },
                       [](PartCenter& c, std::pair<double, double> p) { c.pretracked = fromPair(p); })
-        .def_readwrite("color_difference", &PartCenter::colorDifference)
+        .def_readwrite("color_difference", &PartCenter::colourDifference)
         .def_readwrite("from_key", &PartCenter::fromKey)
         .def_readwrite("confidence", &PartCenter::confidence)
         .def_readwrite("flagged", &PartCenter::flagged)

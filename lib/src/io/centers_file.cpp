@@ -53,7 +53,7 @@ Centers readCentersFile(const std::string& path) {
             // A centre written without "pretracked" was made by a person or a script: an edit.
             pc.pretracked = e.contains("pretracked") ? pointFrom(e.at("pretracked")) : pc.xy;
             pc.edited = e.value("edited", false) || !e.contains("pretracked");
-            pc.colorDifference = e.value("color_difference", 0.0);
+            pc.colourDifference = e.value("color_difference", 0.0);
             pc.fromKey = e.value("from_key", 0);
             pc.confidence = e.value("confidence", 1.0);
             pc.flagged = e.value("flagged", false);
@@ -117,7 +117,7 @@ Json centersToJson(const Centers& centers, const std::string& path) {
             if (j < names.size()) e["part"] = names[j];
             e["xy"] = pointJson(p.xy);
             e["pretracked"] = pointJson(p.pretracked);
-            e["color_difference"] = detail::round3(p.colorDifference);
+            e["color_difference"] = detail::round3(p.colourDifference);
             e["from_key"] = p.fromKey;
             e["confidence"] = detail::round3(std::min(1.0, std::max(0.0, p.confidence)));
             e["flagged"] = p.flagged;

@@ -6,20 +6,19 @@
 
 #include <opencv2/ccap/error.hpp>
 
+#include "util/params_io.hpp"
 #include "util/round.hpp"
 
 namespace cv {
 namespace ccap {
 
+namespace {
 // The point states' spellings in SOLVED.json.
-std::string pointStateName(PointState s) {
-    switch (s) {
-        case PointState::Key: return "key";
-        case PointState::Pin: return "pin";
-        case PointState::Solved: return "solved";
-    }
-    return "solved";
-}
+const detail::EnumSpelling<PointState> kPointStates[] = {
+    {PointState::Key, "key"}, {PointState::Pin, "pin"}, {PointState::Solved, "solved"}};
+}  // namespace
+
+std::string pointStateName(PointState s) { return detail::enumName(kPointStates, s); }
 
 namespace {
 Json energiesToJson(const TermEnergies& e) {
@@ -38,10 +37,7 @@ TermEnergies energiesFromJson(const Json& j) {
     return e;
 }
 PointState parseState(const std::string& s, const std::string& file, const std::string& where) {
-    if (s == "key") return PointState::Key;
-    if (s == "pin") return PointState::Pin;
-    if (s == "solved") return PointState::Solved;
-    throw InputError(file, where, "unknown point state '" + s + "'");
+    return detail::parseEnum(kPointStates, s, file, where, "point state");
 }
 }  // namespace
 

@@ -188,7 +188,7 @@ void collectCentres(const Subsequence& sub, const std::vector<std::vector<Reconc
             const Reconciled& r = result[size_t(i)][j];
             PartCenter& pc = pcs[j];
             pc.xy = pc.pretracked = cv::Point2d(round6(r.centre.x), round6(r.centre.y));
-            pc.colorDifference = std::sqrt(std::max(0.0, r.cost));
+            pc.colourDifference = std::sqrt(std::max(0.0, r.cost));
             pc.fromKey = r.fromKey;
             pc.confidence = std::min(1.0, std::max(0.0, r.confidence));
             pc.flagged = pc.confidence < params.flagThreshold();

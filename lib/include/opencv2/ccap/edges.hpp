@@ -61,6 +61,9 @@ void writeDistanceFields(const PlateSequence& plates, const EdgeParams& params, 
                          bool writeEdges, const ProgressFn& progress = {});
 //! Reads a distance field; InputError if missing, not one channel, or not of @p expectedSize.
 cv::Mat readDistanceField(const std::string& path, cv::Size expectedSize);
+/** @brief Reads the fields of frames @p first..@p last in @p fieldsDir (readDistanceField, in parallel) and
+throws the first bad frame's InputError, so that a tool refuses a bad field before a long run starts. */
+void checkDistanceFields(const std::string& fieldsDir, cv::Size expectedSize, int first, int last);
 
 /** @brief The paper's continuous extension of D (Eqs. 11, 12): the minimum over the 4 surrounding
 pixels of D plus the L1 distance to that pixel. Coordinates outside the image are clamped to the

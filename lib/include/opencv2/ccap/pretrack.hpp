@@ -20,7 +20,7 @@ namespace ccap {
 struct PartCenter {
     cv::Point2d xy;              //!< the centre the solve uses (the pretracked one unless a person moved it)
     cv::Point2d pretracked;      //!< what ccap-pretrack found; xy != pretracked means a person edited it
-    double colorDifference = 0;  //!< RMS colour difference (8-bit BGR units) over the part's pixels at the found position
+    double colourDifference = 0;  //!< RMS colour difference (8-bit BGR units) over the part's pixels at the found position
     int fromKey = 0;             //!< key frame whose affine colouring won
     double confidence = 1;       //!< 0..1
     bool flagged = false;        //!< a person should look at it
