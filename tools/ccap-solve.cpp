@@ -183,7 +183,7 @@ SolveOptions solveOptions(const SolveArgs& a) {
             opt.keyLineFar = a.keyLine[1];
         }
     }
-    opt.backend = a.backend == "suitesparse" ? SparseBackend::SuiteSparse : SparseBackend::EigenSparse;
+    opt.set("sparseBackend", a.backend);  // the library's spellings (SOLVED.json's sparseBackend)
     if (!a.weights.empty()) {
         const std::vector<double>& w = a.weights;
         opt.weights = {w[0], w[1], w[2], w[3], w[4], w[5]};
