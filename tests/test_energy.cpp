@@ -67,7 +67,7 @@ TEST(EnergyResidual, LengthMatchesHandValue) {
     double r = 0;
     LengthResidual{std::sqrt(8.0)}(a0, b0, a1, b1, &r);
     EXPECT_NEAR(r, std::sqrt(8.0) * (5.0 - 10.0), 1e-12);
-    std::unique_ptr<ceres::CostFunction> c(createLengthCost(8));
+    std::unique_ptr<ceres::CostFunction> c(LengthResidual::Create(8));
     EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {3, 4}, {1, 1}, {7, 9}}), std::sqrt(8.0) * -5.0, 1e-12);
 }
 
@@ -99,7 +99,7 @@ TEST(EnergyResidual, LocalCurvatureIgnoresRotationButNotBending) {
 TEST(EnergyResidual, AreaIsShoelaceDifference) {
     // Unit square, then the square scaled by 2 (area 4).
     std::vector<std::vector<double>> v = {{0, 0}, {1, 0}, {1, 1}, {0, 1}, {0, 0}, {2, 0}, {2, 2}, {0, 2}};
-    std::unique_ptr<ceres::CostFunction> c(createAreaCost(4, 3));
+    std::unique_ptr<ceres::CostFunction> c(AreaResidual::Create(4, 3));
     EXPECT_NEAR(evalResidual(c.get(), v), std::sqrt(3.0) * (1.0 - 4.0), 1e-12);
     // Same sign convention as rig.hpp signedArea().
     std::vector<const double*> ptrs;
@@ -108,22 +108,40 @@ TEST(EnergyResidual, AreaIsShoelaceDifference) {
 }
 
 TEST(EnergyResidual, VelocityIsSecondDifference) {
-    std::unique_ptr<ceres::CostFunction> c(createVelocityCost(4));
+    std::unique_ptr<ceres::CostFunction> c(VelocityResidual::Create(4));
     // (c1 - c0) - (c2 - c1) = (1,0) - (2,0) = (-1, 0)
     EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {1, 0}, {3, 0}}, 0), -2.0, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), {{0, 0}, {1, 0}, {3, 0}}, 1), 0.0, 1e-12);
 }
 
 TEST(EnergyResidual, RegionIsVertexMeanMinusCentre) {
-    std::unique_ptr<ceres::CostFunction> c(createRegionCost(4, {1, 2}, 32));
+    std::unique_ptr<ceres::CostFunction> c(RegionResidual::Create(4, {1, 2}, 32));
     const std::vector<std::vector<double>> sq = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};  // mean (0.5, 0.5)
     EXPECT_NEAR(evalResidual(c.get(), sq, 0), std::sqrt(32.0) * -0.5, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), sq, 1), std::sqrt(32.0) * -1.5, 1e-12);
 }
 
+TEST(EnergyResidual, TrackIsOffsetTimesItsDeadZoneFactor) {
+    // c - t = (3, 4), |c - t|^2 = 25, zone 3: factor 25 / 34.
+    std::unique_ptr<ceres::CostFunction> c(TrackResidual::Create({1, 2}, 3, 16));
+    EXPECT_NEAR(evalResidual(c.get(), {{4, 6}}, 0), 4.0 * 3 * 25 / 34, 1e-12);
+    EXPECT_NEAR(evalResidual(c.get(), {{4, 6}}, 1), 4.0 * 4 * 25 / 34, 1e-12);
+    // Far beyond the zone it is the plain offset; at the target its derivative is finite and zero.
+    EXPECT_NEAR(evalResidual(c.get(), {{301, 2}}, 0) / (4.0 * 300), 1.0, 1e-4);
+    std::vector<double> at = {1, 2}, r(2), j(4);
+    const double* v[] = {at.data()};
+    double* jp[] = {j.data()};
+    ASSERT_TRUE(c->Evaluate(v, r.data(), jp));
+    for (double x : j) EXPECT_EQ(x, 0.0);
+    expectGradientsMatch(c.get(), {{2.5, 0.5}});
+    // No zone: RegionResidual's one-vertex offset.
+    std::unique_ptr<ceres::CostFunction> plain(TrackResidual::Create({1, 2}, 0, 16));
+    EXPECT_NEAR(evalResidual(plain.get(), {{4, 6}}, 0), 4.0 * 3, 1e-12);
+}
+
 TEST(EnergyResidual, ShapeIsVertexMinusItsAffineKeyImage) {
     // u = (1, 2) under [2 0 1; 0 3 -1] lands at (3, 5); the vertex at (5, 6) is off by (2, 1).
-    std::unique_ptr<ceres::CostFunction> c(createShapeCost({1, 2}, 4));
+    std::unique_ptr<ceres::CostFunction> c(ShapeResidual::Create({1, 2}, 4));
     EXPECT_NEAR(evalResidual(c.get(), {{5, 6}, {2, 0, 1, 0, 3, -1}}, 0), 2 * 2.0, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), {{5, 6}, {2, 0, 1, 0, 3, -1}}, 1), 2 * 1.0, 1e-12);
     EXPECT_NEAR(evalResidual(c.get(), {{3, 5}, {2, 0, 1, 0, 3, -1}}, 0), 0.0, 1e-12);
@@ -189,10 +207,10 @@ TEST(EnergyResidual, EdgeIsSegmentDistanceOfEq7) {
     const DistanceSampler s(d, FieldInterpolation::Paper);
     // t = 3 samples on (12,7)-(14,9): (12,7), (13,8), (14,9) -> 2 + 4 + 6.
     EXPECT_NEAR(segmentDistance(s, {12, 7}, {14, 9}, 3), 12.0, 1e-12);
-    std::unique_ptr<ceres::CostFunction> sum(createEdgeCost(s, 3, EdgeResidualKind::SegmentSum, 4));
+    std::unique_ptr<ceres::CostFunction> sum(EdgeResidual::Create(s, 3, EdgeResidualKind::SegmentSum, 4));
     EXPECT_EQ(sum->num_residuals(), 1);
     EXPECT_NEAR(evalResidual(sum.get(), {{12, 7}, {14, 9}}), 2.0 * 12.0, 1e-12);
-    std::unique_ptr<ceres::CostFunction> per(createEdgeCost(s, 3, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> per(EdgeResidual::Create(s, 3, EdgeResidualKind::PerSample, 4));
     EXPECT_EQ(per->num_residuals(), 3);
     EXPECT_NEAR(evalResidual(per.get(), {{12, 7}, {14, 9}}, 1), 2.0 * 4.0, 1e-12);
     EXPECT_DOUBLE_EQ(segmentSampleParameter(0, 4), 0.0);
@@ -203,19 +221,20 @@ TEST(EnergyGradient, AutodiffTermsMatchNumericDifferences) {
     cv::RNG rng(11);
     auto pt = [&]() { return std::vector<double>{rng.uniform(0.0, 50.0), rng.uniform(0.0, 50.0)}; };
     for (int trial = 0; trial < 5; ++trial) {
-        std::unique_ptr<ceres::CostFunction> length(createLengthCost(8));
+        std::unique_ptr<ceres::CostFunction> length(LengthResidual::Create(8));
         expectGradientsMatch(length.get(), {pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> curv(createCurvatureCost(9));
+        std::unique_ptr<ceres::CostFunction> curv(CurvatureResidual::Create(9));
         expectGradientsMatch(curv.get(), {pt(), pt(), pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> local(createLocalCurvatureCost(9));
+        std::unique_ptr<ceres::CostFunction> local(LocalCurvatureResidual::Create(9));
         expectGradientsMatch(local.get(), {pt(), pt(), pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> area(createAreaCost(5, 3));
+        std::unique_ptr<ceres::CostFunction> area(AreaResidual::Create(5, 3));
         expectGradientsMatch(area.get(), {pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> vel(createVelocityCost(4));
+        std::unique_ptr<ceres::CostFunction> vel(VelocityResidual::Create(4));
         expectGradientsMatch(vel.get(), {pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> region(createRegionCost(3, {20, 30}, 32));
+        std::unique_ptr<ceres::CostFunction> region(RegionResidual::Create(3, {20, 30}, 32));
         expectGradientsMatch(region.get(), {pt(), pt(), pt()});
-        std::unique_ptr<ceres::CostFunction> shape(createShapeCost({rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)}, 20));
+        std::unique_ptr<ceres::CostFunction> shape(
+            ShapeResidual::Create({rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)}, 20));
         expectGradientsMatch(shape.get(), {pt(), {rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0), pt()[0],
                                                   rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0), pt()[1]}});
     }
@@ -227,7 +246,7 @@ TEST(EnergyGradient, EdgeAnalyticDerivativesMatchNumericDifferences) {
     for (auto interp : {FieldInterpolation::Paper, FieldInterpolation::Bilinear, FieldInterpolation::Bicubic}) {
         const DistanceSampler s(d, interp);
         for (auto kind : {EdgeResidualKind::SegmentSum, EdgeResidualKind::PerSample}) {
-            std::unique_ptr<ceres::CostFunction> edge(createEdgeCost(s, 5, kind, 4));
+            std::unique_ptr<ceres::CostFunction> edge(EdgeResidual::Create(s, 5, kind, 4));
             for (int trial = 0; trial < 20; ++trial) {
                 // Random points; Eq. 12 is piecewise linear, a central difference straddles a kink
                 // with negligible probability at the checker's step.
@@ -239,7 +258,7 @@ TEST(EnergyGradient, EdgeAnalyticDerivativesMatchNumericDifferences) {
     }
     // Outside the image the penalty slope is checked too.
     const DistanceSampler s(d, FieldInterpolation::Bilinear, 1.5);
-    std::unique_ptr<ceres::CostFunction> edge(createEdgeCost(s, 4, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> edge(EdgeResidual::Create(s, 4, EdgeResidualKind::PerSample, 4));
     expectGradientsMatch(edge.get(), {{-7.3, 20.2}, {70.6, 52.1}}, 1e-5);
 }
 
@@ -355,7 +374,7 @@ TEST(EnergyAppearance, SamplesAreAffineCoordinatesOfTheKeyPolygon) {
         EXPECT_NEAR(back.y, s.points[i].y, 1e-9);
     }
     // At the key polygon itself every residual is zero.
-    std::unique_ptr<ceres::CostFunction> c(createAppearanceCost(ImageSampler(quadImage(0, 0)), s, 0.2, 1.0));
+    std::unique_ptr<ceres::CostFunction> c(AppearanceResidual::Create(ImageSampler(quadImage(0, 0)), s, 0.2, 1.0));
     std::vector<std::vector<double>> v;
     for (const auto& p : kQuad) v.push_back({p.x, p.y});
     std::vector<const double*> ptrs;
@@ -368,7 +387,7 @@ TEST(EnergyAppearance, SamplesAreAffineCoordinatesOfTheKeyPolygon) {
 TEST(EnergyAppearance, GradientMatchesNumericDifferencesAndPointsTowardsTheMotion) {
     const AppearanceSamples s = appearanceSamples(quadImage(0, 0), kQuad, 40);
     const ImageSampler moved(quadImage(2.5, -1.5));
-    std::unique_ptr<ceres::CostFunction> c(createAppearanceCost(moved, s, 0.2, 3.0));
+    std::unique_ptr<ceres::CostFunction> c(AppearanceResidual::Create(moved, s, 0.2, 3.0));
     std::vector<std::vector<double>> v;
     for (const auto& p : kQuad) v.push_back({p.x + 0.3, p.y + 0.2});
     expectGradientsMatch(c.get(), v, 1e-4);
@@ -412,9 +431,9 @@ TEST(EnergyKeyLine, ZeroWeightSamplesAddNothingToTheEdgeResidual) {
     const cv::Mat d = polygonField();
     const DistanceSampler s(d, FieldInterpolation::Bilinear);
     const std::vector<double> a = {12.3, 20.1}, b = {40.2, 31.7};
-    std::unique_ptr<ceres::CostFunction> all(createEdgeCost(s, 5, EdgeResidualKind::PerSample, 4));
+    std::unique_ptr<ceres::CostFunction> all(EdgeResidual::Create(s, 5, EdgeResidualKind::PerSample, 4));
     std::unique_ptr<ceres::CostFunction> some(
-        createEdgeCost(s, 5, EdgeResidualKind::PerSample, 4, {1.0, 0.0, 0.5, 0.0, 1.0}));
+        EdgeResidual::Create(s, 5, EdgeResidualKind::PerSample, 4, {1.0, 0.0, 0.5, 0.0, 1.0}));
     EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 0), evalResidual(all.get(), {a, b}, 0));
     EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 1), 0.0);
     EXPECT_DOUBLE_EQ(evalResidual(some.get(), {a, b}, 2), 0.5 * evalResidual(all.get(), {a, b}, 2));
@@ -443,7 +462,7 @@ TEST(EnergyFlow, ResidualIsTheMissAfterTheFlowAndItsGradientIsRight) {
         for (int x = 0; x < flow.cols; ++x)
             flow.at<cv::Vec2f>(y, x) = {static_cast<float>(3 + std::sin(0.2 * x)), static_cast<float>(-2 + std::cos(0.15 * y))};
     const FlowSampler s(flow);
-    std::unique_ptr<ceres::CostFunction> cost(createFlowCost(s, 9));
+    std::unique_ptr<ceres::CostFunction> cost(FlowResidual::Create(s, 9));
     const double x = 21.4, y = 13.2;
     const cv::Vec2d u = s(x, y);
     // Landing exactly where the flow says costs nothing; 1 px off in x costs sqrt(9) * 1.
@@ -492,29 +511,34 @@ Shot trackShot(int frames, const Positions& first, const Positions& last) {
 
 }  // namespace
 
-TEST(FlowTracks, LucasKanadeFollowsATexturedDrawingThroughBlockNoise) {
-    // A textured cel moving (3, -2) px per frame under 8x8 block noise, as in compressed video.
-    const cv::Point2d step(3, -2);
+// Plates 0..frames-1 of a textured cel moving by @p step px per frame over a flat background under
+// 8x8 block noise of sigma @p noise, as in compressed video.
+std::map<int, cv::Mat> texturedCelPlates(int frames, cv::Point2d step, double noise) {
     cv::RNG rng(11);
     cv::Mat texture(60, 80, CV_8UC3);
     rng.fill(texture, cv::RNG::UNIFORM, 40, 220);
     cv::GaussianBlur(texture, texture, cv::Size(), 1.5);
-    auto plate = [&](int f) {
+    std::map<int, cv::Mat> plates;
+    for (int f = 0; f < frames; ++f) {
         cv::Mat img(160, 220, CV_8UC3, cv::Scalar(230, 235, 240));
         const cv::Point at(60 + static_cast<int>(step.x) * f, 60 + static_cast<int>(step.y) * f);
         texture.copyTo(img(cv::Rect(at, texture.size())));
         cv::Mat blocks(img.rows / 8, img.cols / 8, CV_32FC3);
-        rng.fill(blocks, cv::RNG::NORMAL, 0, 4);
+        rng.fill(blocks, cv::RNG::NORMAL, 0, noise);
         cv::resize(blocks, blocks, img.size(), 0, 0, cv::INTER_NEAREST);
         cv::Mat noisy;
         img.convertTo(noisy, CV_32FC3);
         noisy += blocks;
-        noisy.convertTo(img, CV_8UC3);
-        return img;
-    };
+        noisy.convertTo(plates[f], CV_8UC3);
+    }
+    return plates;
+}
+
+TEST(FlowTracks, LucasKanadeFollowsATexturedDrawingThroughBlockNoise) {
+    // A textured cel moving (3, -2) px per frame under 8x8 block noise, as in compressed video.
+    const cv::Point2d step(3, -2);
     const int frames = 7;
-    std::map<int, cv::Mat> plates;
-    for (int f = 0; f < frames; ++f) plates[f] = plate(f);
+    const std::map<int, cv::Mat> plates = texturedCelPlates(frames, step, 4);
     const Positions first = {{75, 70}, {120, 100}, {95, 85}};
     Positions last;
     for (const cv::Point2d& p : first) last.push_back(p + step * (frames - 1));
@@ -570,4 +594,75 @@ TEST(FlowTracks, EachPointTakesTheTrackerWhoseLoopClosesBetter) {
     std::array<detail::Tracks, 2> c = tracker({0, 4}, {0, 0}, 0.0);
     EXPECT_EQ(detail::takeBetterClosingTracks(shot, sub, c.data(), tracker({0, 4}, {0, 0}, 0.5).data()), 0);
     EXPECT_EQ(c[0].at(2)[0], tracker({0, 4}, {0, 0}, 0.0)[0].at(2)[0]);
+}
+
+TEST(FlowTracks, RoundTripFlagsATrackFromTheFrameItWentWrong) {
+    // LK's track of a textured cel, then point 0 knocked 12 px off from frame 3 on (a lost track):
+    // its round-trip miss is small up to frame 2 and large from frame 3, and stays large (the maximum).
+    const cv::Point2d step(3, -2);
+    const int frames = 6;
+    const std::map<int, cv::Mat> plates = texturedCelPlates(frames, step, 2);
+    const Positions first = {{75, 70}, {120, 100}};
+    Positions last;
+    for (const cv::Point2d& p : first) last.push_back(p + step * (frames - 1));
+    const Shot shot = trackShot(frames, first, last);
+    const Subsequence sub{0, 0, frames - 1};
+    detail::Tracks lk = detail::lucasKanadeTrack(shot, sub, plates, 0, 1.0);
+    for (int f = 3; f < frames; ++f) lk[f][0] += cv::Point2d(12, 0);
+    const auto miss = detail::lucasKanadeRoundTrip(sub, plates, lk, 0, 1.0);
+    EXPECT_EQ(miss.at(0)[0], 0.0);
+    for (int f = 1; f < frames; ++f) {
+        EXPECT_LT(miss.at(f)[1], 0.5) << "frame " << f;
+        if (f < 3) EXPECT_LT(miss.at(f)[0], 0.5) << "frame " << f;
+        else EXPECT_GT(miss.at(f)[0], 8.0) << "frame " << f;
+    }
+}
+
+TEST(FlowTracks, RoundTripTargetsBlendTheTracksThatHeld) {
+    // Frames 0..4, three points; track 0 at x = 0, track 1 at x = 10 on every frame. Point 0: both
+    // held (miss 0); point 1: track 0 lost (miss 6 tolerances); point 2: both lost.
+    const Subsequence sub{0, 0, 4};
+    detail::Tracks track[2];
+    std::map<int, std::vector<double>> miss[2];
+    for (int f = 0; f <= 4; ++f) {
+        track[0][f] = Positions(3, cv::Point2d(0, 5));
+        track[1][f] = Positions(3, cv::Point2d(10, 5));
+        miss[0][f] = {0.0, 12.0, 12.0};
+        miss[1][f] = {0.0, 0.0, 12.0};
+    }
+    const detail::TrackTargets t = detail::roundTripTargets(sub, track, miss, 2.0);
+    EXPECT_EQ(t.xy.size(), 3u);  // intermediate frames only
+    for (int f = 1; f <= 3; ++f) {
+        const double s = f / 4.0;
+        EXPECT_NEAR(t.xy.at(f)[0].x, 10 * s, 1e-9);  // the time blend
+        EXPECT_NEAR(t.trust.at(f)[0], 1.0, 1e-12);
+        EXPECT_NEAR(t.xy.at(f)[1].x, 10.0, 1e-6);  // the track that held, alone
+        EXPECT_NEAR(t.trust.at(f)[1], 1.0, 1e-12);
+        EXPECT_NEAR(t.xy.at(f)[2].x, 10 * s, 1e-6);  // nothing held: the time blend, no trust
+        EXPECT_LT(t.trust.at(f)[2], 1e-12);
+        EXPECT_EQ(t.xy.at(f)[0].y, 5.0);
+    }
+    // The dense flow's tracks 3 px from each LK track, at an agreement tolerance of 3: factor exp(-1).
+    detail::Tracks other[2] = {track[0], track[1]};
+    for (int d = 0; d < 2; ++d)
+        for (auto& [f, xy] : other[d])
+            for (auto& p : xy) p.y += 3;
+    const detail::TrackTargets a = detail::roundTripTargets(sub, track, miss, 2.0, other, 3.0);
+    EXPECT_NEAR(a.trust.at(2)[0], std::exp(-1.0), 1e-12);
+    EXPECT_NEAR(a.xy.at(2)[0].x, 5.0, 1e-9);
+}
+
+TEST(FlowTracks, KeyLookMissIsZeroWhereTheTrackLooksLikeItsKey) {
+    // A cel moving (3, -2) px per frame without noise: the true track looks exactly like the key;
+    // a track moved onto the flat background does not.
+    const cv::Point2d step(3, -2);
+    const int frames = 4;
+    const std::map<int, cv::Mat> plates = texturedCelPlates(frames, step, 0);
+    const Subsequence sub{0, 0, frames - 1};
+    detail::Tracks track;
+    for (int f = 0; f < frames; ++f) track[f] = {cv::Point2d(80, 80) + step * f, cv::Point2d(80, 80) + step * f};
+    for (int f = 1; f < frames; ++f) track[f][1] += cv::Point2d(0, 40);  // below the cel
+    const auto look = detail::keyLookMiss(sub, plates, track, 0, 9);
+    for (int f = 0; f < frames; ++f) EXPECT_LT(look.at(f)[0], 1e-3) << "frame " << f;
+    for (int f = 1; f < frames; ++f) EXPECT_GT(look.at(f)[1], 20.0) << "frame " << f;
 }

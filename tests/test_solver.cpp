@@ -609,7 +609,9 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
         "regionWeight", "sequentialStart", "sequentialSigmas", "sequentialMaxIterations", "appearanceWeight",
         "appearanceRobust", "appearanceSamples", "shapeWeight", "shapeLossScale", "flowWeight", "flowLossScale",
         "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "lucasKanadeTracks", "pickWithoutCentres",
-        "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar"};
+        "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar", "trackWeight",
+        "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance", "trackDeadZone", "trackLookTolerance",
+        "trackLookSide"};
     EXPECT_EQ(keys, improved);
     EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),
               R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":4.0,"edge":4.0,"region":32.0})");

@@ -29,12 +29,12 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         track[1] = denseFlowTrack(shot, sub, flowBackward, 1);
         const double tolerance = o.flowLoopTolerance * scale;
         flowTrust = loopTrust(shot, sub, track, tolerance);
-        if (o.lucasKanadeTracks) {
-            // The flow start, the centre check and the evidence read, per point, the better-closing
-            // tracks of the two trackers; the flow term keeps the dense flow's own trust.
+        if (o.lucasKanadeTracks || o.trackWeight > 0) {
             const Tracks lk[2] = {lucasKanadeTrack(shot, sub, plates, 0, scale),
                                   lucasKanadeTrack(shot, sub, plates, 1, scale)};
             if (o.trackWeight > 0) {
+                // The track term: where each LK track still holds, judged against the dense flow's own
+                // tracks (before the per-point choice below replaces them).
                 const std::map<int, std::vector<double>> miss[2] = {lucasKanadeRoundTrip(sub, plates, lk[0], 0, scale),
                                                                     lucasKanadeRoundTrip(sub, plates, lk[1], 1, scale)};
                 const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
@@ -43,7 +43,9 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
                 trackTargets = roundTripTargets(sub, lk, miss, o.trackRoundTripTolerance * scale, track,
                                                 o.trackAgreeTolerance * scale, look, o.trackLookTolerance);
             }
-            takeBetterClosingTracks(shot, sub, track, lk);
+            // The flow start, the centre check and the evidence read, per point, the better-closing
+            // tracks of the two trackers; the flow term keeps the dense flow's own trust.
+            if (o.lucasKanadeTracks) takeBetterClosingTracks(shot, sub, track, lk);
         }
         trackTrust = loopTrust(shot, sub, track, tolerance);
     }

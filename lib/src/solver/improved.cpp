@@ -270,7 +270,7 @@ private:
                         const AppearanceSamples& smp = (*(d == 0 ? refs.first : refs.last))[static_cast<size_t>(j)];
                         if (smp.points.empty()) continue;
                         std::unique_ptr<ceres::CostFunction> c(
-                            createAppearanceCost(refs.images->at(f), smp, o_.appearanceRobust, 1.0));
+                            AppearanceResidual::Create(refs.images->at(f), smp, o_.appearanceRobust, 1.0));
                         std::vector<const double*> v;
                         for (int p : rig.parts()[static_cast<size_t>(j)].points) v.push_back(pass[d].at(f, p));
                         std::vector<double> r(static_cast<size_t>(c->num_residuals()));

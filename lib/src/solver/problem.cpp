@@ -57,12 +57,12 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
             const int g = f + 1;
             if (w.length > 0)
                 for (const Segment& s : segs)
-                    bp.ids[kLength].push_back(pr.AddResidualBlock(createLengthCost(w.length), nullptr, blocks.at(f, s.a),
+                    bp.ids[kLength].push_back(pr.AddResidualBlock(LengthResidual::Create(w.length), nullptr, blocks.at(f, s.a),
                                                                   blocks.at(f, s.b), blocks.at(g, s.a), blocks.at(g, s.b)));
             if (w.curvature > 0)
                 for (int p = 0; p < rig.numPoints(); ++p)
                     bp.ids[kCurvature].push_back(pr.AddResidualBlock(
-                        cfg.localCurvature ? createLocalCurvatureCost(w.curvature) : createCurvatureCost(w.curvature),
+                        cfg.localCurvature ? LocalCurvatureResidual::Create(w.curvature) : CurvatureResidual::Create(w.curvature),
                         nullptr, blocks.at(f, p), blocks.at(f, nb[p][0]), blocks.at(f, nb[p][1]), blocks.at(g, p),
                         blocks.at(g, nb[p][0]), blocks.at(g, nb[p][1])));
             if (w.area > 0)
@@ -71,7 +71,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     for (int p : part.points) v.push_back(blocks.at(f, p));
                     for (int p : part.points) v.push_back(blocks.at(g, p));
                     bp.ids[kArea].push_back(
-                        pr.AddResidualBlock(createAreaCost(static_cast<int>(part.points.size()), w.area), nullptr, v));
+                        pr.AddResidualBlock(AreaResidual::Create(static_cast<int>(part.points.size()), w.area), nullptr, v));
                 }
         }
         // Cartoon motion has impacts (a landing stops a fall within a frame): a robust loss lets a
@@ -90,14 +90,14 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                 for (int p = 0; p < rig.numPoints(); ++p) {
                     const double weight = cfg.flowWeight * (cfg.flowTrust ? (*cfg.flowTrust)[static_cast<size_t>(p)] : 1.0);
                     if (weight < 1e-3 * cfg.flowWeight) continue;
-                    pr.AddResidualBlock(createFlowCost(fwd, weight), loss, blocks.at(f, p), blocks.at(f + 1, p));
-                    pr.AddResidualBlock(createFlowCost(bwd, weight), loss, blocks.at(f + 1, p), blocks.at(f, p));
+                    pr.AddResidualBlock(FlowResidual::Create(fwd, weight), loss, blocks.at(f, p), blocks.at(f + 1, p));
+                    pr.AddResidualBlock(FlowResidual::Create(bwd, weight), loss, blocks.at(f + 1, p), blocks.at(f, p));
                 }
             }
         if (w.velocity > 0)
             for (int f = win.lo; f + 2 <= win.hi; ++f)
                 for (int p = 0; p < rig.numPoints(); ++p)
-                    bp.ids[kVelocity].push_back(pr.AddResidualBlock(createVelocityCost(w.velocity), velocityLoss(),
+                    bp.ids[kVelocity].push_back(pr.AddResidualBlock(VelocityResidual::Create(w.velocity), velocityLoss(),
                                                                     blocks.at(f, p), blocks.at(f + 1, p),
                                                                     blocks.at(f + 2, p)));
     }
@@ -125,7 +125,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     if (total <= 0) continue;
                 }
                 bp.ids[kEdge].push_back(
-                    pr.AddResidualBlock(createEdgeCost(field, cfg.samples, cfg.edgeKind, weight, std::move(sampleWeights)),
+                    pr.AddResidualBlock(EdgeResidual::Create(field, cfg.samples, cfg.edgeKind, weight, std::move(sampleWeights)),
                                         loss, blocks.at(f, segs[i].a), blocks.at(f, segs[i].b)));
             }
         }
@@ -147,7 +147,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     ceres::LossFunction* loss =
                         cfg.regionLoss > 0 && !edited ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.regionLoss) : nullptr;
                     bp.ids[kRegion].push_back(pr.AddResidualBlock(
-                        createRegionCost(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
+                        RegionResidual::Create(static_cast<int>(part.points.size()), c.xy, weight), loss, v));
                 }
         }
         if (cfg.trackTargets && cfg.trackWeight > 0) {
@@ -158,7 +158,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                 if (weight < 1e-3 * cfg.trackWeight || pinned.count({f, p})) continue;
                 ceres::LossFunction* loss =
                     cfg.trackLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.trackLoss) : nullptr;
-                pr.AddResidualBlock(createTrackCost(target[static_cast<size_t>(p)], cfg.trackZone, weight), loss,
+                pr.AddResidualBlock(TrackResidual::Create(target[static_cast<size_t>(p)], cfg.trackZone, weight), loss,
                                     blocks.at(f, p));
             }
         }
@@ -187,7 +187,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     std::copy(start.val, start.val + 6, a);
                     pr.AddParameterBlock(a, 6);
                     for (size_t i = 0; i < part.points.size(); ++i)
-                        pr.AddResidualBlock(createShapeCost(u[i], weight), loss, blocks.at(f, part.points[i]), a);
+                        pr.AddResidualBlock(ShapeResidual::Create(u[i], weight), loss, blocks.at(f, part.points[i]), a);
                 }
             }
         }
@@ -204,7 +204,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     for (int p : rig.parts()[static_cast<size_t>(j)].points) v.push_back(blocks.at(f, p));
                     // Per part, the weight is spread over its samples: a big part does not outvote the rest.
                     const double weight = ap.weight * share * 100.0 / static_cast<double>(smp.points.size());
-                    pr.AddResidualBlock(createAppearanceCost(ap.images->at(f), smp, ap.robust, weight), nullptr, v);
+                    pr.AddResidualBlock(AppearanceResidual::Create(ap.images->at(f), smp, ap.robust, weight), nullptr, v);
                 }
             }
         }

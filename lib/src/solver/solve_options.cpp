@@ -51,6 +51,9 @@ const ParamTable<O>& commonFields() {
 }
 
 //! Improved mode only; some written only where they take part (as SOLVED.json always had it).
+// The track term's options are recorded only where it runs (it reads the plates through the flow term).
+bool trackTermOn(const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; }
+
 const ParamTable<O>& improvedFields() {
     static const ParamTable<O> table = ParamTable<O>()
         .flag("centreStart", &O::centreStart)
@@ -78,21 +81,19 @@ const ParamTable<O>& improvedFields() {
         .onlyIf([](const O& o) { return o.flowWeight > 0 && o.flowCheckCentres; })
         .flag("flowStart", &O::flowStart).onlyIf([](const O& o) { return o.flowWeight > 0; })
         .flag("lucasKanadeTracks", &O::lucasKanadeTracks).onlyIf([](const O& o) { return o.flowWeight > 0; })
-        .real("trackWeight", &O::trackWeight).onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
-        .real("trackLossScale", &O::trackLossScale).onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
-        .real("trackRoundTripTolerance", &O::trackRoundTripTolerance, 0.01)
-        .onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
-        .real("trackAgreeTolerance", &O::trackAgreeTolerance)
-        .onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
-        .real("trackDeadZone", &O::trackDeadZone).onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
-        .real("trackLookTolerance", &O::trackLookTolerance).onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
-        .real("trackLookSide", &O::trackLookSide, 1).onlyIf([](const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; })
         .flag("pickWithoutCentres", &O::pickWithoutCentres)
         .real("flagCentreDistance", &O::flagCentreDistance)
         .real("flagEdgeShare", &O::flagEdgeShare)
         .flag("edgeFromKeys", &O::edgeFromKeys)
         .real("keyLineNear", &O::keyLineNear).onlyIf([](const O& o) { return o.edgeFromKeys; })
-        .real("keyLineFar", &O::keyLineFar).onlyIf([](const O& o) { return o.edgeFromKeys; });
+        .real("keyLineFar", &O::keyLineFar).onlyIf([](const O& o) { return o.edgeFromKeys; })
+        .real("trackWeight", &O::trackWeight).onlyIf(trackTermOn)
+        .real("trackLossScale", &O::trackLossScale).onlyIf(trackTermOn)
+        .real("trackRoundTripTolerance", &O::trackRoundTripTolerance, 0.01).onlyIf(trackTermOn)
+        .real("trackAgreeTolerance", &O::trackAgreeTolerance).onlyIf(trackTermOn)
+        .real("trackDeadZone", &O::trackDeadZone).onlyIf(trackTermOn)
+        .real("trackLookTolerance", &O::trackLookTolerance).onlyIf(trackTermOn)
+        .real("trackLookSide", &O::trackLookSide, 1).onlyIf(trackTermOn);
     return table;
 }
 
