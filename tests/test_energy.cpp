@@ -571,3 +571,113 @@ TEST(FlowTracks, EachPointTakesTheTrackerWhoseLoopClosesBetter) {
     EXPECT_EQ(detail::takeBetterClosingTracks(shot, sub, c.data(), tracker({0, 4}, {0, 0}, 0.5).data()), 0);
     EXPECT_EQ(c[0].at(2)[0], tracker({0, 4}, {0, 0}, 0.0)[0].at(2)[0]);
 }
+
+// ---- Windowed samplers (the solve keeps only the box its points reach of each blurred copy) ----
+
+namespace {
+
+cv::Mat noise(cv::Size size, int type, uint64_t seed, double lo = 0, double hi = 1) {
+    cv::Mat m(size, type);
+    cv::RNG rng(seed);
+    rng.fill(m, cv::RNG::UNIFORM, lo, hi);
+    return m;
+}
+
+//! Read positions in, on the edges of, just outside and far outside @p window of a @p size image.
+std::vector<cv::Point2d> probes(cv::Size size, cv::Rect window) {
+    std::vector<cv::Point2d> out;
+    const double xs[] = {-7.3, 0, 0.4, window.x - 1.5, window.x + 0.0, window.x + 0.7, window.x + 1.2, window.x + 2.5,
+                         window.x + window.width / 2.0 + 0.31, window.br().x - 3.4, window.br().x - 2.0, window.br().x - 1.6,
+                         window.br().x - 1.0, window.br().x + 0.5, size.width - 1.2, size.width - 1.0, size.width + 4.6};
+    const double ys[] = {-2.2, 0, window.y - 0.5, window.y + 1.0, window.y + 1.5, window.y + window.height / 2.0 + 0.77,
+                         window.br().y - 2.5, window.br().y - 1.0, window.br().y + 3.0, size.height - 1.0, size.height + 9.0};
+    for (double x : xs)
+        for (double y : ys) out.emplace_back(x, y);
+    return out;
+}
+
+}  // namespace
+
+TEST(EnergyWindow, DistanceSamplerReadsTheWholeFieldsValuesEverywhere) {
+    const cv::Size size(40, 30);
+    const cv::Mat field = noise(size, CV_32F, 7, 0, 20);
+    // A window inside the image, and one on its left and top borders (the border clamp is the window's).
+    for (const cv::Rect window : {cv::Rect(9, 6, 17, 13), cv::Rect(0, 0, 12, 10)})
+        for (FieldInterpolation mode : {FieldInterpolation::Paper, FieldInterpolation::Bilinear, FieldInterpolation::Bicubic}) {
+            int built = 0;
+            const DistanceSampler whole(field, mode, 1.5);
+            const DistanceSampler part(field, mode, 1.5, window, [&] {
+                ++built;
+                return field.clone();
+            });
+            EXPECT_EQ(part.size(), size);
+            const std::vector<cv::Point2d> at = probes(size, window);
+            // Reads well inside first: they need nothing outside the window.
+            for (const cv::Point2d& p : at)
+                if (p.x >= window.x + 2 && p.x <= window.br().x - 3 && p.y >= window.y + 2 && p.y <= window.br().y - 3)
+                    part(p.x, p.y);
+            EXPECT_TRUE(part.windowOnly());
+            EXPECT_EQ(built, 0);
+            for (const cv::Point2d& p : at) {
+                double wx, wy, px, py;
+                const double w = whole(p.x, p.y, &wx, &wy), v = part(p.x, p.y, &px, &py);
+                EXPECT_EQ(w, v) << p;
+                EXPECT_EQ(wx, px) << p;
+                EXPECT_EQ(wy, py) << p;
+            }
+            EXPECT_FALSE(part.windowOnly());
+            EXPECT_EQ(built, 1);  // once, however many reads left the window
+            EXPECT_EQ(cv::norm(part.field(), field, cv::NORM_INF), 0.0);
+        }
+}
+
+TEST(EnergyWindow, ImageAndFlowSamplersAndTheAppearanceCostReadTheWholeImagesValues) {
+    const cv::Size size(36, 28);
+    const cv::Rect window(8, 5, 14, 15);
+    const cv::Mat image = noise(size, CV_32FC3, 11), flow = noise(size, CV_32FC2, 13, -2, 2);
+    int built = 0;
+    const ImageSampler wholeImage(image), partImage(image, window, [&] {
+        ++built;
+        return image.clone();
+    });
+    const FlowSampler wholeFlow(flow), partFlow(flow, window, [&] {
+        ++built;
+        return flow.clone();
+    });
+    for (const cv::Point2d& p : probes(size, window)) {
+        EXPECT_EQ(wholeImage(p.x, p.y), partImage(p.x, p.y)) << p;
+        double wj[4], pj[4];
+        EXPECT_EQ(wholeFlow(p.x, p.y, wj), partFlow(p.x, p.y, pj)) << p;
+        for (int k = 0; k < 4; ++k) EXPECT_EQ(wj[k], pj[k]) << p;
+    }
+    EXPECT_EQ(built, 2);
+
+    // The appearance cost on a part sampled inside the window, moved to inside it and out of it.
+    const std::vector<cv::Point2d> key = {{10, 7}, {18, 7}, {18, 16}, {10, 16}};
+    cv::Mat key8;
+    image.convertTo(key8, CV_8UC3, 255.0);
+    const AppearanceSamples samples = appearanceSamples(key8, key, 20);
+    ASSERT_FALSE(samples.points.empty());
+    const ImageSampler fresh(image, window, [&] { return image.clone(); });
+    const std::unique_ptr<ceres::CostFunction> a(createAppearanceCost(wholeImage, samples, 0.2, 3.0)),
+        b(createAppearanceCost(fresh, samples, 0.2, 3.0));
+    for (const cv::Point2d shift : {cv::Point2d(0.3, 0.6), cv::Point2d(-9.5, 4.2)}) {
+        std::vector<std::array<double, 2>> v;
+        for (const cv::Point2d& c : key) v.push_back({c.x + shift.x, c.y + shift.y});
+        std::vector<const double*> ptrs;
+        for (const auto& c : v) ptrs.push_back(c.data());
+        const size_t n = static_cast<size_t>(a->num_residuals());
+        std::vector<double> ra(n), rb(n);
+        std::vector<std::vector<double>> ja(key.size(), std::vector<double>(2 * n)), jb = ja;
+        std::vector<double*> pa, pb;
+        for (size_t i = 0; i < key.size(); ++i) {
+            pa.push_back(ja[i].data());
+            pb.push_back(jb[i].data());
+        }
+        ASSERT_TRUE(a->Evaluate(ptrs.data(), ra.data(), pa.data()));
+        ASSERT_TRUE(b->Evaluate(ptrs.data(), rb.data(), pb.data()));
+        EXPECT_EQ(ra, rb) << shift;
+        EXPECT_EQ(ja, jb) << shift;
+        EXPECT_EQ(fresh.windowOnly(), shift.x > 0) << shift;  // the far shift left the window
+    }
+}

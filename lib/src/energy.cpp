@@ -16,43 +16,52 @@
 #include <opencv2/ccap/error.hpp>
 
 #include "energy_terms.hpp"
+#include "windowed_grid.hpp"
 
 namespace cv {
 namespace ccap {
 
-struct DistanceSampler::Impl {
-    cv::Mat field;  // CV_32FC1, continuous
-    int w = 0, h = 0;
-    std::unique_ptr<ceres::Grid2D<float, 1>> grid;
-    std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<float, 1>>> cubic;
+namespace {
+cv::Mat asFloat(const cv::Mat& m) {
+    if (m.depth() == CV_32F) return m;
+    cv::Mat f;
+    m.convertTo(f, CV_32F);
+    return f;
+}
+//! @p whole's image as floats, for a WindowedGrid.
+std::function<cv::Mat()> floatWhole(std::function<cv::Mat()> whole) {
+    return [whole = std::move(whole)] { return asFloat(whole()); };
+}
+}  // namespace
 
-    float at(int x, int y) const { return field.ptr<float>(y)[x]; }
+struct DistanceSampler::Impl {
+    detail::WindowedGrid<1> grid;
+    int w = 0, h = 0;
+    template <class... Args>
+    explicit Impl(Args&&... args) : grid(std::forward<Args>(args)...), w(grid.cols()), h(grid.rows()) {}
 };
 
 DistanceSampler::DistanceSampler(const cv::Mat& field, FieldInterpolation interpolation, double outsidePenalty)
     : interpolation_(interpolation), outsidePenalty_(outsidePenalty) {
     CV_Assert(field.channels() == 1 && field.cols >= 2 && field.rows >= 2);
-    auto impl = std::make_shared<Impl>();
-    if (field.type() == CV_32FC1 && field.isContinuous())
-        impl->field = field;
-    else
-        field.convertTo(impl->field, CV_32F);
-    if (!impl->field.isContinuous()) impl->field = impl->field.clone();
-    impl->w = impl->field.cols;
-    impl->h = impl->field.rows;
-    if (interpolation == FieldInterpolation::Bicubic) {
-        impl->grid = std::make_unique<ceres::Grid2D<float, 1>>(impl->field.ptr<float>(), 0, impl->h, 0, impl->w);
-        impl->cubic = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<float, 1>>>(*impl->grid);
-    }
-    impl_ = impl;
+    impl_ = std::make_shared<Impl>(asFloat(field));
+}
+
+DistanceSampler::DistanceSampler(const cv::Mat& field, FieldInterpolation interpolation, double outsidePenalty,
+                                 const cv::Rect& keep, std::function<cv::Mat()> whole)
+    : interpolation_(interpolation), outsidePenalty_(outsidePenalty) {
+    CV_Assert(field.channels() == 1 && field.cols >= 2 && field.rows >= 2);
+    impl_ = std::make_shared<Impl>(asFloat(field), keep, floatWhole(std::move(whole)));
 }
 
 cv::Size DistanceSampler::size() const { return impl_ ? cv::Size(impl_->w, impl_->h) : cv::Size(); }
 
 const cv::Mat& DistanceSampler::field() const {
     static const cv::Mat empty;
-    return impl_ ? impl_->field : empty;
+    return impl_ ? impl_->grid.image() : empty;
 }
+
+bool DistanceSampler::windowOnly() const { return impl_ && impl_->grid.windowOnly(); }
 
 namespace {
 // Clamps v into [0, hi] and returns the signed overshoot (v - clamped).
@@ -73,13 +82,14 @@ double DistanceSampler::operator()(double x, double y, double* dx, double* dy) c
     double value = 0, gx = 0, gy = 0;  // inside part and its derivatives wrt the clamped point
 
     if (interpolation_ == FieldInterpolation::Bicubic) {
-        m.cubic->Evaluate(yc, xc, &value, &gy, &gx);
+        m.grid.cubic(yc, xc, &value, &gy, &gx);
     } else {
         // The cell whose lower corner is (xi, yi); the last column / row uses the cell before it.
         const int xi = std::min(static_cast<int>(std::floor(xc)), m.w - 2);
         const int yi = std::min(static_cast<int>(std::floor(yc)), m.h - 2);
         const double xf = xc - xi, yf = yc - yi;
-        const double d00 = m.at(xi, yi), d10 = m.at(xi + 1, yi), d01 = m.at(xi, yi + 1), d11 = m.at(xi + 1, yi + 1);
+        const detail::WindowedGrid<1>& g = m.grid.holding(xi, xi + 1, yi, yi + 1);
+        const double d00 = g.at(xi, yi), d10 = g.at(xi + 1, yi), d01 = g.at(xi, yi + 1), d11 = g.at(xi + 1, yi + 1);
         if (interpolation_ == FieldInterpolation::Paper) {
             // Eq. 12: the nearest of the four corners plus the L1 distance to it. Ties keep the
             // first candidate, so the derivative is a fixed one-sided choice.
@@ -187,35 +197,46 @@ private:
 }  // namespace
 
 struct ImageSampler::Impl {
-    cv::Mat image;  // CV_32FC3, continuous
-    std::unique_ptr<ceres::Grid2D<float, 3>> grid;
-    std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<float, 3>>> cubic;
+    detail::WindowedGrid<3> grid;
+    template <class... Args>
+    explicit Impl(Args&&... args) : grid(std::forward<Args>(args)...) {}
 };
+
+namespace {
+cv::Mat unitFloats(const cv::Mat& image) {
+    cv::Mat f;
+    if (image.depth() == CV_8U)
+        image.convertTo(f, CV_32F, 1.0 / 255.0);
+    else
+        image.convertTo(f, CV_32F);
+    return f;
+}
+}  // namespace
 
 ImageSampler::ImageSampler(const cv::Mat& image) {
     CV_Assert(image.channels() == 3 && image.cols >= 2 && image.rows >= 2);
-    auto impl = std::make_shared<Impl>();
-    if (image.depth() == CV_8U)
-        image.convertTo(impl->image, CV_32F, 1.0 / 255.0);
-    else
-        image.convertTo(impl->image, CV_32F);
-    if (!impl->image.isContinuous()) impl->image = impl->image.clone();
-    impl->grid = std::make_unique<ceres::Grid2D<float, 3>>(impl->image.ptr<float>(), 0, impl->image.rows, 0,
-                                                          impl->image.cols);
-    impl->cubic = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<float, 3>>>(*impl->grid);
-    impl_ = impl;
+    impl_ = std::make_shared<Impl>(unitFloats(image));
+}
+
+ImageSampler::ImageSampler(const cv::Mat& image, const cv::Rect& keep, std::function<cv::Mat()> whole) {
+    CV_Assert(image.channels() == 3 && image.cols >= 2 && image.rows >= 2);
+    // The window is copied out of a float image, so no whole copy is made for it.
+    impl_ = std::make_shared<Impl>(image.depth() == CV_32F ? image : unitFloats(image), keep,
+                                   [whole = std::move(whole)] { return unitFloats(whole()); });
 }
 
 cv::Vec3d ImageSampler::operator()(double x, double y) const {
     CV_Assert(impl_);
     double f[3];
-    impl_->cubic->Evaluate(y, x, f);
+    impl_->grid.cubic(y, x, f, nullptr, nullptr);
     return {f[0], f[1], f[2]};
 }
 
+bool ImageSampler::windowOnly() const { return impl_ && impl_->grid.windowOnly(); }
+
 const cv::Mat& ImageSampler::image() const {
     static const cv::Mat empty;
-    return impl_ ? impl_->image : empty;
+    return impl_ ? impl_->grid.image() : empty;
 }
 
 namespace {
@@ -304,7 +325,7 @@ public:
                 y += w[i] * v[i][1];
             }
             double c[3], dy[3], dx[3];
-            image_->cubic->Evaluate(y, x, c, dy, dx);
+            image_->grid.cubic(y, x, c, dy, dx);
             for (size_t k = 0; k < 3; ++k) {
                 const size_t row = s * 3 + k;
                 const double e = c[k] - colours_[row];

@@ -6,6 +6,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "solver/flow_tracks.hpp"
+#include "windowed_grid.hpp"
 
 namespace cv {
 namespace ccap {
@@ -31,25 +32,27 @@ cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to) {
 }
 
 struct FlowSampler::Impl {
-    cv::Mat flow;  // CV_32FC2, continuous
-    std::unique_ptr<ceres::Grid2D<float, 2>> grid;
-    std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>> cubic;
+    detail::WindowedGrid<2> grid;
+    template <class... Args>
+    explicit Impl(Args&&... args) : grid(std::forward<Args>(args)...) {}
 };
 
 FlowSampler::FlowSampler(const cv::Mat& flow) {
     CV_Assert(flow.type() == CV_32FC2 && flow.cols >= 2 && flow.rows >= 2);
-    auto impl = std::make_shared<Impl>();
-    impl->flow = flow.isContinuous() ? flow : flow.clone();
-    impl->grid = std::make_unique<ceres::Grid2D<float, 2>>(impl->flow.ptr<float>(), 0, impl->flow.rows, 0,
-                                                          impl->flow.cols);
-    impl->cubic = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>>(*impl->grid);
-    impl_ = impl;
+    impl_ = std::make_shared<Impl>(flow);
 }
+
+FlowSampler::FlowSampler(const cv::Mat& flow, const cv::Rect& keep, std::function<cv::Mat()> whole) {
+    CV_Assert(flow.type() == CV_32FC2 && flow.cols >= 2 && flow.rows >= 2);
+    impl_ = std::make_shared<Impl>(flow, keep, std::move(whole));
+}
+
+bool FlowSampler::windowOnly() const { return impl_ && impl_->grid.windowOnly(); }
 
 cv::Vec2d FlowSampler::operator()(double x, double y, double* jacobian) const {
     CV_Assert(impl_);
     double f[2], dr[2], dc[2];
-    impl_->cubic->Evaluate(y, x, f, dr, dc);
+    impl_->grid.cubic(y, x, f, dr, dc);
     if (jacobian) {
         jacobian[0] = dc[0];
         jacobian[1] = dr[0];

@@ -1,6 +1,9 @@
 // The evidence of one subsequence: fields, plates, dense flow, the flow and LK tracks, key lines, key colours.
 #include "solver/evidence.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <opencv2/ccap/edges.hpp>
 
 #include "solver/solve_internal.hpp"
@@ -8,6 +11,36 @@
 namespace cv {
 namespace ccap {
 namespace detail {
+
+namespace {
+
+//! Margin of readWindow, px at 540 lines: how far the stages' points may stray out of it cheaply.
+constexpr double kWindowMargin = 64;
+
+//! The box of the keys' points and of @p track's (empty: none), grown by @p margin, in the image.
+cv::Rect readWindow(const Shot& shot, const Subsequence& sub, const Tracks track[2], double margin) {
+    cv::Point2d lo(HUGE_VAL, HUGE_VAL), hi(-HUGE_VAL, -HUGE_VAL);
+    auto add = [&](const Positions& xy) {
+        for (const cv::Point2d& p : xy) {
+            if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+            lo = {std::min(lo.x, p.x), std::min(lo.y, p.y)};
+            hi = {std::max(hi.x, p.x), std::max(hi.y, p.y)};
+        }
+    };
+    add(shot.keyPositions.at(sub.firstKey));
+    add(shot.keyPositions.at(sub.lastKey));
+    for (int d = 0; d < 2; ++d)
+        for (const auto& [f, xy] : track[d]) add(xy);
+    if (lo.x > hi.x) return {};
+    const cv::Rect image(cv::Point(0, 0), shot.imageSize);
+    // Clamped to the image first: a lost track may be anywhere.
+    const double w = image.width, h = image.height;
+    lo = {std::clamp(lo.x - margin, 0.0, w), std::clamp(lo.y - margin, 0.0, h)};
+    hi = {std::clamp(hi.x + margin, 0.0, w), std::clamp(hi.y + margin, 0.0, h)};
+    return cv::Rect(cv::Point(cvFloor(lo.x), cvFloor(lo.y)), cv::Point(cvCeil(hi.x) + 1, cvCeil(hi.y) + 1)) & image;
+}
+
+}  // namespace
 
 SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s, const FieldLoader& fieldLoader,
                                          const FieldLoader& plateLoader, const SolveOptions& o)
@@ -18,24 +51,30 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
     if (useAppearance || useFlow)
         for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = plateLoader(f);
     if (!improved || sub.numFrames() < 3) return;  // only the improved solve reads the rest
+    const double margin = kWindowMargin * scale;
     if (useFlow) {
+        // LK first: its tracks tell the dense flow's window (a 4K flow field is 66 MB per pair and direction).
+        Tracks lk[2];
+        if (o.lucasKanadeTracks)
+            for (int d = 0; d < 2; ++d) lk[d] = lucasKanadeTrack(shot, sub, plates, d, scale);
+        const cv::Rect flowWindow = readWindow(shot, sub, lk, margin);
         for (int f = sub.firstKey; f < sub.lastKey; ++f) {
-            flowForward[f] = FlowSampler(denseFlow(plates.at(f), plates.at(f + 1)));
-            flowBackward[f] = FlowSampler(denseFlow(plates.at(f + 1), plates.at(f)));
+            const cv::Mat from = plates.at(f), to = plates.at(f + 1);
+            flowForward[f] = FlowSampler(denseFlow(from, to), flowWindow, [from, to] { return denseFlow(from, to); });
+            flowBackward[f] = FlowSampler(denseFlow(to, from), flowWindow, [from, to] { return denseFlow(to, from); });
         }
         track[0] = denseFlowTrack(shot, sub, flowForward, 0);
         track[1] = denseFlowTrack(shot, sub, flowBackward, 1);
         const double tolerance = o.flowLoopTolerance * scale;
         flowTrust = loopTrust(shot, sub, track, tolerance);
-        if (o.lucasKanadeTracks) {
-            // The flow start, the centre check and the evidence read, per point, the better-closing
-            // tracks of the two trackers; the flow term keeps the dense flow's own trust.
-            const Tracks lk[2] = {lucasKanadeTrack(shot, sub, plates, 0, scale),
-                                  lucasKanadeTrack(shot, sub, plates, 1, scale)};
-            takeBetterClosingTracks(shot, sub, track, lk);
-        }
+        // The flow start, the centre check and the evidence read, per point, the better-closing
+        // tracks of the two trackers; the flow term keeps the dense flow's own trust.
+        if (o.lucasKanadeTracks) takeBetterClosingTracks(shot, sub, track, lk);
         trackTrust = loopTrust(shot, sub, track, tolerance);
     }
+    // The stages read near the points: their blurred fields and plates keep only the keys' and the
+    // tracks' box with a margin, and rebuild the whole if a read leaves it.
+    data.keepOnly(readWindow(shot, sub, track, margin));
     if (o.edgeFromKeys)
         for (int k = 0; k < 2; ++k) {
             const int key = k == 0 ? sub.firstKey : sub.lastKey;
@@ -58,7 +97,7 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
 const std::vector<AppearanceSamples>& SubsequenceEvidence::colouredSamples(int k, double sigma) {
     auto it = coloured[k].find(sigma);
     if (it != coloured[k].end()) return it->second;
-    const ImageSampler& image = data.images(sigma).at(k == 0 ? sub.firstKey : sub.lastKey);
+    const ImageSampler image = data.image(sigma, k == 0 ? sub.firstKey : sub.lastKey);
     std::vector<AppearanceSamples>& out = coloured[k][sigma];
     for (const auto& smp : keySamples[k]) out.push_back(recolour(smp, image));
     return out;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 
 #include <ceres/ceres.h>
 #include <opencv2/imgproc.hpp>
@@ -264,27 +265,46 @@ const std::map<int, DistanceSampler>& StageData::fields(double sigma, FieldInter
     std::map<int, DistanceSampler>& out = fieldCache_[key];
     for (const auto& [f, d] : fields_) {
         if (sigma <= 0) {
-            out[f] = DistanceSampler(d, sharp, penalty_);
+            out[f] = DistanceSampler(d, sharp, penalty_);  // shares the field: a window would be a copy
         } else {
-            cv::Mat b;
-            cv::GaussianBlur(d, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
-            out[f] = DistanceSampler(b, FieldInterpolation::Bilinear, penalty_);
+            auto blurred = [d = d, sigma] {
+                cv::Mat b;
+                cv::GaussianBlur(d, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+                return b;
+            };
+            out[f] = DistanceSampler(blurred(), FieldInterpolation::Bilinear, penalty_, window_, blurred);
         }
     }
     return out;
 }
 
+namespace {
+//! What StageData::images holds of plate @p img, made again by each call of what it returns.
+std::function<cv::Mat()> blurredPlate(const cv::Mat& img, double sigma) {
+    return [img, sigma] {
+        cv::Mat b;
+        img.convertTo(b, CV_32F, 1.0 / 255.0);
+        if (sigma > 0) cv::GaussianBlur(b, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+        return b;
+    };
+}
+}  // namespace
+
 const std::map<int, ImageSampler>& StageData::images(double sigma) {
     auto it = imageCache_.find(sigma);
     if (it != imageCache_.end()) return it->second;
     std::map<int, ImageSampler>& out = imageCache_[sigma];
-    for (const auto& [f, img] : plates_) {
-        cv::Mat b;
-        img.convertTo(b, CV_32F, 1.0 / 255.0);
-        if (sigma > 0) cv::GaussianBlur(b, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
-        out[f] = ImageSampler(b);
+    for (const auto& [f, field] : fields_) {
+        const std::function<cv::Mat()> blurred = blurredPlate(plates_.at(f), sigma);
+        out[f] = ImageSampler(blurred(), window_, blurred);
     }
     return out;
+}
+
+ImageSampler StageData::image(double sigma, int f) const {
+    const std::function<cv::Mat()> blurred = blurredPlate(plates_.at(f), sigma);
+    const cv::Mat b = blurred();
+    return ImageSampler(b, cv::Rect(0, 0, b.cols, b.rows), blurred);  // the whole as its window: not copied
 }
 
 

@@ -113,21 +113,30 @@ StageReport runStage(BuiltProblem& bp, const SolveOptions& o, const std::string&
 //! A blur sigma as stage names print it ("4", "0.5").
 std::string sigmaName(double s);
 
-//! Blurred copies of the fields and plates of a subsequence, made once per sigma.
+/** Blurred copies of the fields and plates of a subsequence, made once per sigma. Each holds only the
+window set by keepOnly (a 4K plate in floats is 100 MB per sigma) and rebuilds the whole copy if a
+read leaves it, so the stages read the same values as from whole copies. */
 class StageData {
 public:
     StageData(const std::map<int, cv::Mat>& fields, const std::map<int, cv::Mat>& plates, double outsidePenalty)
         : fields_(fields), plates_(plates), penalty_(outsidePenalty) {}
 
+    //! The window (in image pixels) the blurred copies made from now on hold; empty: all.
+    void keepOnly(const cv::Rect& window) { window_ = window; }
+
     //! The intermediate frames' fields blurred by @p sigma (px; 0: unblurred, read with @p sharp).
     const std::map<int, DistanceSampler>& fields(double sigma, FieldInterpolation sharp);
-    //! Every frame's plate in 0..1 floats, blurred by @p sigma (px; 0: not blurred).
+    //! The intermediate frames' plates in 0..1 floats, blurred by @p sigma (px; 0: not blurred).
     const std::map<int, ImageSampler>& images(double sigma);
+    /** Frame @p f's plate so, made anew on each call: the terms read no key's plate, only the key's
+    samples are recoloured from it, once per sigma (SubsequenceEvidence::colouredSamples). */
+    ImageSampler image(double sigma, int f) const;
 
 private:
     const std::map<int, cv::Mat>& fields_;
     const std::map<int, cv::Mat>& plates_;
     double penalty_;
+    cv::Rect window_;
     std::map<std::pair<double, int>, std::map<int, DistanceSampler>> fieldCache_;
     std::map<double, std::map<int, ImageSampler>> imageCache_;
 };

@@ -4,6 +4,7 @@
 #ifndef OPENCV_CCAP_ENERGY_HPP
 #define OPENCV_CCAP_ENERGY_HPP
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -42,6 +43,11 @@ public:
     DistanceSampler() = default;
     //! @param field CV_32FC1 (converted if another depth), at least 2x2.
     DistanceSampler(const cv::Mat& field, FieldInterpolation interpolation, double outsidePenalty = 1.0);
+    /** @brief The same sampler holding only @p keep of @p field (the memory of a blurred 4K field per
+    frame): a read that needs a pixel outside it calls @p whole once, which must return @p field
+    again, and reads that. Every read returns exactly what the sampler of the whole field returns. */
+    DistanceSampler(const cv::Mat& field, FieldInterpolation interpolation, double outsidePenalty, const cv::Rect& keep,
+                    std::function<cv::Mat()> whole);
 
     //! D(x, y); dx, dy receive the partial derivatives when not null.
     double operator()(double x, double y, double* dx = nullptr, double* dy = nullptr) const;
@@ -49,7 +55,10 @@ public:
     bool empty() const { return !impl_; }
     cv::Size size() const;
     FieldInterpolation interpolation() const { return interpolation_; }
+    //! The whole field (built if only a window is held).
     const cv::Mat& field() const;
+    //! Whether only the window given to the constructor is held (no read has needed more).
+    bool windowOnly() const;
 
 private:
     struct Impl;
@@ -73,9 +82,14 @@ public:
     ImageSampler() = default;
     //! @param image CV_8UC3 (scaled to 0..1) or CV_32FC3.
     explicit ImageSampler(const cv::Mat& image);
+    //! The same holding only @p keep of @p image, as DistanceSampler's window (@p whole returns @p image).
+    ImageSampler(const cv::Mat& image, const cv::Rect& keep, std::function<cv::Mat()> whole);
     cv::Vec3d operator()(double x, double y) const;
     bool empty() const { return !impl_; }
+    //! The whole image (built if only a window is held).
     const cv::Mat& image() const;
+    //! Whether only the window given to the constructor is held.
+    bool windowOnly() const;
     struct Impl;
     const std::shared_ptr<const Impl>& impl() const { return impl_; }
 

@@ -2,6 +2,7 @@
 #ifndef OPENCV_CCAP_FLOW_HPP
 #define OPENCV_CCAP_FLOW_HPP
 
+#include <functional>
 #include <memory>
 
 #include <opencv2/core.hpp>
@@ -23,10 +24,15 @@ public:
     FlowSampler() = default;
     //! @param flow CV_32FC2.
     explicit FlowSampler(const cv::Mat& flow);
+    /** @brief The same holding only @p keep of @p flow: a read that needs a pixel outside it calls
+    @p whole once (it must return @p flow again) and reads that, so every read is the whole field's. */
+    FlowSampler(const cv::Mat& flow, const cv::Rect& keep, std::function<cv::Mat()> whole);
     /** @brief The displacement at (x, y); with @p jacobian, also d(u, v)/d(x, y) row-major
     (du/dx, du/dy, dv/dx, dv/dy). */
     cv::Vec2d operator()(double x, double y, double* jacobian = nullptr) const;
     bool empty() const { return !impl_; }
+    //! Whether only the window given to the constructor is held.
+    bool windowOnly() const;
     struct Impl;
 
 private:
