@@ -609,10 +609,19 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
         "regionWeight", "sequentialStart", "sequentialSigmas", "sequentialMaxIterations", "appearanceWeight",
         "appearanceRobust", "appearanceSamples", "shapeWeight", "shapeLossScale", "flowWeight", "flowLossScale",
         "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "lucasKanadeTracks", "pickWithoutCentres",
-        "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar", "trackWeight",
-        "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance", "trackDeadZone", "trackLookTolerance",
-        "trackLookSide"};
+        "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar"};
     EXPECT_EQ(keys, improved);
+    // The track term's options follow, only where it is on.
+    SolveOptions tracked;
+    tracked.trackWeight = 100;
+    const Json trackedEcho = tracked.toJson();
+    std::vector<std::string> trackedKeys;
+    for (const auto& [k, v] : trackedEcho.items()) trackedKeys.push_back(k);
+    std::vector<std::string> withTrack = improved;
+    for (const char* k : {"trackWeight", "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance",
+                          "trackDeadZone", "trackLookTolerance", "trackLookSide"})
+        withTrack.push_back(k);
+    EXPECT_EQ(trackedKeys, withTrack);
     EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),
               R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":4.0,"edge":4.0,"region":32.0})");
     const Json paper = paperOptions().toJson();

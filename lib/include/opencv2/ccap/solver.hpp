@@ -131,8 +131,9 @@ struct SolveOptions {
     //! loop closes better (for the flow start, the centre check and the evidence)
     bool lucasKanadeTracks = true;
     //! with the flow term: per point and frame, a pull towards where the Lucas-Kanade tracks put it, times
-    //! how far they held there (round trip, dense-flow agreement, key look; roundTripTargets); 0: off
-    double trackWeight = 100.0;
+    //! how far they held there (round trip, dense-flow agreement, key look; roundTripTargets); 0: off.
+    //! Off by default: it fights pins and smooth outlines (docs/solve.md item 15); 100 for batch solves.
+    double trackWeight = 0.0;
     double trackLossScale = 2.0;      //!< Cauchy scale of the track term (px); 0: none
     double trackDeadZone = 3.0;       //!< within about this of its track a point is barely pulled (px; TrackResidual); 0: none
     double trackRoundTripTolerance = 2.0;  //!< a track's trust is exp(-(miss / this)^2), miss: its largest LK round-trip miss so far (px)
