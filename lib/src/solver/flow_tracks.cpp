@@ -11,6 +11,13 @@ namespace cv {
 namespace ccap {
 namespace detail {
 
+namespace {
+
+//! exp(-(miss / tolerance)^2): every trust of a track is this of how far it misses a check.
+double closeness(double miss, double tolerance) { return std::exp(-(miss / tolerance) * (miss / tolerance)); }
+
+}  // namespace
+
 Tracks denseFlowTrack(const Shot& shot, const Subsequence& sub, const std::map<int, FlowSampler>& flow, int dir) {
     Tracks out;
     const int from = dir == 0 ? sub.firstKey : sub.lastKey, step = dir == 0 ? 1 : -1;
@@ -72,8 +79,7 @@ double loopMiss(const Shot& shot, const Subsequence& sub, const Tracks track[2],
 std::vector<double> loopTrust(const Shot& shot, const Subsequence& sub, const Tracks track[2], double tolerance) {
     std::vector<double> trust;
     for (size_t p = 0; p < shot.keyPositions.at(sub.firstKey).size(); ++p) {
-        const double miss = loopMiss(shot, sub, track, p);
-        trust.push_back(std::exp(-(miss / tolerance) * (miss / tolerance)));
+        trust.push_back(closeness(loopMiss(shot, sub, track, p), tolerance));
     }
     return trust;
 }
@@ -110,24 +116,23 @@ std::map<int, std::vector<double>> lucasKanadeRoundTrip(const Subsequence& sub, 
 
 std::map<int, std::vector<double>> keyLookMiss(const Subsequence& sub, const std::map<int, cv::Mat>& plates,
                                                const Tracks& track, int dir, int side) {
+    // getRectSubPix reads the 8-bit plate straight into a float square: no float copy of the frame.
+    auto square = [side](const cv::Mat& plate, cv::Point2d at) {
+        cv::Mat patch;
+        cv::getRectSubPix(plate, cv::Size(side, side), cv::Point2f(static_cast<float>(at.x), static_cast<float>(at.y)),
+                          patch, CV_32F);
+        return patch;
+    };
     const int key = dir == 0 ? sub.firstKey : sub.lastKey;
-    cv::Mat keyColour;
-    plates.at(key).convertTo(keyColour, CV_32F);
     const Positions& start = track.at(key);
-    std::vector<cv::Mat> keyPatch(start.size());
-    for (size_t p = 0; p < start.size(); ++p)
-        cv::getRectSubPix(keyColour, cv::Size(side, side), cv::Point2f(static_cast<float>(start[p].x), static_cast<float>(start[p].y)),
-                          keyPatch[p]);
+    std::vector<cv::Mat> keyPatch;
+    for (const cv::Point2d& p : start) keyPatch.push_back(square(plates.at(key), p));
     std::map<int, std::vector<double>> out;
     for (const auto& [f, xy] : track) {
-        cv::Mat colour;
-        plates.at(f).convertTo(colour, CV_32F);
+        const cv::Mat& plate = plates.at(f);
         std::vector<double>& miss = out[f];
-        for (size_t p = 0; p < xy.size(); ++p) {
-            cv::Mat patch;
-            cv::getRectSubPix(colour, cv::Size(side, side), cv::Point2f(static_cast<float>(xy[p].x), static_cast<float>(xy[p].y)), patch);
-            miss.push_back(cv::norm(patch, keyPatch[p], cv::NORM_L1) / (side * side * colour.channels()));
-        }
+        for (size_t p = 0; p < xy.size(); ++p)
+            miss.push_back(cv::norm(square(plate, xy[p]), keyPatch[p], cv::NORM_L1) / (side * side * plate.channels()));
     }
     return out;
 }
@@ -143,18 +148,14 @@ TrackTargets roundTripTargets(const Subsequence& sub, const Tracks track[2],
         Positions& xy = out.xy[f];
         std::vector<double>& trust = out.trust[f];
         for (size_t p = 0; p < a.size(); ++p) {
-            const double m0 = miss[0].at(f)[p] / tolerance, m1 = miss[1].at(f)[p] / tolerance;
-            double t0 = std::exp(-m0 * m0), t1 = std::exp(-m1 * m1);
+            double t0 = closeness(miss[0].at(f)[p], tolerance), t1 = closeness(miss[1].at(f)[p], tolerance);
             if (other && agreeTolerance > 0) {
-                const double d0 = cv::norm(a[p] - other[0].at(f)[p]) / agreeTolerance;
-                const double d1 = cv::norm(b[p] - other[1].at(f)[p]) / agreeTolerance;
-                t0 *= std::exp(-d0 * d0);
-                t1 *= std::exp(-d1 * d1);
+                t0 *= closeness(cv::norm(a[p] - other[0].at(f)[p]), agreeTolerance);
+                t1 *= closeness(cv::norm(b[p] - other[1].at(f)[p]), agreeTolerance);
             }
             if (look && lookTolerance > 0) {
-                const double l0 = look[0].at(f)[p] / lookTolerance, l1 = look[1].at(f)[p] / lookTolerance;
-                t0 *= std::exp(-l0 * l0);
-                t1 *= std::exp(-l1 * l1);
+                t0 *= closeness(look[0].at(f)[p], lookTolerance);
+                t1 *= closeness(look[1].at(f)[p], lookTolerance);
             }
             const double w0 = (1 - s) * t0, w1 = s * t1;
             xy.push_back(w0 + w1 > 1e-12 ? (a[p] * w0 + b[p] * w1) * (1.0 / (w0 + w1)) : a[p] * (1 - s) + b[p] * s);
