@@ -139,6 +139,22 @@ TEST(EnergyResidual, TrackIsOffsetTimesItsDeadZoneFactor) {
     EXPECT_NEAR(evalResidual(plain.get(), {{4, 6}}, 0), 4.0 * 3, 1e-12);
 }
 
+TEST(EnergyResidual, TrackMeasuresItsOffsetThroughItsMetric) {
+    // Across x in full, along y at half: A (3, 4) = (3, 2), |A d|^2 = 13, zone 3: factor 13 / 22.
+    const cv::Matx22d metric(1, 0, 0, 0.5);
+    std::unique_ptr<ceres::CostFunction> c(TrackResidual::Create({1, 2}, 3, 16, metric));
+    EXPECT_NEAR(evalResidual(c.get(), {{4, 6}}, 0), 4.0 * 3 * 13 / 22, 1e-12);
+    EXPECT_NEAR(evalResidual(c.get(), {{4, 6}}, 1), 4.0 * 2 * 13 / 22, 1e-12);
+    expectGradientsMatch(c.get(), {{2.5, 0.5}});
+    // A rotated metric (the line at 45 degrees): an offset along the line counts by its factor only.
+    const double h = std::sqrt(0.5), a = 0.3;
+    const cv::Matx21d n(h, -h), t(h, h);
+    std::unique_ptr<ceres::CostFunction> rotated(TrackResidual::Create({0, 0}, 0, 1, n * n.t() + t * t.t() * a));
+    EXPECT_NEAR(evalResidual(rotated.get(), {{5, 5}}, 0), a * 5, 1e-9);
+    EXPECT_NEAR(evalResidual(rotated.get(), {{5, 5}}, 1), a * 5, 1e-9);
+    EXPECT_NEAR(evalResidual(rotated.get(), {{5, -5}}, 0), 5, 1e-9);
+}
+
 TEST(EnergyResidual, ShapeIsVertexMinusItsAffineKeyImage) {
     // u = (1, 2) under [2 0 1; 0 3 -1] lands at (3, 5); the vertex at (5, 6) is off by (2, 1).
     std::unique_ptr<ceres::CostFunction> c(ShapeResidual::Create({1, 2}, 4));
@@ -665,6 +681,95 @@ TEST(FlowTracks, KeyLookMissIsZeroWhereTheTrackLooksLikeItsKey) {
     const auto look = detail::keyLookMiss(sub, plates, track, 0, 9);
     for (int f = 0; f < frames; ++f) EXPECT_LT(look.at(f)[0], 1e-3) << "frame " << f;
     for (int f = 1; f < frames; ++f) EXPECT_GT(look.at(f)[1], 20.0) << "frame " << f;
+}
+
+TEST(FlowTracks, ACorrectionOffATrackEndsItsTrustFromItsFrameOn) {
+    // Frames 0..6, three points; track 0 at x = 0, track 1 at x = 10, both held everywhere.
+    const Subsequence sub{0, 0, 6};
+    detail::Tracks track[2];
+    std::map<int, std::vector<double>> miss[2];
+    for (int f = 0; f <= 6; ++f)
+        for (int d = 0; d < 2; ++d) {
+            track[d][f] = Positions(3, cv::Point2d(10.0 * d, 5));
+            miss[d][f] = {0.0, 0.0, 0.0};
+        }
+    const detail::TrackTargets t = detail::roundTripTargets(sub, track, miss, 2.0);
+    // Point 0 pinned on track 1 at frame 3: track 0 went wrong by then. Point 1 pinned off both.
+    const std::vector<detail::TrackCorrection> pins = {{3, {0}, {10.5, 5}}, {3, {1}, {30, 5}}};
+    const detail::TrackTargets p = detail::correctedTargets(sub, t, pins, 1.0);
+    for (int f = 1; f <= 5; ++f) {
+        const double s = f / 6.0;
+        if (f < 3) {
+            EXPECT_EQ(p.xy.at(f)[0], t.xy.at(f)[0]) << f;  // before the pin: unchanged, the time blend
+            EXPECT_NEAR(p.xy.at(f)[0].x, 10 * s, 1e-9) << f;
+            EXPECT_NEAR(p.xy.at(f)[1].x, 0.0, 1e-9) << f;  // track 1 is wrong up to the pin: track 0 alone
+        } else {
+            EXPECT_NEAR(p.xy.at(f)[0].x, 10.0, 1e-9) << f;  // track 0 lost from the pin on
+            EXPECT_EQ(p.trust.at(f)[0], 1.0) << f;
+        }
+        if (f > 3) {
+            EXPECT_NEAR(p.xy.at(f)[1].x, 10.0, 1e-9) << f;
+        }
+        EXPECT_EQ(p.xy.at(f)[2], t.xy.at(f)[2]) << f;  // not corrected
+    }
+    EXPECT_EQ(p.trust.at(3)[1], 0.0);  // neither track holds where the pin is
+    EXPECT_EQ(p.eachTrust[1].at(1)[1], 0.0);
+    EXPECT_EQ(p.eachTrust[0].at(5)[1], 0.0);
+    // An edited centre: the mean of points 1 and 2 at x = 0 on frame 2 agrees with track 0 only.
+    const detail::TrackTargets c = detail::correctedTargets(sub, t, {{2, {1, 2}, {0.4, 5}}}, 1.0);
+    for (int f = 1; f <= 2; ++f) {
+        EXPECT_NEAR(c.xy.at(f)[1].x, 0.0, 1e-9) << f;
+        EXPECT_NEAR(c.xy.at(f)[2].x, 0.0, 1e-9) << f;
+    }
+    for (int f = 3; f <= 5; ++f) EXPECT_EQ(c.xy.at(f)[1], t.xy.at(f)[1]) << f;
+    EXPECT_EQ(c.xy.at(2)[0], t.xy.at(2)[0]);
+    // No corrections: the same targets.
+    const detail::TrackTargets none = detail::correctedTargets(sub, t, {}, 1.0);
+    for (int f = 1; f <= 5; ++f) EXPECT_EQ(none.xy.at(f), t.xy.at(f));
+}
+
+TEST(FlowTracks, TrackMetricDiscountsOnlyTheSlideAlongAStraightEdge) {
+    // Frame 1: dark left of x = 60, light right of it, a light square's corner at (140, 50); frame 0 the key.
+    cv::Mat plate(120, 200, CV_8UC3, cv::Scalar(200, 200, 200));
+    plate(cv::Rect(0, 0, 60, 120)).setTo(cv::Scalar(40, 40, 40));
+    plate(cv::Rect(140, 50, 60, 70)).setTo(cv::Scalar(90, 90, 90));
+    const std::map<int, cv::Mat> plates = {{0, plate}, {1, plate}, {2, plate}};
+    const Subsequence sub{0, 0, 2};
+    detail::Tracks track;
+    for (int f = 0; f <= 2; ++f) track[f] = {{59.5, 60}, {140, 50}, {100, 20}};
+    const auto m = detail::trackMetric(sub, plates, track, 0, 15, 0.25);
+    EXPECT_EQ(m.at(0)[0], cv::Matx22d::eye());  // the key
+    const cv::Matx22d& edge = m.at(1)[0];  // across (x) in full, along (y) not at all
+    EXPECT_NEAR(edge(0, 0), 1.0, 1e-6);
+    EXPECT_NEAR(edge(1, 1), 0.0, 1e-6);
+    EXPECT_NEAR(edge(0, 1), 0.0, 1e-6);
+    const cv::Matx22d& corner = m.at(1)[1];  // both directions have gradient: no discount
+    EXPECT_NEAR(cv::norm(corner - cv::Matx22d::eye()), 0.0, 1e-6);
+    EXPECT_EQ(m.at(1)[2], cv::Matx22d::eye());  // flat: nothing known
+}
+
+TEST(FlowTracks, SeenOnKeyIsZeroForPointsAnotherPartHides) {
+    // A blue arm drawn first, a red body over its right end: the arm's right corners are hidden.
+    const Rig rig({"b0", "b1", "b2", "b3", "a0", "a1", "a2", "a3"},
+                  {{"body", {0, 1, 2, 3}}, {"arm", {4, 5, 6, 7}}}, "body");
+    Shot shot;
+    shot.rig = rig;
+    shot.firstFrame = 0;
+    shot.lastFrame = 2;
+    shot.keys = {0, 2};
+    const Positions key = {{100, 40}, {160, 40}, {160, 120}, {100, 120}, {40, 70}, {130, 70}, {130, 90}, {40, 90}};
+    shot.keyPositions = {{0, key}, {2, key}};
+    cv::Mat plate(160, 200, CV_8UC3, cv::Scalar(235, 235, 235));
+    cv::rectangle(plate, cv::Point(40, 70), cv::Point(130, 90), cv::Scalar(200, 80, 40), cv::FILLED);
+    cv::rectangle(plate, cv::Point(100, 40), cv::Point(160, 120), cv::Scalar(40, 60, 210), cv::FILLED);
+    const std::vector<double> seen = detail::seenOnKey(shot, 0, plate, 3);
+    ASSERT_EQ(seen.size(), 8u);
+    for (int p : {0, 1, 2, 3, 4, 7}) EXPECT_EQ(seen[static_cast<size_t>(p)], 1.0) << p;
+    for (int p : {5, 6}) EXPECT_EQ(seen[static_cast<size_t>(p)], 0.0) << p;
+    // The same in grey.
+    cv::Mat grey;
+    cv::cvtColor(plate, grey, cv::COLOR_BGR2GRAY);
+    EXPECT_EQ(detail::seenOnKey(shot, 0, grey, 3), seen);
 }
 
 // ---- Windowed samplers (the solve keeps only the box its points reach of each blurred copy) ----

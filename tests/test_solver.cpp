@@ -610,18 +610,18 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
         "appearanceRobust", "appearanceSamples", "shapeWeight", "shapeLossScale", "flowWeight", "flowLossScale",
         "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "lucasKanadeTracks", "pickWithoutCentres",
         "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar"};
-    EXPECT_EQ(keys, improved);
-    // The track term's options follow, only where it is on.
-    SolveOptions tracked;
-    tracked.trackWeight = 100;
-    const Json trackedEcho = tracked.toJson();
-    std::vector<std::string> trackedKeys;
-    for (const auto& [k, v] : trackedEcho.items()) trackedKeys.push_back(k);
+    // The track term's options follow (on by default), only where it is on.
     std::vector<std::string> withTrack = improved;
     for (const char* k : {"trackWeight", "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance",
-                          "trackDeadZone", "trackLookTolerance", "trackLookSide"})
+                          "trackDeadZone", "trackLookTolerance", "trackLookSide", "trackSeenOnKey", "trackAlongRatio"})
         withTrack.push_back(k);
-    EXPECT_EQ(trackedKeys, withTrack);
+    EXPECT_EQ(keys, withTrack);
+    SolveOptions untracked;
+    untracked.trackWeight = 0;
+    std::vector<std::string> untrackedKeys;
+    const Json untrackedEcho = untracked.toJson();
+    for (const auto& [k, v] : untrackedEcho.items()) untrackedKeys.push_back(k);
+    EXPECT_EQ(untrackedKeys, improved);
     EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),
               R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":4.0,"edge":4.0,"region":32.0})");
     const Json paper = paperOptions().toJson();
@@ -689,6 +689,28 @@ TEST(SolveOptions, EveryRecordedOptionCanBeSetByItsNameAndReadBack) {
         EXPECT_EQ(e.file(), "SOLVED.json");
         EXPECT_EQ(e.where(), "/options/weights/edge");
     }
+}
+
+TEST(SolveOptions, AnOlderRecordReadsAsThatSolveRan) {
+    // Before 81d5fbe no track term: no track keys. Session 16's --track-weight 100: no seen check, no metric.
+    Json old = SolveOptions().toJson();
+    for (const char* k : {"trackWeight", "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance",
+                          "trackDeadZone", "trackLookTolerance", "trackLookSide", "trackSeenOnKey", "trackAlongRatio"})
+        old.erase(k);
+    SolveOptions a;
+    a.read(old, "SOLVED.json", "/options");
+    EXPECT_EQ(a.trackWeight, 0.0);
+    SolveOptions session16;
+    session16.trackLossScale = 2;
+    Json tracked = session16.toJson();
+    tracked.erase("trackSeenOnKey");
+    tracked.erase("trackAlongRatio");
+    SolveOptions b;
+    b.read(tracked, "SOLVED.json", "/options");
+    EXPECT_EQ(b.trackWeight, 100.0);
+    EXPECT_EQ(b.trackLossScale, 2.0);
+    EXPECT_FALSE(b.trackSeenOnKey);
+    EXPECT_EQ(b.trackAlongRatio, 0.0);
 }
 
 TEST(SolveOptions, ModeAndInterpolationNamesParseAndNameTheOptionWhenUnknown) {

@@ -139,8 +139,8 @@ void addImprovedOptions(CLI::App& app, SolveArgs& a) {
         ->check(ccap_tool::nonNegativeNumber());
     app.add_option("--track-weight", a.trackWeight, "Improved mode: weight of the track term (each point pulled to "
                                                     "where Lucas-Kanade's tracks put it, where their round trip, the "
-                                                    "dense flow and the key's look say they held; default 0: off; 100 for "
-                                                    "batch solves without pins, docs/solve.md item 15)")
+                                                    "dense flow, the key's look and the key's depth order say they "
+                                                    "held; default 100; 0: off; docs/solve.md item 15)")
         ->check(ccap_tool::nonNegativeNumber());
     app.add_flag("--no-flow-start", a.noFlowStart, "Improved mode: no third start from the flow tracks blended in time");
     app.add_flag("--no-lk-tracks", a.noLucasKanade, "Improved mode: the flow tracks from the dense flow only (no "

@@ -426,10 +426,12 @@ ceres::CostFunction* VelocityResidual::Create(double weight) {
     return new ceres::AutoDiffCostFunction<VelocityResidual, 2, 2, 2, 2>(new VelocityResidual{std::sqrt(weight)});
 }
 
-ceres::CostFunction* TrackResidual::Create(cv::Point2d target, double zone, double weight) {
-    if (zone <= 0) return RegionResidual::Create(1, target, weight);
-    return new ceres::AutoDiffCostFunction<TrackResidual, 2, 2>(
-        new TrackResidual{std::sqrt(weight), target.x, target.y, zone * zone});
+ceres::CostFunction* TrackResidual::Create(cv::Point2d target, double zone, double weight, const cv::Matx22d& metric) {
+    if (zone <= 0 && metric == cv::Matx22d::eye()) return RegionResidual::Create(1, target, weight);
+    // zone 0 with a metric: the dead-zone factor q / (q + 0) is 1 (but 0/0 at the target: a tiny zone).
+    const double zone2 = zone > 0 ? zone * zone : 1e-12;
+    return new ceres::AutoDiffCostFunction<TrackResidual, 2, 2>(new TrackResidual{
+        std::sqrt(weight), target.x, target.y, zone2, metric(0, 0), metric(0, 1), metric(1, 0), metric(1, 1)});
 }
 
 ceres::CostFunction* RegionResidual::Create(int numVertices, cv::Point2d target, double weight) {

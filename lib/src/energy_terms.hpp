@@ -163,11 +163,16 @@ struct TrackResidual {
     double scale = 1;
     double tx = 0, ty = 0;
     double zone2 = 1;  //!< z^2 (px^2)
-    //! Pulling a point to @p target with dead zone @p zone (px; 0: a plain squared distance, RegionResidual's).
-    static ceres::CostFunction* Create(cv::Point2d target, double zone, double weight);
+    double a00 = 1, a01 = 0, a10 = 0, a11 = 1;  //!< the offset's metric A (row-major): r measures A (c - t)
+    /** Pulling a point to @p target with dead zone @p zone (px; 0: a plain squared distance, RegionResidual's).
+    @p metric: the offset is measured as metric x offset (the identity: plainly; a smaller gain along a line
+    than across it, trackMetric: a track's slide along a smooth outline pulls less). */
+    static ceres::CostFunction* Create(cv::Point2d target, double zone, double weight,
+                                       const cv::Matx22d& metric = cv::Matx22d::eye());
     template <typename T>
     bool operator()(const T* c, T* r) const {
-        const T dx = c[0] - T(tx), dy = c[1] - T(ty);
+        const T ex = c[0] - T(tx), ey = c[1] - T(ty);
+        const T dx = T(a00) * ex + T(a01) * ey, dy = T(a10) * ex + T(a11) * ey;
         const T q = dx * dx + dy * dy;
         const T k = T(scale) * q / (q + T(zone2));
         r[0] = k * dx;

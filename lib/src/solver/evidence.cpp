@@ -16,6 +16,8 @@ namespace {
 
 //! Margin of readWindow, px at 540 lines: how far the stages' points may stray out of it cheaply.
 constexpr double kWindowMargin = 64;
+//! seenOnKey's radius, px at 540 lines: about a line's width either side of the point.
+constexpr double kSeenRadius = 3;
 
 //! The box of the keys' points and of @p track's (empty: none), grown by @p margin, in the image.
 cv::Rect readWindow(const Shot& shot, const Subsequence& sub, const Tracks track[2], double margin) {
@@ -75,8 +77,19 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
             const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
             const std::map<int, std::vector<double>> look[2] = {keyLookMiss(sub, plates, lk[0], 0, side),
                                                                 keyLookMiss(sub, plates, lk[1], 1, side)};
+            std::vector<double> seen[2];
+            for (int d = 0; d < 2; ++d) {
+                const int key = d == 0 ? sub.firstKey : sub.lastKey;
+                seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenRadius * scale)
+                                           : std::vector<double>(shot.keyPositions.at(key).size(), 1.0);
+            }
+            std::map<int, std::vector<cv::Matx22d>> metric[2];
+            if (o.trackAlongRatio > 0)
+                for (int d = 0; d < 2; ++d)
+                    metric[d] = trackMetric(sub, plates, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
             trackTargets = roundTripTargets(sub, lk, miss, o.trackRoundTripTolerance * scale, track,
-                                            o.trackAgreeTolerance * scale, look, o.trackLookTolerance);
+                                            o.trackAgreeTolerance * scale, look, o.trackLookTolerance, seen,
+                                            o.trackAlongRatio > 0 ? metric : nullptr);
         }
         // The flow start, the centre check and the evidence read, per point, the better-closing
         // tracks of the two trackers; the flow term keeps the dense flow's own trust.

@@ -4,7 +4,10 @@
 #define CCAP_SRC_FLOW_TRACKS_HPP
 
 #include <map>
+#include <utility>
 #include <vector>
+
+#include <opencv2/core.hpp>
 
 #include <opencv2/ccap/flow.hpp>
 #include <opencv2/ccap/shot.hpp>
@@ -61,15 +64,56 @@ std::map<int, std::vector<double>> lucasKanadeRoundTrip(const Subsequence& sub, 
 struct TrackTargets {
     std::map<int, Positions> xy;
     std::map<int, std::vector<double>> trust;
+    std::map<int, Positions> each[2];                  //!< the two tracks (forward, backward) they blend
+    std::map<int, std::vector<double>> eachTrust[2];   //!< and each one's trust t_d
+    //! Per frame and point, how to measure an offset from the target (TrackResidual's metric); empty: plainly.
+    std::map<int, std::vector<cv::Matx22d>> metric;
+    std::map<int, std::vector<cv::Matx22d>> eachMetric[2];  //!< each track's (trackMetric), blended as xy
 };
+
+/** Per frame of a track (direction @p dir), per point, a metric for the offset from it: the structure
+tensor of the grey plate in a window of side @p window around it, J = l1 n n' + l2 t t' (l1 >= l2), gives
+A = n n' + sqrt(a) t t', a = min(1, (l2 / l1) / @p ratio): across a line a track is measured in full, along
+a smooth outline (where Lucas-Kanade slides: the aperture problem) by a. Flat windows (no gradient): the
+identity. The key's: the identity. */
+std::map<int, std::vector<cv::Matx22d>> trackMetric(const Subsequence& sub, const std::map<int, cv::Mat>& plates,
+                                                    const Tracks& track, int dir, int window, double ratio);
+
+//! TrackTargets' xy and trust from its two tracks (roundTripTargets' blend).
+void blendTargets(const Subsequence& sub, TrackTargets& targets);
+
+//! A person's correction on one frame: the mean of @p points belongs at @p at (a pin: one point; an edited centre: a part's).
+struct TrackCorrection {
+    int frame = 0;
+    std::vector<int> points;
+    cv::Point2d at;
+};
+
+/** @p targets where a person's corrections say a track went wrong: a correction farther than @p tolerance
+from where track d puts its points' mean on its frame f ends that track's trust for those points from f
+on (d 0: f and later, d 1: f and earlier); a track is lost before the frame a person had to correct. */
+TrackTargets correctedTargets(const Subsequence& sub, const TrackTargets& targets,
+                              const std::vector<TrackCorrection>& corrections, double tolerance);
 
 /** The two LK tracks of a subsequence blended per point and frame by their round-trip trust
 t_d = exp(-(miss_d / @p tolerance)^2) and the frame's place s between the keys: weights (1 - s) t_0 and
-s t_1; the target's trust is max(t_0, t_1) (one track that held is enough; none: 0, the time blend). */
+s t_1; the target's trust is max(t_0, t_1) (one track that held is enough; none: 0, the time blend).
+Optional factors of t_d: agreement with @p other's track of the same direction, the key look (keyLookMiss),
+and @p seen[d][p], how much of point p the key track d starts from shows (seenOnKey); @p metric: each
+track's trackMetric, blended into the targets' metric. */
 TrackTargets roundTripTargets(const Subsequence& sub, const Tracks track[2],
                               const std::map<int, std::vector<double>> miss[2], double tolerance,
                               const Tracks* other = nullptr, double agreeTolerance = 0,
-                              const std::map<int, std::vector<double>>* look = nullptr, double lookTolerance = 0);
+                              const std::map<int, std::vector<double>>* look = nullptr, double lookTolerance = 0,
+                              const std::vector<double>* seen = nullptr,
+                              const std::map<int, std::vector<cv::Matx22d>>* metric = nullptr);
+
+/** Per point, how much of it key @p key shows: 1 minus the share of the pixels within @p radius of it and
+inside a part it belongs to that another part covers there (coveredOnKey, the keys' own depth order), the
+least over its parts (a shoulder behind the torso is still the torso's seen outline). A point hidden on
+its key is tracked as whatever hides it: the occluder's motion, not its own. @p plate: the key's, CV_8UC3
+or CV_8UC1. */
+std::vector<double> seenOnKey(const Shot& shot, int key, const cv::Mat& plate, double radius);
 
 /** Per frame of a track (direction @p dir), per point, the mean absolute difference per channel (0..255)
 of the plates' colours in a square of side @p side around it and around the point on the key the track

@@ -159,6 +159,19 @@ public:
     }
 
     void run(Blocks& blocks, bool fromInit, std::vector<StageReport>& stages) {
+        if (base_.trackTargets) {
+            // A pin or an edited centre off a track says the track went wrong before it (correctedTargets).
+            std::vector<TrackCorrection> corrections;
+            for (const auto& [f, p] : pinned_) corrections.push_back({f, {p}, blocks.xy(f, p)});
+            if (in_.centers)
+                for (const auto& [f, centres] : in_.centers->frames)
+                    for (size_t j = 0; j < centres.size() && j < shot_.rig.parts().size(); ++j)
+                        if (isEdited(centres[j])) corrections.push_back({f, shot_.rig.parts()[j].points, centres[j].xy});
+            if (!corrections.empty()) {
+                correctedTargets_ = correctedTargets(sub_, ev_.trackTargets, corrections, o_.trackDeadZone * scale_);
+                base_.trackTargets = &correctedTargets_;
+            }
+        }
         if (o_.centreStart && !fromInit && in_.centers) {
             TermConfig cfg = base_;
             cfg.edge = false;
@@ -347,6 +360,7 @@ private:
     TermConfig base_;
     std::vector<double> sigmas_;
     std::map<int, std::vector<double>> regionTrust_;
+    TrackTargets correctedTargets_;  // the track term's targets where pins and edited centres end a track's trust
 };
 
 }  // namespace

@@ -159,7 +159,10 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                 if (weight < 1e-3 * cfg.trackWeight || pinned.count({f, p})) continue;
                 ceres::LossFunction* loss =
                     cfg.trackLoss > 0 ? new ceres::CauchyLoss(std::sqrt(weight) * cfg.trackLoss) : nullptr;
-                pr.AddResidualBlock(TrackResidual::Create(target[static_cast<size_t>(p)], cfg.trackZone, weight), loss,
+                const cv::Matx22d metric = cfg.trackTargets->metric.empty()
+                                               ? cv::Matx22d::eye()
+                                               : cfg.trackTargets->metric.at(f)[static_cast<size_t>(p)];
+                pr.AddResidualBlock(TrackResidual::Create(target[static_cast<size_t>(p)], cfg.trackZone, weight, metric), loss,
                                     blocks.at(f, p));
             }
         }

@@ -93,7 +93,9 @@ const ParamTable<O>& improvedFields() {
         .real("trackAgreeTolerance", &O::trackAgreeTolerance).onlyIf(trackTermOn)
         .real("trackDeadZone", &O::trackDeadZone).onlyIf(trackTermOn)
         .real("trackLookTolerance", &O::trackLookTolerance).onlyIf(trackTermOn)
-        .real("trackLookSide", &O::trackLookSide, 1).onlyIf(trackTermOn);
+        .real("trackLookSide", &O::trackLookSide, 1).onlyIf(trackTermOn)
+        .flag("trackSeenOnKey", &O::trackSeenOnKey).onlyIf(trackTermOn)
+        .real("trackAlongRatio", &O::trackAlongRatio).onlyIf(trackTermOn);
     return table;
 }
 
@@ -129,6 +131,11 @@ Json SolveOptions::toJson() const {
 void SolveOptions::read(const Json& j, const std::string& file, const std::string& at) {
     if (!j.is_object()) throw InputError(file, at, "needs an object");
     commonFields().read(*this, j, file, at);
+    // A record from before an option existed reads as that solve ran: without the track term (before
+    // 81d5fbe), without its seen check and along-the-line metric (before session 17's defaults).
+    if (!j.contains("trackWeight")) trackWeight = 0;
+    if (!j.contains("trackSeenOnKey")) trackSeenOnKey = false;
+    if (!j.contains("trackAlongRatio")) trackAlongRatio = 0;
     improvedFields().read(*this, j, file, at);
     sliceFields().read(*this, j, file, at);
 }

@@ -131,13 +131,19 @@ struct SolveOptions {
     //! loop closes better (for the flow start, the centre check and the evidence)
     bool lucasKanadeTracks = true;
     //! with the flow term: per point and frame, a pull towards where the Lucas-Kanade tracks put it, times
-    //! how far they held there (round trip, dense-flow agreement, key look; roundTripTargets); 0: off.
-    //! Off by default: it fights pins and smooth outlines (docs/solve.md item 15); 100 for batch solves.
-    double trackWeight = 0.0;
-    double trackLossScale = 2.0;      //!< Cauchy scale of the track term (px); 0: none
+    //! how far they held there (round trip, dense-flow agreement, key look, seen on the key; roundTripTargets),
+    //! measured along the local line by trackMetric; a pin off a track ends its trust (docs/solve.md item 15); 0: off.
+    double trackWeight = 100.0;
+    double trackLossScale = 8.0;      //!< Cauchy scale of the track term (px); 0: none
     double trackDeadZone = 3.0;       //!< within about this of its track a point is barely pulled (px; TrackResidual); 0: none
     double trackRoundTripTolerance = 2.0;  //!< a track's trust is exp(-(miss / this)^2), miss: its largest LK round-trip miss so far (px)
     double trackAgreeTolerance = 8.0; //!< ... times exp(-(d / this)^2), d: how far the dense flow's track of the same direction is (px); 0: off
+    //! ... times how much of the point its key shows (a point hidden behind another part on the key is
+    //! tracked as its occluder; detail::seenOnKey); false: not checked
+    bool trackSeenOnKey = true;
+    //! Along a smooth outline a track's offset counts by min(1, (l2 / l1) / this), the structure tensor's
+    //! eigenvalue ratio in LK's window (detail::trackMetric: LK slides along such lines); 0: in full
+    double trackAlongRatio = 0.25;
     double trackLookTolerance = 20.0; //!< ... times exp(-(g / this)^2), g: mean colour difference per channel (0..255) of its square and the key's; 0: off
     double trackLookSide = 9.0;       //!< ... that square's side (px)
     bool pickWithoutCentres = true;  //!< starts compared by their final energy less the centres' (region) term
