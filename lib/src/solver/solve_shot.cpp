@@ -45,7 +45,7 @@ SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, Subsequ
     paperCfg.samples = o.edgeSamples;
     paperCfg.fields = &data.fields(0, FieldInterpolation::Paper);
     auto evaluate = [&]() {
-        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, paperCfg);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centres, pinned, paperCfg);
         return termEnergies(bp, o.weights);
     };
     rep.before = evaluate();
@@ -65,7 +65,7 @@ SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, Subsequ
     if (sub.numFrames() >= 3 && window.varLo <= window.varHi && !improved) {
         TermConfig cfg = paperCfg;
         cfg.fields = &data.fields(0, o.interpolation);
-        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg, window);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centres, pinned, cfg, window);
         rep.stages.push_back(runStage(bp, stageOptions, "paper"));
     } else if (sub.numFrames() >= 3 && window.varLo <= window.varHi) {
         for (auto& [f, e] : solveImproved(in, sub, o, ev, pinned, paperCfg, window, stageOptions, blocks, fromInit, rep.stages))
@@ -142,7 +142,7 @@ std::string solveFailure(const Solved& solved) {
 }
 
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
-                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options) {
+                                 const Centres* centres, const FieldLoader& fields, const SolveOptions& options) {
     detail::Blocks blocks(sub.firstKey, sub.numFrames(), shot.rig.numPoints());
     for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
         const Positions& xy = frames.at(f);
@@ -156,7 +156,7 @@ TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const
     cfg.weights = options.weights;
     cfg.samples = options.edgeSamples;
     cfg.fields = &paperFields;
-    detail::BuiltProblem bp = detail::buildProblem(shot, sub, blocks, centers, {}, cfg);
+    detail::BuiltProblem bp = detail::buildProblem(shot, sub, blocks, centres, {}, cfg);
     return detail::termEnergies(bp, options.weights);
 }
 

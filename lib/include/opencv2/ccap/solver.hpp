@@ -57,7 +57,7 @@ struct SubsequenceReport {
     int pins = 0;                //!< pins applied in this subsequence
 };
 struct Solved {
-    std::string shotPath, centersPath, fieldsDir, pinsPath, initPath;  //!< absolute; empty if unused
+    std::string shotPath, centresPath, fieldsDir, pinsPath, initPath;  //!< absolute; empty if unused
     Json options;                            //!< the solve options, for the record
     std::map<int, SolvedFrame> frames;       //!< every frame of the solved subsequences
     std::vector<SubsequenceReport> subsequences;
@@ -174,7 +174,7 @@ using FieldLoader = std::function<cv::Mat(int frame)>;
 //! What a solve reads. Pointers must outlive the call; centres may lack frames (no region term there).
 struct SolveInputs {
     const Shot* shot = nullptr;
-    const Centers* centers = nullptr;
+    const Centres* centres = nullptr;
     FieldLoader fields;
     FieldLoader plates;            //!< plates as CV_8UC3 BGR (for the appearance term); may be empty
     std::vector<Pin> pins;
@@ -195,7 +195,7 @@ std::string solveFailure(const Solved& solved);
 /** @brief The paper's energy (Eq. 1, weights and t from @p options, Eq. 12 field) of a subsequence at
 the given positions (@p frames must hold every frame of it). Pins do not change the energy. */
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
-                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options);
+                                 const Centres* centres, const FieldLoader& fields, const SolveOptions& options);
 
 }  // namespace ccap
 }  // namespace cv
