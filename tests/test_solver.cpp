@@ -327,7 +327,7 @@ TEST(SolverMeasure, DISABLED_SynthTable) {
     w.weights.curvature = envOr("CCAP_WC", 9);
     w.weights.area = envOr("CCAP_WA", 3);
     w.weights.edge = envOr("CCAP_WE", 4);
-    w.weights.region = envOr("CCAP_WR", 32);
+    w.weights.region = envOr("CCAP_IWR", w.weights.region);
     w.edgeSamples = static_cast<int>(envOr("CCAP_T", 5));
     w.edgeLossScale = envOr("CCAP_EL", 4);
     w.regionLossScale = envOr("CCAP_RL", 12);
@@ -336,7 +336,7 @@ TEST(SolverMeasure, DISABLED_SynthTable) {
     w.sequentialStart = envOr("CCAP_SEQ", 1) > 0;
     w.appearanceWeight = envOr("CCAP_AW", 1);
     w.appearanceRobust = envOr("CCAP_AR", 0.15);
-    w.improvedVelocityWeight = envOr("CCAP_IWV", 4);
+    w.weights.velocity = envOr("CCAP_IWV", 4);
     if (const char* sg = std::getenv("CCAP_SIGMAS")) {
         w.blurSigmas.clear();
         for (std::string t = sg; !t.empty();) {
@@ -394,9 +394,9 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
     w.weights.curvature = envOr("CCAP_WC", 9);
     w.weights.area = envOr("CCAP_WA", 3);
     w.weights.edge = envOr("CCAP_WE", 4);
-    w.weights.region = envOr("CCAP_WR", 32);
+    if (std::getenv("CCAP_PAPER")) w.weights.region = envOr("CCAP_WR", 32);
     if (!std::getenv("CCAP_PAPER")) {
-        w.improvedRegionWeight = envOr("CCAP_IWR", w.improvedRegionWeight);
+        w.weights.region = envOr("CCAP_IWR", w.weights.region);
         w.sequentialMaxIterations = static_cast<int>(envOr("CCAP_SMI", w.sequentialMaxIterations));
         w.edgeLossScale = envOr("CCAP_EL", w.edgeLossScale);
         w.regionLossScale = envOr("CCAP_RL", w.regionLossScale);
@@ -406,7 +406,7 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
         w.appearanceWeight = envOr("CCAP_AW", w.appearanceWeight);
         w.appearanceRobust = envOr("CCAP_AR", w.appearanceRobust);
         w.appearanceSamples = static_cast<int>(envOr("CCAP_AS", w.appearanceSamples));
-        w.improvedVelocityWeight = envOr("CCAP_IWV", w.improvedVelocityWeight);
+        w.weights.velocity = envOr("CCAP_IWV", w.weights.velocity);
         w.velocityLossScale = envOr("CCAP_VL", w.velocityLossScale);
         w.confidenceWeights = envOr("CCAP_CONF", w.confidenceWeights) > 0;
         w.shapeWeight = envOr("CCAP_SW", w.shapeWeight);
@@ -582,8 +582,6 @@ TEST(Solver, MinimisationThatCannotStartIsReportedAsFailure) {
     const FixtureShot s = makeFixtureShot(p);
     SolveOptions o;
     o.weights = {1e308, 1e308, 1e308, 1e308, 1e308, 1e308};  // as ccap-solve --weights sets them
-    o.improvedVelocityWeight = 1e308;
-    o.improvedRegionWeight = 1e308;
     const Solved r = solveShot(synthInputs(s), o);
     ASSERT_FALSE(r.subsequences.empty());
     for (const auto& sub : r.subsequences) {
@@ -622,8 +620,11 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
                           "trackDeadZone", "trackLookTolerance", "trackLookSide"})
         withTrack.push_back(k);
     EXPECT_EQ(trackedKeys, withTrack);
+    // The weights improved mode solves with, in the group and again as velocityWeight / regionWeight.
     EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),
-              R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":4.0,"edge":4.0,"region":32.0})");
+              R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":1.0,"edge":4.0,"region":64.0})");
+    EXPECT_EQ(SolveOptions().toJson()["velocityWeight"], 1.0);
+    EXPECT_EQ(SolveOptions().toJson()["regionWeight"], 64.0);
     const Json paper = paperOptions().toJson();
     EXPECT_EQ(paper.size(), 10u);
     EXPECT_EQ(paper["energy"], "paper");
@@ -689,6 +690,51 @@ TEST(SolveOptions, EveryRecordedOptionCanBeSetByItsNameAndReadBack) {
         EXPECT_EQ(e.file(), "SOLVED.json");
         EXPECT_EQ(e.where(), "/options/weights/edge");
     }
+}
+
+// One set of weights: improved mode's defaults differ from the paper's in wV and wR only.
+TEST(SolveOptions, EachModeHasItsWeightsInOnePlace) {
+    auto asList = [](const EnergyWeights& w) {
+        return std::vector<double>{w.length, w.curvature, w.area, w.velocity, w.edge, w.region};
+    };
+    EXPECT_EQ(asList(SolveOptions().weights), (std::vector<double>{8, 9, 3, 1, 4, 64}));
+    EXPECT_EQ(asList(paperOptions().weights), (std::vector<double>{8, 9, 3, 4, 4, 32}));
+    EXPECT_EQ(asList(EnergyWeights()), asList(paperOptions().weights));  // Eq. 1's weights are the paper's
+
+    // A record written before the weights were one place: the group held the paper's wV and wR, which
+    // improved mode did not use; velocityWeight / regionWeight held the ones it solved with.
+    Json old = SolveOptions().toJson();
+    old["weights"]["velocity"] = 4.0;
+    old["weights"]["region"] = 32.0;
+    SolveOptions back = paperOptions();
+    back.read(old, "SOLVED.json", "/options");
+    EXPECT_EQ(back.mode, EnergyMode::Improved);
+    EXPECT_EQ(asList(back.weights), (std::vector<double>{8, 9, 3, 1, 4, 64}));
+    EXPECT_EQ(back.toJson(), SolveOptions().toJson());
+
+    // Both modes' records round-trip, other weights included.
+    SolveOptions improved;
+    improved.weights = {7, 6, 5, 2.5, 3, 50};
+    SolveOptions improvedBack = paperOptions();
+    improvedBack.read(improved.toJson(), "SOLVED.json", "/options");
+    EXPECT_EQ(asList(improvedBack.weights), asList(improved.weights));
+    EXPECT_EQ(improvedBack.toJson(), improved.toJson());
+    EXPECT_EQ(improved.toJson()["velocityWeight"], 2.5);
+    EXPECT_EQ(improved.toJson()["regionWeight"], 50.0);
+    SolveOptions paper = paperOptions();
+    paper.weights.velocity = 2;
+    SolveOptions paperBack;
+    paperBack.read(paper.toJson(), "SOLVED.json", "/options");
+    EXPECT_EQ(asList(paperBack.weights), asList(paper.weights));
+    EXPECT_EQ(paperBack.toJson(), paper.toJson());
+
+    // --set velocityWeight / regionWeight set the same weights.
+    SolveOptions set;
+    set.set("velocityWeight", "3");
+    set.set("regionWeight", "40");
+    EXPECT_EQ(set.weights.velocity, 3.0);
+    EXPECT_EQ(set.weights.region, 40.0);
+    EXPECT_EQ(set.toJson()["weights"]["velocity"], 3.0);
 }
 
 TEST(SolveOptions, ModeAndInterpolationNamesParseAndNameTheOptionWhenUnknown) {

@@ -193,8 +193,6 @@ SolveOptions solveOptions(const SolveArgs& a) {
     if (!a.weights.empty()) {
         const std::vector<double>& w = a.weights;
         opt.weights = {w[0], w[1], w[2], w[3], w[4], w[5]};
-        opt.improvedVelocityWeight = w[3];  // explicit weights hold in both modes
-        opt.improvedRegionWeight = w[5];
     }
     ccap_tool::applySettings(a.settings, [&](const std::string& name, const std::string& value) {
         // The mode also picks every default: only --energy sets it.

@@ -75,8 +75,6 @@ public:
         base_.velocityLoss = o.velocityLossScale * scale_;
         base_.confidence = o.confidenceWeights;
         base_.localCurvature = o.localCurvature;
-        base_.weights.velocity = o.improvedVelocityWeight;
-        base_.weights.region = o.improvedRegionWeight;
         base_.shape.weight = o.shapeWeight;
         base_.shape.loss = o.shapeLossScale * scale_;
         if (useFlow_) {

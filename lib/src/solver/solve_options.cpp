@@ -63,8 +63,10 @@ const ParamTable<O>& improvedFields() {
         .real("velocityLossScale", &O::velocityLossScale)
         .flag("confidenceWeights", &O::confidenceWeights)
         .flag("localCurvature", &O::localCurvature)
-        .real("velocityWeight", &O::improvedVelocityWeight)
-        .real("regionWeight", &O::improvedRegionWeight)
+        // weights.velocity and .region again, as SOLVED.json has always recorded improved mode's: read after the
+        // group, so a file from before they were one (the group holding the paper's 4 and 32) reads as it solved.
+        .real("velocityWeight", &O::weights, &EnergyWeights::velocity)
+        .real("regionWeight", &O::weights, &EnergyWeights::region)
         .flag("sequentialStart", &O::sequentialStart)
         .reals("sequentialSigmas", &O::sequentialSigmas)
         .integer("sequentialMaxIterations", &O::sequentialMaxIterations, 1)
@@ -156,6 +158,7 @@ void SolveOptions::validate() const {
 SolveOptions paperOptions() {
     SolveOptions o;
     o.mode = EnergyMode::Paper;
+    o.weights = EnergyWeights();  // the paper's (8, 9, 3, 4, 4, 32)
     o.interpolation = FieldInterpolation::Paper;
     o.centreStart = false;
     o.blurSigmas = {0.0};

@@ -20,6 +20,15 @@
 namespace cv {
 namespace ccap {
 
+namespace {
+
+// The weights of the paper's energy SOLVED.json reports (energyBefore / energyAfter): one scale for both modes.
+EnergyWeights paperEnergyWeights(const SolveOptions& o) {
+    return o.mode == EnergyMode::Paper ? o.weights : EnergyWeights();
+}
+
+}  // namespace
+
 namespace detail {
 
 SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, SubsequenceEvidence& ev, const LocalSolve* local) {
@@ -44,9 +53,11 @@ SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, Subsequ
     paperCfg.weights = o.weights;
     paperCfg.samples = o.edgeSamples;
     paperCfg.fields = &data.fields(0, FieldInterpolation::Paper);
+    TermConfig reportCfg = paperCfg;
+    reportCfg.weights = paperEnergyWeights(o);
     auto evaluate = [&]() {
-        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, paperCfg);
-        return termEnergies(bp, o.weights);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, reportCfg);
+        return termEnergies(bp, reportCfg.weights);
     };
     rep.before = evaluate();
 
@@ -153,11 +164,11 @@ TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const
     for (int f = sub.firstKey + 1; f < sub.lastKey; ++f)
         paperFields[f] = DistanceSampler(fields(f), FieldInterpolation::Paper, options.outsidePenalty);
     detail::TermConfig cfg;
-    cfg.weights = options.weights;
+    cfg.weights = paperEnergyWeights(options);
     cfg.samples = options.edgeSamples;
     cfg.fields = &paperFields;
     detail::BuiltProblem bp = detail::buildProblem(shot, sub, blocks, centers, {}, cfg);
-    return detail::termEnergies(bp, options.weights);
+    return detail::termEnergies(bp, cfg.weights);
 }
 
 Solved solveShot(const SolveInputs& in, const SolveOptions& options, const ProgressFn& progress) {

@@ -77,6 +77,17 @@ public:
                            Kind::Real});
         return *this;
     }
+    //! A real field inside the struct field @p member (a second name for a value a group also writes).
+    template <class S>
+    ParamTable& real(const char* name, S P::*member, double S::*field, double lowest = 0) {
+        fields_.push_back({name, [member, field](const P& p) { return Json((p.*member).*field); },
+                           [member, field, lowest](P& p, double v, bool, const Fail& fail) {
+                               if (v < lowest) fail(lowest == 0 ? "must not be negative" : "is below the lowest value");
+                               (p.*member).*field = v;
+                           },
+                           Kind::Real});
+        return *this;
+    }
     //! A whole-number field; values below @p lowest are refused.
     ParamTable& integer(const char* name, int P::*member, int lowest) {
         fields_.push_back({name, [member](const P& p) { return Json(p.*member); },

@@ -92,7 +92,9 @@ enum class SparseBackend { EigenSparse, SuiteSparse };
 /** @brief Options of the solve. Defaults are ccap's improved mode; paperOptions() gives the paper. */
 struct SolveOptions {
     EnergyMode mode = EnergyMode::Improved;
-    EnergyWeights weights;           //!< the paper's (8, 9, 3, 4, 4, 32)
+    //! wL, wC, wA, wV, wE, wR of Eq. 1. Improved mode: wV 1 (true limb swings accelerate) and wR 64 (before the
+    //! confidence factor); paperOptions(): the paper's (8, 9, 3, 4, 4, 32).
+    EnergyWeights weights{8, 9, 3, 1, 4, 64};
     int edgeSamples = 5;             //!< t of Eq. 7 (paper: 3 to 10 equivalent)
     FieldInterpolation interpolation = FieldInterpolation::Paper;  //!< for the final edge stage
     double outsidePenalty = 1.0;     //!< distance-field slope outside the image, per pixel
@@ -110,9 +112,7 @@ struct SolveOptions {
     double regionLossScale = 8.0;    //!< Cauchy scale on the centre offset (px); 0: none
     bool confidenceWeights = true;   //!< multiply the region weight by each centre's confidence (edited: 1)
     bool localCurvature = true;      //!< rotation-invariant curvature term instead of Eq. 3's screen-space one
-    double improvedVelocityWeight = 1.0;  //!< wV in improved mode (true limb swings accelerate)
     double velocityLossScale = 6.0;  //!< Huber scale on each point's acceleration (px/frame^2); 0: none
-    double improvedRegionWeight = 64.0;   //!< wR in improved mode, before the confidence factor
     bool sequentialStart = true;     //!< track frame by frame from both keys before the space-time solve
     std::vector<double> sequentialSigmas = {8.0, 4.0, 2.0};  //!< blur levels of each sequential step
     int sequentialMaxIterations = 25;  //!< LM iterations per frame and blur level in the sequential start
@@ -159,7 +159,7 @@ struct SolveOptions {
     //! Checks what no single field can (e.g. keyLineFar > keyLineNear); InputError("option", FIELD, why).
     void validate() const;
 };
-//! The paper's method exactly: Eq. 12 field, one residual per segment, no robust loss.
+//! The paper's method exactly: its weights, Eq. 12 field, one residual per segment, no robust loss.
 SolveOptions paperOptions();
 
 //! Distance field D_i of a frame (CV_32FC1, plate size). Called from worker threads.
@@ -186,8 +186,9 @@ Levenberg-Marquardt stage failed, or the frame with a non-finite position. The t
 and ccap-edit refuse to write or show such a solve. */
 std::string solveFailure(const Solved& solved);
 
-/** @brief The paper's energy (Eq. 1, weights and t from @p options, Eq. 12 field) of a subsequence at
-the given positions (@p frames must hold every frame of it). Pins do not change the energy. */
+/** @brief The paper's energy (Eq. 1, Eq. 12 field) of a subsequence at the given positions (@p frames must hold
+every frame of it), as SOLVED.json reports it: t and, in paper mode, the weights from @p options; in improved
+mode the paper's weights (8, 9, 3, 4, 4, 32), so both modes are reported on one scale. Pins do not change it. */
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
                                  const Centers* centers, const FieldLoader& fields, const SolveOptions& options);
 
