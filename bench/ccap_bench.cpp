@@ -366,7 +366,7 @@ MethodResult runBaseline(const std::string& method, ShotFiles& s, const GreyLoad
 }
 
 struct PipelineOut {
-    std::string dir, centers, fields, solved;
+    std::string dir, centres, fields, solved;
     bool solvedOk = false;
 };
 
@@ -404,7 +404,7 @@ StageRun labelShot(ShotFiles& s, int repeats, const std::string& log) {
     return st;
 }
 
-std::map<int, std::vector<cv::Point2d>> centrePositions(const Centers& c) {
+std::map<int, std::vector<cv::Point2d>> centrePositions(const Centres& c) {
     std::map<int, std::vector<cv::Point2d>> m;
     for (const auto& [f, parts] : c.frames)
         for (const auto& pc : parts) m[f].push_back(pc.xy);
@@ -422,7 +422,7 @@ MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, Pipel
     po.dir = (fs::path(s.dir) / methodFolder(m.method)).string();
     fs::create_directories(po.dir);
     const std::string log = (fs::path(po.dir) / "log.txt").string();
-    po.centers = (fs::path(po.dir) / "centers.json").string();
+    po.centres = (fs::path(po.dir) / "centers.json").string();
     po.fields = (fs::path(po.dir) / "fields").string();
     po.solved = (fs::path(po.dir) / "solved.json").string();
     const bool paper = config == "ccap-paper";
@@ -435,10 +435,10 @@ MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, Pipel
             return m;
         }
     }
-    std::vector<std::string> pre = {s.shot, "-o", po.centers, "--fields", po.fields};
+    std::vector<std::string> pre = {s.shot, "-o", po.centres, "--fields", po.fields};
     if (paper) pre.insert(pre.end(), {"--mode", "paper"});
-    Centers centres;
-    StageRun st = repeatStage("ccap-pretrack", pre, log, repeats, [&] { centres = readCentersFile(po.centers, s.shotData); });
+    Centres centres;
+    StageRun st = repeatStage("ccap-pretrack", pre, log, repeats, [&] { centres = readCentresFile(po.centres, s.shotData); });
     m.stages.push_back(st);
     if (!st.ok) {
         m.error = "ccap-pretrack " + st.error;
@@ -446,7 +446,7 @@ MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, Pipel
     }
     if (s.truth.hasCentres())
         m.centres = centreStats(s.truth, centrePositions(centres), 5.0 * s.truth.imageSize.height / 540.0);
-    std::vector<std::string> sol = {s.shot, "--centers", po.centers, "--fields", po.fields, "-o", po.solved};
+    std::vector<std::string> sol = {s.shot, "--centers", po.centres, "--fields", po.fields, "-o", po.solved};
     if (paper) sol.insert(sol.end(), {"--energy", "paper"});
     Solved solved;
     st = repeatStage("ccap-solve", sol, log, repeats, [&] { solved = readSolvedFile(po.solved); });
@@ -468,7 +468,7 @@ MethodResult runCcap(const std::string& config, ShotFiles& s, int repeats, Pipel
 
 //! Step 1 of the simulated user: centres more than @p radius from the true centre go onto it, as a
 //! person drags them (where the truth knows the centres). Returns how many moved.
-int moveCentresOntoTruth(Centers& centres, const BenchTruth& truth, double radius) {
+int moveCentresOntoTruth(Centres& centres, const BenchTruth& truth, double radius) {
     int moved = 0;
     for (auto& [f, parts] : centres.frames) {
         if (!truth.has(f)) continue;
@@ -484,7 +484,7 @@ int moveCentresOntoTruth(Centers& centres, const BenchTruth& truth, double radiu
     return moved;
 }
 
-int framesWithEditedCentres(const Centers& centres) {
+int framesWithEditedCentres(const Centres& centres) {
     std::set<int> frames;
     for (const auto& [f, parts] : centres.frames)
         for (const auto& c : parts)
@@ -589,20 +589,20 @@ MethodResult simulateUser(const std::string& config, ShotFiles& s, const Pipelin
                 {"roundBudget", maxRounds}, {"intermediatePoints", total}};
     try {
         UserEffort u;
-        Centers centres = readCentersFile(po.centers, s.shotData);
+        Centres centres = readCentresFile(po.centres, s.shotData);
         u.moved = moveCentresOntoTruth(centres, s.truth, radius);
         // The same fixes made in ccap-edit: a drag per centre or pin, a timeline click per frame visited
         // each round, an `s` per re-solve and one `w` to save (docs/edit.md).
         u.editDrags = u.moved;
         u.editFrameClicks = framesWithEditedCentres(centres);
-        const std::string centersPath = (fs::path(dir) / "centers.json").string();
-        writeCentersFile(centersPath, centres);
-        readCentersFile(centersPath, s.shotData);
+        const std::string centresPath = (fs::path(dir) / "centers.json").string();
+        writeCentresFile(centresPath, centres);
+        readCentresFile(centresPath, s.shotData);
 
         std::string current = po.solved;
         auto solve = [&](const std::vector<std::string>& extra) {
             const std::string out = (fs::path(dir) / ("solved." + std::to_string(u.solves) + ".json")).string();
-            std::vector<std::string> args = {s.shot, "--centers", centersPath, "--fields", po.fields, "-o", out};
+            std::vector<std::string> args = {s.shot, "--centers", centresPath, "--fields", po.fields, "-o", out};
             if (config == "ccap-paper") args.insert(args.end(), {"--energy", "paper"});
             args.insert(args.end(), extra.begin(), extra.end());
             StageRun st = runStage("ccap-solve", args, log, [&] { readSolvedFile(out); });
@@ -809,7 +809,7 @@ ScalePoint scaleRun(const std::string& axis, int frames, int copies, const std::
             const cv::Mat& plate = shot.plates[size_t(f - shot.firstFrame())];
             writeDistanceField(distanceFieldPath(fields, f), l1DistanceField(detectEdges(plate, ep)), edgeParamsMetadata(ep));
         }
-        Centers cs;
+        Centres cs;
         cs.shotPath = fs::absolute(shotPath).string();
         cs.fieldsDir = fs::absolute(fields).string();
         cs.mode = "paper";  // the schema's names; parameters say where the centres really came from
@@ -817,24 +817,24 @@ ScalePoint scaleRun(const std::string& axis, int frames, int copies, const std::
         for (const Part& pt : sh.rig.parts()) cs.partNames.push_back(pt.name);
         for (int f = sh.firstFrame; f <= sh.lastFrame; ++f) {
             if (sh.isKey(f)) continue;
-            std::vector<PartCenter> v;
+            std::vector<PartCentre> v;
             for (int c = 0; c < copies; ++c)
                 for (const cv::Point2d& tc : shot.truth.at(f).centres) {
-                    PartCenter pc;
+                    PartCentre pc;
                     pc.xy = pc.pretracked = tc;
                     v.push_back(pc);
                 }
             cs.frames[f] = v;
         }
-        const std::string centers = (fs::path(dir) / "centers.json").string();
-        writeCentersFile(centers, cs);
+        const std::string centres = (fs::path(dir) / "centers.json").string();
+        writeCentresFile(centres, cs);
         const std::string out = (fs::path(dir) / "solved.json").string();
         Solved solved;
         // One thread: the problem is one subsequence, solved by one single-threaded Ceres problem anyway.
         const int keep = g.threads;
         g.threads = 1;
         st = runStage("ccap-solve",
-                      {shotPath, "--centers", centers, "--fields", fields, "-o", out, "--max-iterations",
+                      {shotPath, "--centers", centres, "--fields", fields, "-o", out, "--max-iterations",
                        std::to_string(maxIterations)},
                       log, [&] { solved = readSolvedFile(out); });
         g.threads = keep;

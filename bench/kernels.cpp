@@ -23,7 +23,7 @@ struct Fixture {
     SynthShot synth;
     Shot shot;
     std::vector<cv::Mat> edges, fields;
-    Centers centres;
+    Centres centres;
     cv::Mat grey;  // snapGrey of the middle frame
 
     Fixture() {
@@ -39,9 +39,9 @@ struct Fixture {
         }
         for (const Part& part : shot.rig.parts()) centres.partNames.push_back(part.name);
         for (int f = shot.firstFrame + 1; f < shot.lastFrame; ++f) {
-            std::vector<PartCenter> v;
+            std::vector<PartCentre> v;
             for (const cv::Point2d& c : synth.truth.at(f).centres) {
-                PartCenter pc;
+                PartCentre pc;
                 pc.xy = pc.pretracked = c;
                 v.push_back(pc);
             }
@@ -111,7 +111,7 @@ void BM_SolveIteration(benchmark::State& state) {
     opt.maxIterations = 1;
     SolveInputs in;
     in.shot = &fx.shot;
-    in.centers = &fx.centres;
+    in.centres = &fx.centres;
     in.fields = [&fx](int f) { return fx.field(f); };
     for (auto _ : state) benchmark::DoNotOptimize(solveShot(in, opt));
     state.SetLabel(std::to_string(fx.shot.rig.numPoints()) + " points x " + std::to_string(fx.shot.numFrames() - 2) +

@@ -85,13 +85,13 @@ Row measure(cv::Size size, int pins, const FastResolveParams& fastParams, bool q
     const int first = shot.firstFrame;
     const FieldLoader fieldOf = [&](int f) { return fields.at(static_cast<size_t>(f - first)); };
     const FieldLoader plateOf = [&](int f) { return synth.plates.at(static_cast<size_t>(f - first)); };
-    const Centers centres = pretrackShot(shot, plateOf, PretrackParams());
+    const Centres centres = pretrackShot(shot, plateOf, PretrackParams());
     row.setup = secondsSince(t0);
 
     const SolveOptions options;
     SolveInputs in;
     in.shot = &shot;
-    in.centers = &centres;
+    in.centres = &centres;
     in.fields = fieldOf;
     in.plates = plateOf;
     auto t = std::chrono::steady_clock::now();
@@ -105,7 +105,7 @@ Row measure(cv::Size size, int pins, const FastResolveParams& fastParams, bool q
     row.errorBefore = meanError(current);
 
     const cv::Ptr<SolveSession> session = SolveSession::create(shot, fieldOf, plateOf, options);
-    session->setCenters(&centres);
+    session->setCentres(&centres);
     t = std::chrono::steady_clock::now();
     session->prepare(0);
     row.prepare = secondsSince(t);

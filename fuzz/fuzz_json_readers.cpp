@@ -62,8 +62,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     } else if (kind == "pins") {
         refusedOnlyAsInputError([&] { readPinsFile(path, pinsShot()); });
     } else if (kind == "centers") {
-        refusedOnlyAsInputError([&] { readCentersFile(path); });
-        refusedOnlyAsInputError([&] { readCentersFile(path, pinsShot()); });
+        refusedOnlyAsInputError([&] { readCentresFile(path); });
+        refusedOnlyAsInputError([&] { readCentresFile(path, pinsShot()); });
     } else if (kind == "solved") {
         refusedOnlyAsInputError([&] { readSolvedFile(path); });
         refusedOnlyAsInputError([&] { readSolvedFile(path, pinsShot()); });

@@ -43,7 +43,7 @@ struct FixtureShot {
     std::map<int, Positions> truth;
     std::map<int, cv::Mat> plates;  // BGR 8-bit
     std::map<int, cv::Mat> fields;  // CV_32F L1 distance to Canny edges
-    cv::ccap::Centers centers;      // true vertex means (+ noise)
+    cv::ccap::Centres centres;      // true vertex means (+ noise)
 };
 
 /* An articulated character: body (10 points), head, upper arm, forearm and leg sharing joint
@@ -175,21 +175,21 @@ inline FixtureShot makeFixtureShot(const FixtureParams& prm) {
         out.truth[f] = p;
         if (shot.isKey(f)) shot.keyPositions[f] = p;
     }
-    out.centers.mode = "robust";
+    out.centres.mode = "robust";
     for (int f = shot.firstFrame; f <= shot.lastFrame; ++f) {
         out.plates[f] = synthPlate(shot.rig, out.truth[f], prm.size, prm.clutter, prm.seed);
         out.fields[f] = synthField(out.plates[f]);
         if (shot.isKey(f)) continue;
-        std::vector<cv::ccap::PartCenter> cs;
+        std::vector<cv::ccap::PartCentre> cs;
         for (int j = 0; j < shot.rig.numParts(); ++j) {
-            cv::ccap::PartCenter c;
+            cv::ccap::PartCentre c;
             c.xy = cv::ccap::vertexMean(cv::ccap::partPolygon(shot.rig.parts()[static_cast<size_t>(j)], out.truth[f]));
             if (prm.centreNoise > 0) c.xy += cv::Point2d(rng.gaussian(prm.centreNoise), rng.gaussian(prm.centreNoise));
             if (j == 0 && (f % 2)) c.xy.x += prm.centreBias;
             c.pretracked = c.xy;
             cs.push_back(c);
         }
-        out.centers.frames[f] = cs;
+        out.centres.frames[f] = cs;
     }
     return out;
 }
@@ -235,7 +235,7 @@ inline std::map<int, Positions> linearPositions(const cv::ccap::Shot& shot) {
 inline cv::ccap::SolveInputs synthInputs(const FixtureShot& s) {
     cv::ccap::SolveInputs in;
     in.shot = &s.shot;
-    in.centers = &s.centers;
+    in.centres = &s.centres;
     in.fields = [&s](int f) { return s.fields.at(f); };
     in.plates = [&s](int f) { return s.plates.at(f); };
     return in;

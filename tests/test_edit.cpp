@@ -36,12 +36,12 @@ const std::string& solvedTinyShotOriginal() {
 }
 
 struct SolvedTinyShot {
-    std::string rig, shot, centers, fields, solved;
+    std::string rig, shot, centres, fields, solved;
     explicit SolvedTinyShot(const ScratchDir& dir) {
         fs::copy(solvedTinyShotOriginal(), dir.path(), fs::copy_options::recursive | fs::copy_options::overwrite_existing);
         rig = dir / "rig.json";
         shot = dir / "SHOT.json";
-        centers = dir / "CENTERS.json";
+        centres = dir / "CENTERS.json";
         fields = dir / "fields";
         solved = dir / "SOLVED.json";
     }
@@ -144,9 +144,9 @@ TEST(EditDocument, PinsCentresAndASaveThatWritesWhatTheToolsWrite) {
     ScratchDir dir("edit_save");
     const SolvedTinyShot s(dir);
     EditDocument doc = EditDocument::open(s.solved);
-    EXPECT_EQ(doc.files().centers, s.centers);
+    EXPECT_EQ(doc.files().centres, s.centres);
     EXPECT_EQ(doc.files().fields, fs::absolute(s.fields).lexically_normal().string());
-    ASSERT_TRUE(doc.state().hasCenters);
+    ASSERT_TRUE(doc.state().hasCentres);
     ASSERT_EQ(doc.state().solution.size(), 5u);
     // Intermediate frames: a drag pins, a centre drag edits the centre.
     const cv::Point2d pin(75, 70);
@@ -168,16 +168,16 @@ TEST(EditDocument, PinsCentresAndASaveThatWritesWhatTheToolsWrite) {
     ASSERT_TRUE(static_cast<bool>(services.resolve));
     const SaveReport r = doc.save([&](const Shot& shot) { return services.solveForSave(doc, shot); });
     EXPECT_EQ(r.labelCheck, "");
-    EXPECT_EQ(r.written, (std::vector<std::string>{s.centers, dir / "PINS.json", s.solved}));
+    EXPECT_EQ(r.written, (std::vector<std::string>{s.centres, dir / "PINS.json", s.solved}));
     const std::vector<Pin> pins = readPinsFile(dir / "PINS.json", readShotFile(s.shot));
     ASSERT_EQ(pins.size(), 1u);
     EXPECT_EQ(pins[0].frame, 4);
     EXPECT_EQ(pins[0].point, 2);
     EXPECT_EQ(pins[0].xy, pin);
-    const Centers c = readCentersFile(s.centers);
+    const Centres c = readCentresFile(s.centres);
     EXPECT_EQ(c.frames.at(3)[1].xy, centre);
     EXPECT_TRUE(c.frames.at(3)[1].edited);
-    const ToolRun tool = runTool("ccap-solve", {s.shot, "--centers", s.centers, "--fields", s.fields, "--pins", dir / "PINS.json",
+    const ToolRun tool = runTool("ccap-solve", {s.shot, "--centers", s.centres, "--fields", s.fields, "--pins", dir / "PINS.json",
                                                 "--init", dir / "before.json", "-o", expected, "-q", "--no-timing"});
     ASSERT_EQ(tool.status, 0) << tool.err;
     // The file records its own --init path; everything else is the same bytes.
@@ -269,8 +269,8 @@ TEST(EditController, ClicksDragsAndKeysEditTheShot) {
     for (char ch : std::string("fin")) c.key(ch);
     c.key(13);
     EXPECT_EQ(doc.state().parts[2].name, "fin");
-    EXPECT_EQ(doc.state().centers.partNames.back(), "fin");
-    EXPECT_EQ(doc.state().centers.frames.at(4).size(), 3u);
+    EXPECT_EQ(doc.state().centres.partNames.back(), "fin");
+    EXPECT_EQ(doc.state().centres.frames.at(4).size(), 3u);
     c.key('f');
     EXPECT_EQ(doc.layersAt(1), (std::vector<int>{0, 0, 1}));
     EXPECT_EQ(doc.labelCheck(), "");
@@ -357,9 +357,9 @@ TEST(EditDocument, ARenameRewritesCentresSoThatTheyStillFitTheShot) {
     const EditController::Services services = editServices(doc);
     const SaveReport r = doc.save([&](const Shot& shot) { return services.solveForSave(doc, shot); });
     EXPECT_EQ(r.labelCheck, "");
-    EXPECT_EQ(r.written, (std::vector<std::string>{s.rig, s.shot, s.centers, s.solved}));
+    EXPECT_EQ(r.written, (std::vector<std::string>{s.rig, s.shot, s.centres, s.solved}));
     const Shot shot = readShotFile(s.shot);
     EXPECT_EQ(shot.rig.parts()[1].name, "limb");
-    EXPECT_EQ(readCentersFile(s.centers, shot).partNames[1], "limb");  // checked against the shot on read
+    EXPECT_EQ(readCentresFile(s.centres, shot).partNames[1], "limb");  // checked against the shot on read
     EXPECT_NO_THROW(readSolvedFile(s.solved, shot));
 }

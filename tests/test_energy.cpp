@@ -267,7 +267,7 @@ namespace {
 struct TinyShot {
     Shot shot;
     std::map<int, Positions> xy;
-    Centers centers;
+    Centres centres;
     cv::Mat field;
     TinyShot() {
         shot.rig = Rig({"a", "b", "c"}, {{"tri", {0, 1, 2}}}, "tiny");
@@ -279,9 +279,9 @@ struct TinyShot {
         xy[11] = {{6, 5}, {17, 6}, {6, 16}};
         xy[12] = {{8, 5}, {18, 5}, {8, 15}};
         shot.keyPositions = {{10, xy[10]}, {12, xy[12]}};
-        PartCenter c;
+        PartCentre c;
         c.xy = {10, 10};
-        centers.frames[11] = {c};
+        centres.frames[11] = {c};
         field = pointField({40, 30}, 20, 10);
     }
 };
@@ -292,7 +292,7 @@ TEST(EnergyTotal, FrameRangesOfEachSumFollowThePaper) {
     SolveOptions o = paperOptions();
     o.edgeSamples = 3;
     const Subsequence sub{0, 10, 12};
-    const TermEnergies e = evaluatePaperEnergy(t.shot, sub, t.xy, &t.centers, [&](int) { return t.field; }, o);
+    const TermEnergies e = evaluatePaperEnergy(t.shot, sub, t.xy, &t.centres, [&](int) { return t.field; }, o);
     auto len = [](cv::Point2d a, cv::Point2d b) { return cv::norm(a - b); };
     // Eq. 2: pairs (10,11), (11,12) over the 3 segments.
     double el = 0;

@@ -171,10 +171,10 @@ TEST(Pretrack, RobustFollowsPathThatCurvesFarFromTheLineBetweenKeys) {
     // Half way the path is ~70 px from the straight line: outside the paper's window here.
     const auto loader = [&](int f) { return arc.frame(f); };
     PretrackParams robust;
-    const Centers rc = pretrackShot(shot, loader, robust);
+    const Centres rc = pretrackShot(shot, loader, robust);
     PretrackParams paper;
     paper.mode = SearchMode::Paper;
-    const Centers pc = pretrackShot(shot, loader, paper);
+    const Centres pc = pretrackShot(shot, loader, paper);
     ASSERT_EQ(rc.frames.size(), 8u);
     int robustGood = 0, paperGood = 0, total = 0, lostButUnflagged = 0;
     for (const auto& [f, centres] : rc.frames) {
@@ -208,13 +208,13 @@ TEST(Pretrack, ResultDoesNotDependOnThreadCount) {
     for (const Shot& shot : {plain, layered}) {
         const int before = cv::getNumThreads();
         cv::setNumThreads(1);
-        const Centers one = pretrackShot(shot, loader, params);
+        const Centres one = pretrackShot(shot, loader, params);
         cv::setNumThreads(4);
-        const Centers four = pretrackShot(shot, loader, params);
+        const Centres four = pretrackShot(shot, loader, params);
         cv::setNumThreads(before);
         ccap_test::ScratchDir dir("pretrack_threads");
-        writeCentersFile(dir / "a.json", one);
-        writeCentersFile(dir / "b.json", four);
+        writeCentresFile(dir / "a.json", one);
+        writeCentresFile(dir / "b.json", four);
         EXPECT_EQ(ccap_test::readFile(dir / "a.json"), ccap_test::readFile(dir / "b.json")) << shot.keyLayers.size();
     }
 }
@@ -235,16 +235,16 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
     // The file logic does not depend on the search: the fast paper mode makes the centres.
     PretrackParams paper;
     paper.mode = SearchMode::Paper;
-    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
+    Centres c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
     c.shotPath = dir / "shot.json";
     c.fieldsDir = dir / "fields";
-    writeCentersFile(dir / "centers.json", c);
+    writeCentresFile(dir / "centers.json", c);
     Json doc = Json::parse(ccap_test::readFile(dir / "centers.json"));
     EXPECT_EQ(doc["shot"], "shot.json");
     EXPECT_EQ(doc["fields"], "fields");
     EXPECT_EQ(doc["parts"], Json({"body", "arm", "head"}));
 
-    const Centers back = readCentersFile(dir / "centers.json", shot);
+    const Centres back = readCentresFile(dir / "centers.json", shot);
     EXPECT_EQ(back.shotPath, c.shotPath);
     EXPECT_EQ(back.mode, "paper");
     for (const auto& [f, pcs] : back.frames)
@@ -254,12 +254,12 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
     doc["frames"]["5"][1]["xy"] = {123.5, 45.25};
     doc["frames"]["7"][2].erase("pretracked");
     ccap_test::writeFile(dir / "edited.json", doc.dump(2));
-    const Centers edited = readCentersFile(dir / "edited.json", shot);
+    const Centres edited = readCentresFile(dir / "edited.json", shot);
     EXPECT_TRUE(isEdited(edited.frames.at(5)[1]));
     EXPECT_TRUE(isEdited(edited.frames.at(7)[2]));
     EXPECT_FALSE(isEdited(edited.frames.at(5)[0]));
 
-    Centers fresh = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
+    Centres fresh = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
     EXPECT_EQ(keepEdits(fresh, edited), 2);
     EXPECT_EQ(fresh.frames.at(5)[1].xy, cv::Point2d(123.5, 45.25));
     EXPECT_TRUE(isEdited(fresh.frames.at(5)[1]));
@@ -267,8 +267,8 @@ TEST(Pretrack, CentersFileRoundTripDetectsAndKeepsEdits) {
     // Written and read again, the edit is still detected.
     fresh.shotPath = c.shotPath;
     fresh.fieldsDir = c.fieldsDir;
-    writeCentersFile(dir / "again.json", fresh);
-    EXPECT_TRUE(isEdited(readCentersFile(dir / "again.json", shot).frames.at(5)[1]));
+    writeCentresFile(dir / "again.json", fresh);
+    EXPECT_TRUE(isEdited(readCentresFile(dir / "again.json", shot).frames.at(5)[1]));
 }
 
 TEST(Pretrack, ParametersSetByNameAreTheOnesCentersJsonRecords) {
@@ -308,15 +308,15 @@ TEST(Pretrack, CentersFileRefusesBadInput) {
     const Shot shot = arc.shot();
     PretrackParams paper;
     paper.mode = SearchMode::Paper;
-    Centers c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
+    Centres c = pretrackShot(shot, [&](int f) { return arc.frame(f); }, paper);
     c.shotPath = dir / "shot.json";
     c.fieldsDir = dir / "fields";
-    writeCentersFile(dir / "centers.json", c);
+    writeCentresFile(dir / "centers.json", c);
     const Json good = Json::parse(ccap_test::readFile(dir / "centers.json"));
     auto refuses = [&](const Json& bad, const std::string& fragment) {
         ccap_test::writeFile(dir / "bad.json", bad.dump());
         try {
-            readCentersFile(dir / "bad.json", shot);
+            readCentresFile(dir / "bad.json", shot);
             ADD_FAILURE() << "accepted: " << fragment;
         } catch (const InputError& e) {
             EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
@@ -368,7 +368,7 @@ TEST(Pretrack, RobustFollowsSquashAndStretch) {
     const Shot shot = sq.shot();
     const auto loader = [&](int f) { return sq.frame(f); };
     auto worstError = [&](const PretrackParams& pp) {
-        const Centers c = pretrackShot(shot, loader, pp);
+        const Centres c = pretrackShot(shot, loader, pp);
         double worst = 0;
         for (const auto& [f, centres] : c.frames) {
             const Positions truth = sq.positions(f);
@@ -475,7 +475,7 @@ struct SynthCase {
             return -1;
         }
         const auto loader = [&](int f) { return synth.plates[size_t(f - synth.firstFrame())]; };
-        const Centers c = pretrackShot(shot, loader, params);
+        const Centres c = pretrackShot(shot, loader, params);
         int good = 0;
         for (const auto& [f, centres] : c.frames) {
             if (f < first || f > last) continue;

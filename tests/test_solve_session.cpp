@@ -21,10 +21,10 @@ FixtureParams smallShot() {
 }
 
 //! solveShot of one subsequence, as `ccap-solve --subsequence index` runs it.
-Solved solveOne(const FixtureShot& s, const Centers* centres, const std::vector<Pin>& pins, const Solved* init,
+Solved solveOne(const FixtureShot& s, const Centres* centres, const std::vector<Pin>& pins, const Solved* init,
                 SolveOptions o, int index) {
     SolveInputs in = synthInputs(s);
-    in.centers = centres;
+    in.centres = centres;
     in.pins = pins;
     in.init = init;
     o.subsequence = index;
@@ -75,11 +75,11 @@ void checkAgainstSolveShot(const SolveOptions& o) {
     const FixtureShot s = makeFixtureShot(smallShot());
     const cv::Ptr<SolveSession> session = SolveSession::create(s.shot, synthInputs(s).fields, synthInputs(s).plates, o);
     ASSERT_EQ(session->numSubsequences(), 2);
-    session->setCenters(&s.centers);
+    session->setCentres(&s.centres);
     const int index = 1;
 
     const Solved cold = session->resolve(index, {}, nullptr);
-    expectSame(cold, solveOne(s, &s.centers, {}, nullptr, o, index));
+    expectSame(cold, solveOne(s, &s.centres, {}, nullptr, o, index));
     EXPECT_EQ(cold.frames.begin()->first, 1007);
     EXPECT_EQ(cold.frames.rbegin()->first, 1013);
 
@@ -87,7 +87,7 @@ void checkAgainstSolveShot(const SolveOptions& o) {
     const std::vector<Pin> pins = {{1010, 15, cold.frames.at(1010).xy[15] + cv::Point2d(6.25, -4.5)},
                                    {1004, 3, {100.5, 90.25}}};
     const Solved pinned = session->resolve(index, pins, &cold);
-    expectSame(pinned, solveOne(s, &s.centers, pins, &cold, o, index));
+    expectSame(pinned, solveOne(s, &s.centres, pins, &cold, o, index));
     EXPECT_EQ(pinned.frames.at(1010).xy[15], pins[0].xy);  // a hard constraint, exactly
     EXPECT_EQ(pinned.frames.at(1010).state[15], PointState::Pin);
     EXPECT_EQ(pinned.subsequences[0].pins, 1);
@@ -95,10 +95,10 @@ void checkAgainstSolveShot(const SolveOptions& o) {
     expectSame(session->resolve(index, pins, &cold), pinned);          // the kept evidence does not drift
 
     // An artist drags a centre: the next re-solve follows the edited centres.
-    Centers edited = s.centers;
+    Centres edited = s.centres;
     edited.frames.at(1011)[0].xy += cv::Point2d(12, -3);  // xy != pretracked: an edit
     ASSERT_TRUE(isEdited(edited.frames.at(1011)[0]));
-    session->setCenters(&edited);
+    session->setCentres(&edited);
     const Solved moved = session->resolve(index, pins, &pinned);
     expectSame(moved, solveOne(s, &edited, pins, &pinned, o, index));
     EXPECT_NE(moved.frames.at(1011).xy, pinned.frames.at(1011).xy);
@@ -106,7 +106,7 @@ void checkAgainstSolveShot(const SolveOptions& o) {
     expectSame(session->resolve(index, pins, &pinned), moved);
 
     // No centres at all.
-    session->setCenters(nullptr);
+    session->setCentres(nullptr);
     expectSame(session->resolve(index, pins, &pinned), solveOne(s, nullptr, pins, &pinned, o, index));
 }
 
@@ -125,7 +125,7 @@ TEST(SolveSession, PreparedSubsequenceSolvesAsAFreshOneAndBadInputsAreRefused) {
         return s.fields.at(f);
     };
     const cv::Ptr<SolveSession> session = SolveSession::create(s.shot, counted, in.plates, SolveOptions());
-    session->setCenters(&s.centers);
+    session->setCentres(&s.centres);
     EXPECT_EQ(fieldReads, 0);  // nothing is read before it is needed
     session->prepare(0);
     const int afterPrepare = fieldReads;
@@ -133,7 +133,7 @@ TEST(SolveSession, PreparedSubsequenceSolvesAsAFreshOneAndBadInputsAreRefused) {
     const Solved start = interpolated(s.shot, 1001, 1007);
     const Solved first = session->resolve(0, {}, &start);
     EXPECT_EQ(fieldReads, afterPrepare);  // read once, kept
-    expectSame(first, solveOne(s, &s.centers, {}, &start, SolveOptions(), 0));
+    expectSame(first, solveOne(s, &s.centres, {}, &start, SolveOptions(), 0));
 
     // On save: every subsequence, as the whole-shot solveShot (ccap-solve --pins --init) writes it.
     const Solved whole = interpolated(s.shot, 1001, 1013);
@@ -174,7 +174,7 @@ TEST(SolveSession, FastResolveMovesOnlyNearTheChangedPinsHonoursThemAndHeadsForT
     const FixtureShot s = makeFixtureShot(smallShot());
     const SolveInputs in = synthInputs(s);
     const cv::Ptr<SolveSession> session = SolveSession::create(s.shot, in.fields, in.plates, SolveOptions());
-    session->setCenters(&s.centers);
+    session->setCentres(&s.centres);
     const Solved linear = interpolated(s.shot, 1007, 1013);
     const Solved cold = session->resolve(1, {}, &linear);  // the fast path's start: a converged solve
     const std::vector<Pin> pins = {{1010, 15, cold.frames.at(1010).xy[15] + cv::Point2d(6.25, -4.5)}};

@@ -118,11 +118,11 @@ TEST(SolverShape, ASquashingBlobKeepsItsPointsWhereItsAffineCopyPutsThem) {
         s.plates[f] = img;
         s.fields[f] = synthField(img);
         if (s.shot.isKey(f)) continue;
-        PartCenter pc;
+        PartCentre pc;
         pc.xy = pc.pretracked = c;
-        s.centers.frames[f] = {pc};
+        s.centres.frames[f] = {pc};
     }
-    s.centers.mode = "robust";
+    s.centres.mode = "robust";
     SolveOptions without;
     without.shapeWeight = 0;
     const ErrorStats off = stats(pointErrors(s, solvedPositions(solveShot(synthInputs(s), without))));
@@ -170,8 +170,8 @@ TEST(SolverCentres, AnEditedCentreIsFollowedBeyondTheRobustScale) {
         for (int p : pts) m += r.frames.at(frame).xy[static_cast<size_t>(p)];
         return m / static_cast<double>(pts.size());
     };
-    Centers moved = s.centers, edited = s.centers;
-    PartCenter& m = moved.frames.at(frame)[part];
+    Centres moved = s.centres, edited = s.centres;
+    PartCentre& m = moved.frames.at(frame)[part];
     const cv::Point2d truth = m.xy;
     m.xy += shift;
     m.pretracked = m.xy;  // what ccap-pretrack found: not an edit
@@ -180,9 +180,9 @@ TEST(SolverCentres, AnEditedCentreIsFollowedBeyondTheRobustScale) {
     ASSERT_TRUE(isEdited(edited.frames.at(frame)[part]));
     SolveInputs in = synthInputs(s);
     const double free = (partCentre(solveShot(in, SolveOptions())) - truth).x;
-    in.centers = &moved;
+    in.centres = &moved;
     const double unedited = (partCentre(solveShot(in, SolveOptions())) - truth).x - free;
-    in.centers = &edited;
+    in.centres = &edited;
     const double followed = (partCentre(solveShot(in, SolveOptions())) - truth).x - free;
     EXPECT_LT(std::abs(unedited), 0.5);
     EXPECT_GT(followed, 1.5);
@@ -258,14 +258,14 @@ TEST(SolvedFile, RoundTripsThroughJsonAndSchema) {
     dir += "/ccap_solved_rt";
     ensureDirectory(dir);
     r.shotPath = dir + "/shot/SHOT.json";
-    r.centersPath = dir + "/CENTERS.json";
+    r.centresPath = dir + "/CENTERS.json";
     r.fieldsDir = dir + "/fields";
     const std::string path = dir + "/out/SOLVED.json";
     ensureDirectory(dir + "/out");
     writeSolvedFile(path, r);
     const Solved back = readSolvedFile(path);
     EXPECT_EQ(back.shotPath, r.shotPath);
-    EXPECT_EQ(back.centersPath, r.centersPath);
+    EXPECT_EQ(back.centresPath, r.centresPath);
     EXPECT_EQ(back.fieldsDir, r.fieldsDir);
     EXPECT_TRUE(back.pinsPath.empty());
     ASSERT_EQ(back.frames.size(), r.frames.size());
@@ -378,15 +378,15 @@ TEST(SolverMeasure, DISABLED_DiskShot) {
     if (!dirEnv) GTEST_SKIP();
     const std::string dir = dirEnv;
     const Shot shot = readShotFile(dir + "/SHOT.json");
-    Centers centers = readCentersFile(dir + "/CENTERS.json", shot);
+    Centres centres = readCentresFile(dir + "/CENTERS.json", shot);
     const GroundTruth gt = readGroundTruthFile(dir + "/groundtruth.json");
     if (std::getenv("CCAP_TRUE_CENTRES"))
-        for (auto& [f, cs] : centers.frames)
+        for (auto& [f, cs] : centres.frames)
             for (size_t j = 0; j < cs.size(); ++j) cs[j].xy = gt.at(f).centres[j];
     PlateSequence plates(shot.plates, shot.firstFrame, shot.lastFrame, shot.colorSpace);
     SolveInputs in;
     in.shot = &shot;
-    in.centers = &centers;
+    in.centres = &centres;
     in.fields = [&](int f) { return readDistanceField(distanceFieldPath(dir + "/fields", f), shot.imageSize); };
     in.plates = [&](int f) { return plates.readWorking(f); };
     SolveOptions w = std::getenv("CCAP_PAPER") ? paperOptions() : SolveOptions();
@@ -480,7 +480,7 @@ TEST(SolverStarts, TheFlowStartHoldsAPartWhoseCentresWereFoundOnALookAlike) {
         movedImg.copyTo(img, movedMask);
         s.fields[f] = synthField(img);
     }
-    for (auto& [f, cs] : s.centers.frames) {
+    for (auto& [f, cs] : s.centres.frames) {
         if (s.shot.isKey(f)) continue;
         cs[part].xy += offset;
         cs[part].pretracked = cs[part].xy;

@@ -115,16 +115,16 @@ TEST(ToolEdit, ARealWindowSessionLabelsMovesPinsResolvesAndSaves) {
     ScratchDir dir("tool_edit");
     // The sample, copied: the editor saves over its RIG.json.
     fs::copy(std::string(CCAP_SOURCE_DIR) + "/data/sample", dir.path(), fs::copy_options::recursive);
-    const std::string rig = dir / "rig.json", shot = dir / "SHOT.json", centers = dir / "CENTERS.json",
+    const std::string rig = dir / "rig.json", shot = dir / "SHOT.json", centresFile = dir / "CENTERS.json",
                       fields = dir / "fields", solved = dir / "SOLVED.json";
     ToolRun r = runTool("ccap-label", {rig, "-o", shot, "-q"});
     ASSERT_EQ(r.status, 0) << r.err;
-    r = runTool("ccap-pretrack", {shot, "-o", centers, "--fields", fields, "-q", "--mode", "paper"});  // faster; any centres do
+    r = runTool("ccap-pretrack", {shot, "-o", centresFile, "--fields", fields, "-q", "--mode", "paper"});  // faster; any centres do
     ASSERT_EQ(r.status, 0) << r.err;
-    r = runTool("ccap-solve", {shot, "--centers", centers, "--fields", fields, "-o", solved, "-q", "--no-timing"});
+    r = runTool("ccap-solve", {shot, "--centers", centresFile, "--fields", fields, "-o", solved, "-q", "--no-timing"});
     ASSERT_EQ(r.status, 0) << r.err;
     const Shot before = readShotFile(shot);
-    const Centers centresBefore = readCentersFile(centers, before);
+    const Centres centresBefore = readCentresFile(centresFile, before);
     const Solved solvedBefore = readSolvedFile(solved, before);
 
     // 640x360 plate in a 640x416 window: zoom 1, image (x, y) at screen (x, y + 22).
@@ -133,7 +133,7 @@ TEST(ToolEdit, ARealWindowSessionLabelsMovesPinsResolvesAndSaves) {
     // On frame 1005: the part whose centre is farthest from every control point (so the click takes the
     // centre), and the point farthest from every centre and other point (so the click takes the point).
     const Positions xy = solvedBefore.frames.at(1005).xy;
-    const std::vector<PartCenter>& cs = centresBefore.frames.at(1005);
+    const std::vector<PartCentre>& cs = centresBefore.frames.at(1005);
     auto nearestPoint = [&](cv::Point2d at, int skip) {
         double d = 1e9;
         for (size_t i = 0; i < xy.size(); ++i)
@@ -212,8 +212,8 @@ TEST(ToolEdit, ARealWindowSessionLabelsMovesPinsResolvesAndSaves) {
     // SHOT.json re-made from it (ccap-label's checks passed), so CENTERS.json, PINS.json and SOLVED.json fit it.
     const Shot after = readShotFile(shot);
     ASSERT_EQ(after.rig.numParts(), 11);
-    const Centers centres = readCentersFile(centers, after);
-    const PartCenter& moved = centres.frames.at(1005)[static_cast<size_t>(part)];
+    const Centres centres = readCentresFile(centresFile, after);
+    const PartCentre& moved = centres.frames.at(1005)[static_cast<size_t>(part)];
     EXPECT_EQ(moved.xy, cv::Point2d(cvRound(c0.x) + 10, cvRound(c0.y) + 6));
     EXPECT_TRUE(moved.edited);
     EXPECT_EQ(moved.pretracked, cs[static_cast<size_t>(part)].pretracked);

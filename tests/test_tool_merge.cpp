@@ -88,14 +88,14 @@ void runWhole(const std::string& root, const std::string& pretrackMode, const st
 void runSubsequenceSlices(const std::string& root, int subsequences, const std::string& pretrackMode,
                           const std::string& solveMode) {
     const std::string f = root + "/farm";
-    std::string centers, solved, snapped;
+    std::string centres, solved, snapped;
     for (int k = subsequences - 1; k >= 0; --k) {
         const std::string K = std::to_string(k);
         mustRun(f, tool("ccap-pretrack") + " -q -j 1 ../SHOT.json --subsequence " + K + " -o slices/CENTERS." + K +
                        ".json --fields fields --overlay overlay/pretrack" + pretrackMode);
-        centers += " slices/CENTERS." + K + ".json";
+        centres += " slices/CENTERS." + K + ".json";
     }
-    mustRun(f, tool("ccap-merge") + " -q" + centers + " -o CENTERS.json");
+    mustRun(f, tool("ccap-merge") + " -q" + centres + " -o CENTERS.json");
     for (int k = subsequences - 1; k >= 0; --k) {
         const std::string K = std::to_string(k);
         mustRun(f, tool("ccap-solve") + kSolve + " -j 1 --subsequence " + K + " -o slices/SOLVED." + K + ".json" + solveMode);
@@ -240,12 +240,12 @@ TEST(ToolMerge, MissingDuplicatedOverlappingOrForeignSlicesExitTwoAndWriteNothin
     mustRun(w, tool("ccap-pretrack") + " -q ../SHOT.json --mode paper -o CENTERS.json --fields fields");
     ASSERT_EQ(readFile(w + "/CENTERS.json"), readFile(f + "/CENTERS.json"));
     for (const std::string& run : {w, f}) {
-        Centers c = readCentersFile(run + "/CENTERS.json");
+        Centres c = readCentresFile(run + "/CENTERS.json");
         c.frames.at(4)[1].xy += cv::Point2d(2.5, -1.25);
-        writeCentersFile(run + "/CENTERS.json", c);
+        writeCentresFile(run + "/CENTERS.json", c);
     }
     mustRun(w, tool("ccap-pretrack") + " -q ../SHOT.json --mode paper -o CENTERS.json --fields fields");
     mustRun(f, tool("ccap-merge") + " -q c0.json c1.json c2.json -o CENTERS.json");
     EXPECT_EQ(readFile(w + "/CENTERS.json"), readFile(f + "/CENTERS.json"));
-    EXPECT_TRUE(readCentersFile(f + "/CENTERS.json").frames.at(4)[1].edited);
+    EXPECT_TRUE(readCentresFile(f + "/CENTERS.json").frames.at(4)[1].edited);
 }

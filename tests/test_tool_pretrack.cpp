@@ -31,7 +31,7 @@ TEST(ToolPretrack, WritesFieldsCentresAndOverlays) {
     EXPECT_NE(run.err.find("8 centres on 4 intermediate frames"), std::string::npos) << run.err;
 
     const Shot shot = readShotFile(shotPath);
-    const Centers c = readCentersFile(dir / "centers.json", shot);
+    const Centres c = readCentresFile(dir / "centers.json", shot);
     EXPECT_EQ(c.shotPath, shot.path);
     EXPECT_EQ(c.mode, "robust");
     EXPECT_EQ(c.frames.size(), 4u);
@@ -76,7 +76,7 @@ TEST(ToolPretrack, IdenticalForAnyThreadCountAndPaperModeSelectable) {
     const auto paper = ccap_test::runTool("ccap-pretrack", {"-q", shotPath, "-o", dir / "p.json", "--fields", dir / "f",
                                                            "--mode", "paper", "--window", "40", "--prefilter", "none"});
     ASSERT_EQ(paper.status, 0) << paper.err;
-    EXPECT_EQ(readCentersFile(dir / "p.json").mode, "paper");
+    EXPECT_EQ(readCentresFile(dir / "p.json").mode, "paper");
 }
 
 TEST(ToolPretrack, EditedCentresSurviveReRun) {
@@ -93,19 +93,19 @@ TEST(ToolPretrack, EditedCentresSurviveReRun) {
     const auto again = ccap_test::runTool("ccap-pretrack", args);
     ASSERT_EQ(again.status, 0) << again.err;
     EXPECT_NE(again.err.find("kept 2 edited centres"), std::string::npos) << again.err;
-    const Centers kept = readCentersFile(dir / "centers.json");
+    const Centres kept = readCentresFile(dir / "centers.json");
     EXPECT_EQ(kept.frames.at(3)[0].xy, cv::Point2d(50.0, 40.0));
     EXPECT_EQ(kept.frames.at(5)[1].xy, cv::Point2d(77.25, 33.5));
     EXPECT_TRUE(isEdited(kept.frames.at(3)[0]));
     EXPECT_FALSE(isEdited(kept.frames.at(4)[0]));
     // A third run still keeps them (the flag is now in the file too).
     ASSERT_EQ(ccap_test::runTool("ccap-pretrack", args).status, 0);
-    EXPECT_EQ(readCentersFile(dir / "centers.json").frames.at(3)[0].xy, cv::Point2d(50.0, 40.0));
+    EXPECT_EQ(readCentresFile(dir / "centers.json").frames.at(3)[0].xy, cv::Point2d(50.0, 40.0));
 
     std::vector<std::string> over = args;
     over.push_back("--overwrite-edits");
     ASSERT_EQ(ccap_test::runTool("ccap-pretrack", over).status, 0);
-    const Centers fresh = readCentersFile(dir / "centers.json");
+    const Centres fresh = readCentresFile(dir / "centers.json");
     EXPECT_FALSE(isEdited(fresh.frames.at(3)[0]));
     EXPECT_NE(fresh.frames.at(3)[0].xy, cv::Point2d(50.0, 40.0));
 }

@@ -19,7 +19,7 @@ namespace {
 //! A small synthetic shot on disk: plates, SHOT.json, fields, CENTERS.json.
 struct ShotOnDisk {
     FixtureShot synth;
-    std::string shot, centers, fields;
+    std::string shot, centres, fields;
     explicit ShotOnDisk(const ScratchDir& dir) {
         FixtureParams p;
         p.size = {320, 180};
@@ -36,15 +36,15 @@ struct ShotOnDisk {
         fields = dir / "fields";
         ensureDirectory(fields);
         for (const auto& [f, d] : synth.fields) writeDistanceField(distanceFieldPath(fields, f), d, {});
-        Centers c = synth.centers;
+        Centres c = synth.centres;
         c.shotPath = shot;
         c.fieldsDir = fields;
         for (const auto& part : s.rig.parts()) c.partNames.push_back(part.name);
-        centers = dir / "CENTERS.json";
-        writeCentersFile(centers, c);
+        centres = dir / "CENTERS.json";
+        writeCentresFile(centres, c);
     }
     std::vector<std::string> args(const std::string& out) const {
-        return {shot, "--centers", centers, "--fields", fields, "-o", out, "-q"};
+        return {shot, "--centers", centres, "--fields", fields, "-o", out, "-q"};
     }
 };
 
@@ -70,7 +70,7 @@ TEST(ToolSolve, SolvesAndIsByteIdenticalForAnyThreadCount) {
     // Paths inside are relative to the file's folder and lead back to the inputs.
     const Solved s = readSolvedFile(a);
     EXPECT_EQ(s.shotPath, d.shot);
-    EXPECT_EQ(s.centersPath, d.centers);
+    EXPECT_EQ(s.centresPath, d.centres);
     EXPECT_EQ(s.frames.size(), 9u);
     EXPECT_EQ(s.subsequences.size(), 2u);
     const Json j = Json::parse(readFile(a));
@@ -147,10 +147,10 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
     }
     // Neither is a centre far off the plate; one just inside the bound is taken.
     {
-        Centers c = readCentersFile(d.centers);
+        Centres c = readCentresFile(d.centres);
         const int frame = c.frames.begin()->first;
         c.frames.begin()->second[1].xy = {1e5, 20};
-        writeCentersFile(dir / "FAR.json", c);
+        writeCentresFile(dir / "FAR.json", c);
         ToolRun far = runTool("ccap-solve", {d.shot, "--centers", dir / "FAR.json", "--fields", d.fields, "-o", out, "-q"});
         EXPECT_EQ(far.status, 2) << far.err;
         EXPECT_NE(far.err.find("FAR.json: /frames/" + std::to_string(frame) + "/1/xy: [100000, 20] is more than 4 plate sizes"),
@@ -158,7 +158,7 @@ TEST(ToolSolve, BadInputIsRefusedAndNothingIsWritten) {
             << far.err;
         EXPECT_FALSE(fileExists(out));
         c.frames.begin()->second[1].xy = {-1279, 899};
-        writeCentersFile(dir / "NEAR.json", c);
+        writeCentresFile(dir / "NEAR.json", c);
         ToolRun near = runTool("ccap-solve", {d.shot, "--centers", dir / "NEAR.json", "--fields", d.fields, "-o", out, "-q"});
         EXPECT_EQ(near.status, 0) << near.err;
         std::remove(out.c_str());

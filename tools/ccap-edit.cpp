@@ -50,13 +50,13 @@ int main(int argc, char** argv) {
                  "2.2.3). Nothing is written until you save (w); every save is atomic.\n\nKeys and mouse:\n" + help,
                  "ccap-edit");
     ccap_tool::CommonOptions common;
-    std::string file, plates, frames, rigOut, centers, fields, pins, solved, screenshot, view;
+    std::string file, plates, frames, rigOut, centres, fields, pins, solved, screenshot, view;
     app.add_option("file", file, "RIG.json, SHOT.json or SOLVED.json to open (a SOLVED.json brings its shot, centres, "
                                  "fields and pins)");
     app.add_option("--plates", plates, "Start from nothing on this plate sequence (with --frames and -o)");
     app.add_option("--frames", frames, "With --plates: first and last frame, A-B");
     app.add_option("-o,--output", rigOut, "With --plates: the RIG.json to save");
-    app.add_option("--centers", centers, "CENTERS.json to show and edit (default: the one SOLVED.json names)");
+    app.add_option("--centers", centres, "CENTERS.json to show and edit (default: the one SOLVED.json names)");
     app.add_option("--fields", fields, "Distance-field folder (default: the one SOLVED.json or CENTERS.json names)");
     app.add_option("--pins", pins, "PINS.json to edit (default: the one SOLVED.json names, else PINS.json beside it)");
     app.add_option("--solved", solved, "SOLVED.json a save re-solves into (opening a SHOT.json)");
@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
             doc = EditDocument::open(file);
         }
         if (!fields.empty()) doc.setFile("fields", fields);
-        if (!centers.empty()) doc.setFile("centers", centers);
+        if (!centres.empty()) doc.setFile("centers", centres);
         if (!pins.empty()) doc.setFile("pins", pins);
         if (!solved.empty()) doc.setFile("solved", solved);
         cv::Size canvas = defaultCanvas(doc.imageSize());

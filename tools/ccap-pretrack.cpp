@@ -26,7 +26,7 @@ std::string fmt(double v, int decimals = 1) {
     return s.str();
 }
 
-cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& centers, int frame) {
+cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centres& centres, int frame) {
     cv::Mat canvas = plates.readWorking(frame);
     const OverlayStyle style;
     const double lw = styleLineWidth(canvas, style), fs_ = styleFontScale(canvas, style);
@@ -36,11 +36,11 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
         return canvas;
     }
     const Positions interp = shot.interpolate(frame);
-    const auto& pcs = centers.frames.at(frame);
+    const auto& pcs = centres.frames.at(frame);
     int flagged = 0, edited = 0;
     for (int j = 0; j < shot.rig.numParts(); ++j) {
         const auto& part = shot.rig.parts()[size_t(j)];
-        const PartCenter& pc = pcs[size_t(j)];
+        const PartCentre& pc = pcs[size_t(j)];
         const cv::Scalar colour = partColour(j);
         std::vector<cv::Point2d> poly = partPolygon(part, interp);
         const cv::Point2d c0 = vertexMean(poly);
@@ -68,7 +68,7 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
         }
         drawLabel(canvas, label, pc.xy + cv::Point2d(6 * lw, -6 * lw), colour, fs_ * 0.8);
     }
-    drawTitle(canvas, "ccap-pretrack " + centers.mode + "  frame " + std::to_string(frame) +
+    drawTitle(canvas, "ccap-pretrack " + centres.mode + "  frame " + std::to_string(frame) +
                           "  circle: from first key, square: from last key, red diamond: flagged (" +
                           std::to_string(flagged) + ")" + (edited ? ", white cross: edited (" + std::to_string(edited) + ")" : ""));
     return canvas;
@@ -76,7 +76,7 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
 
 /** Per frame the plate with the interpolated polygons and the found centres, and a contact sheet per subsequence:
 the frames of @p slice (a whole run: the shot), each frame's PNG only where the slice owns it (ownedFrames). */
-void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centers& centers, const std::string& overlayDir,
+void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centres& centres, const std::string& overlayDir,
                    const Slice& slice, const ccap_tool::CommonOptions& common) {
     ccap_tool::Progress progress(common, "overlay");
     const int first = slice.present ? slice.firstFrame : shot.firstFrame;
@@ -87,7 +87,7 @@ void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centers&
     cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
         for (int i = r.start; i < r.end; ++i) {
             const int frame = first + i;
-            images[size_t(i)] = drawFrame(plates, shot, centers, frame);
+            images[size_t(i)] = drawFrame(plates, shot, centres, frame);
             if (frame >= owned.first && frame <= owned.second)
                 writeImageAtomic(framePngPath(overlayDir, "pretrack", frame), images[size_t(i)]);
             progress.report(++done, n, "frame " + std::to_string(frame));
@@ -103,7 +103,7 @@ void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centers&
             if (shot.isKey(f)) cap += " key";
             else {
                 int nf = 0;
-                for (const auto& pc : centers.frames.at(f)) nf += pc.flagged;
+                for (const auto& pc : centres.frames.at(f)) nf += pc.flagged;
                 if (nf) cap += "  " + std::to_string(nf) + " flagged";
             }
             captions.push_back(cap);
@@ -116,11 +116,11 @@ void writeOverlays(const PlateSequence& plates, const Shot& shot, const Centers&
 }
 
 //! The existing CENTERS.json at @p path, whose edits a re-run keeps; false when there is none.
-bool readPreviousEdits(const std::string& path, const Shot& shot, Centers& previous) {
+bool readPreviousEdits(const std::string& path, const Shot& shot, Centres& previous) {
     std::error_code ec;
     if (!fs::exists(path, ec)) return false;
     try {
-        previous = readCentersFile(path);
+        previous = readCentresFile(path);
     } catch (const InputError& e) {
         throw InputError(e.file(), e.where(), e.message() + " (existing output; --overwrite-edits replaces it)");
     }
@@ -198,7 +198,7 @@ int main(int argc, char** argv) {
         }
         ccap_tool::refuseOutputsOverInputs(outputs, inputs);
         // Edits in an existing output are read (and its problems reported) before anything is written.
-        Centers previous;
+        Centres previous;
         const bool havePrevious = !overwriteEdits && readPreviousEdits(outPath, shot, previous);
         ensureDirectory(fieldsDir);
         if (!overlayDir.empty()) ensureDirectory(overlayDir);
@@ -212,35 +212,35 @@ int main(int argc, char** argv) {
             writeDistanceFields(owned, ep, fieldsDir, writeEdges, progress.callback());
         }
 
-        Centers centers;
+        Centres centres;
         {
             ccap_tool::Progress progress(common, "centres");
-            centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.callback(), subsequence);
+            centres = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.callback(), subsequence);
         }
-        centers.slice = slice;
-        centers.shotPath = fs::absolute(shotPath).lexically_normal().string();
-        centers.fieldsDir = fs::absolute(fieldsDir).lexically_normal().string();
-        Json params = centers.parameters;
+        centres.slice = slice;
+        centres.shotPath = fs::absolute(shotPath).lexically_normal().string();
+        centres.fieldsDir = fs::absolute(fieldsDir).lexically_normal().string();
+        Json params = centres.parameters;
         params["edges"] = Json::object();
         for (const auto& kv : edgeParamsMetadata(ep)) params["edges"][kv.first.substr(5)] = kv.second;
-        centers.parameters = params;
+        centres.parameters = params;
         int kept = 0, dropped = 0;
         if (havePrevious) {
-            kept = keepEdits(centers, previous);
+            kept = keepEdits(centres, previous);
             for (const auto& [frame, pcs] : previous.frames)
                 for (const auto& pc : pcs)
-                    if (isEdited(pc) && !centers.frames.count(frame)) ++dropped;
+                    if (isEdited(pc) && !centres.frames.count(frame)) ++dropped;
         }
-        writeCentersFile(outPath, centers);
+        writeCentresFile(outPath, centres);
 
         int total = 0, flagged = 0;
-        for (const auto& kv : centers.frames)
+        for (const auto& kv : centres.frames)
             for (const auto& pc : kv.second) {
                 ++total;
                 flagged += pc.flagged;
             }
-        ccap_tool::info(common, std::to_string(total) + " centres on " + std::to_string(centers.frames.size()) +
-                                    " intermediate frames (" + centers.mode + "), " + std::to_string(flagged) +
+        ccap_tool::info(common, std::to_string(total) + " centres on " + std::to_string(centres.frames.size()) +
+                                    " intermediate frames (" + centres.mode + "), " + std::to_string(flagged) +
                                     " flagged for review; fields in " + fieldsDir +
                                     (pp.mode == SearchMode::Improved ? (shot.keyLayers.empty() ? "; no layers in the shot" : "; layers from the shot") : ""));
         if (havePrevious)
@@ -249,7 +249,7 @@ int main(int argc, char** argv) {
                                                                             " on frames that are no longer intermediate"
                                                                       : ""));
 
-        if (!overlayDir.empty()) writeOverlays(plates, shot, centers, overlayDir, slice, common);
+        if (!overlayDir.empty()) writeOverlays(plates, shot, centres, overlayDir, slice, common);
         batch.commit(outPath);
         if (!overlayDir.empty()) ccap_tool::info(common, "overlays in " + overlayDir);
         return ccap_tool::kOk;

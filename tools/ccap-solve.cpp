@@ -30,7 +30,7 @@ std::string fmt(double v, int decimals) {
     return s.str();
 }
 
-cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& centers, const Solved& solved,
+cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centres& centres, const Solved& solved,
                   int frame, const std::string& mode) {
     cv::Mat canvas = plates.readWorking(frame);
     const OverlayStyle style;
@@ -43,8 +43,8 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
             drawMarker(canvas, sf.xy[p], Marker::Circle, cv::Scalar(255, 255, 255), 6 * lw, lw);
             ++pins;
         }
-    auto it = centers.frames.find(frame);
-    if (it != centers.frames.end())
+    auto it = centres.frames.find(frame);
+    if (it != centres.frames.end())
         for (int j = 0; j < shot.rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
             const cv::Scalar colour = partColour(j);
             const cv::Point2d target = it->second[static_cast<size_t>(j)].xy;
@@ -74,7 +74,7 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centers& 
 
 //! The command line as given, before it becomes SolveOptions (solveOptions()).
 struct SolveArgs {
-    std::string shotPath, centersPath, fieldsDir, outPath, pinsPath, initPath, overlayDir;
+    std::string shotPath, centresPath, fieldsDir, outPath, pinsPath, initPath, overlayDir;
     std::string energy = "improved", interpolation, backend = "eigen";
     std::vector<double> weights, blurSigmas, keyLine;
     std::vector<std::string> settings;
@@ -86,7 +86,7 @@ struct SolveArgs {
 
 void addFileOptions(CLI::App& app, SolveArgs& a) {
     app.add_option("shot", a.shotPath, "SHOT.json (from ccap-label)")->required();
-    app.add_option("--centers", a.centersPath, "CENTERS.json (from ccap-pretrack, possibly edited)")->required();
+    app.add_option("--centers", a.centresPath, "CENTERS.json (from ccap-pretrack, possibly edited)")->required();
     app.add_option("--fields", a.fieldsDir, "Folder of the distance fields distance.FRAME.exr")->required();
     app.add_option("-o,--output", a.outPath, "SOLVED.json to write")->required();
     app.add_option("--pins", a.pinsPath, "PINS.json: points moved by hand on intermediate frames (hard constraints)");
@@ -206,7 +206,7 @@ SolveOptions solveOptions(const SolveArgs& a) {
 //! Every input, read and checked before anything is written; `in` points into the others.
 struct LoadedInputs {
     Shot shot;
-    Centers centers;
+    Centres centres;
     Slice slice;
     Solved init;
     std::unique_ptr<PlateSequence> plates;
@@ -216,12 +216,12 @@ struct LoadedInputs {
 void loadInputs(const SolveArgs& a, const SolveOptions& opt, LoadedInputs& l) {
     l.shot = readShotFile(a.shotPath);
     const Shot& shot = l.shot;
-    l.centers = readCentersFile(a.centersPath, shot);
+    l.centres = readCentresFile(a.centresPath, shot);
     l.slice.wholeFirst = shot.firstFrame;
     l.slice.wholeLast = shot.lastFrame;
     if (opt.subsequence >= 0) l.slice = subsequenceSlice(shot, opt.subsequence);
     l.in.shot = &shot;
-    l.in.centers = &l.centers;
+    l.in.centres = &l.centres;
     if (!a.pinsPath.empty()) l.in.pins = readPinsFile(a.pinsPath, shot);
     if (!a.initPath.empty()) {
         l.init = readSolvedFile(a.initPath);
@@ -252,7 +252,7 @@ void loadInputs(const SolveArgs& a, const SolveOptions& opt, LoadedInputs& l) {
 void refuseOutputsOverInputs(const SolveArgs& a, const LoadedInputs& l) {
     // Not --init: a re-solve may replace its SOLVED.json in place (the Blender add-on does), as
     // the file is read whole before anything is written and is replaced atomically.
-    std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", a.shotPath}, {"--centers", a.centersPath}, {"--pins", a.pinsPath}};
+    std::vector<ccap_tool::NamedPath> inputs = {{"SHOT.json", a.shotPath}, {"--centers", a.centresPath}, {"--pins", a.pinsPath}};
     for (int f = l.shot.firstFrame; f <= l.shot.lastFrame; ++f) {
         inputs.push_back({"--fields", distanceFieldPath(a.fieldsDir, f)});
         inputs.push_back({"plate", l.plates->framePath(f)});
@@ -312,7 +312,7 @@ void writeOverlays(const ccap_tool::CommonOptions& common, const std::string& ov
         for (int i = r.start; i < r.end; ++i) {
             const int frame = list[static_cast<size_t>(i)];
             writeImageAtomic(framePngPath(overlayDir, "solve", frame),
-                             drawFrame(plates, l.shot, l.centers, solved, frame, mode));
+                             drawFrame(plates, l.shot, l.centres, solved, frame, mode));
             progress.report(++done, n, "frame " + std::to_string(frame));
         }
     });
@@ -346,7 +346,7 @@ int main(int argc, char** argv) {
         const std::string failure = solveFailure(solved);
         if (!failure.empty()) throw std::runtime_error(failure + "; nothing written");
         solved.shotPath = absolute(a.shotPath);
-        solved.centersPath = absolute(a.centersPath);
+        solved.centresPath = absolute(a.centresPath);
         solved.fieldsDir = absolute(a.fieldsDir);
         solved.pinsPath = absolute(a.pinsPath);
         solved.initPath = absolute(a.initPath);

@@ -186,16 +186,16 @@ std::vector<size_t> checkSlices(const std::vector<T>& slices, const std::vector<
 
 }  // namespace
 
-Centers mergeCenters(const std::vector<Centers>& slices, const std::vector<std::string>& files) {
+Centres mergeCentres(const std::vector<Centres>& slices, const std::vector<std::string>& files) {
     const std::vector<size_t> order =
-        checkSlices(slices, files, true, false, [](const SameRun& same, size_t i, const Centers& a, const Centers& c) {
+        checkSlices(slices, files, true, false, [](const SameRun& same, size_t i, const Centres& a, const Centres& c) {
             same.text(i, "/shot", a.shotPath, c.shotPath);
             same.text(i, "/fields", a.fieldsDir, c.fieldsDir);
             same.text(i, "/mode", a.mode, c.mode);
             same.json(i, "/parameters", a.parameters, c.parameters);
             same.json(i, "/parts", Json(a.partNames), Json(c.partNames));
         });
-    Centers out = slices[0];
+    Centres out = slices[0];
     out.slice = Slice();
     out.frames.clear();
     for (size_t i : order) out.frames.insert(slices[i].frames.begin(), slices[i].frames.end());
@@ -206,7 +206,7 @@ Solved mergeSolved(const std::vector<Solved>& slices, const std::vector<std::str
     const std::vector<size_t> order =
         checkSlices(slices, files, true, true, [](const SameRun& same, size_t i, const Solved& a, const Solved& s) {
             same.text(i, "/shot", a.shotPath, s.shotPath);
-            same.text(i, "/centers", a.centersPath, s.centersPath);
+            same.text(i, "/centers", a.centresPath, s.centresPath);
             same.text(i, "/fields", a.fieldsDir, s.fieldsDir);
             same.text(i, "/pins", a.pinsPath, s.pinsPath);
             same.text(i, "/init", a.initPath, s.initPath);
@@ -265,15 +265,15 @@ Json mergeSliceFiles(const std::vector<std::string>& slicePaths, const std::stri
     const std::string kind = peekKind(slicePaths[0]);
     // Through the readers and writers: the merged document is what the whole run's writer makes.
     if (kind == "centers") {
-        std::vector<Centers> slices;
-        for (const auto& p : slicePaths) slices.push_back(readCentersFile(p));
-        Centers merged = mergeCenters(slices, slicePaths);
+        std::vector<Centres> slices;
+        for (const auto& p : slicePaths) slices.push_back(readCentresFile(p));
+        Centres merged = mergeCentres(slices, slicePaths);
         std::error_code ec;
         if (!overwriteEdits && std::filesystem::exists(outPath, ec)) {
             // The CENTERS.json this merge replaces: its hand edits stay, as in ccap-pretrack.
-            Centers previous;
+            Centres previous;
             try {
-                previous = readCentersFile(outPath);
+                previous = readCentresFile(outPath);
             } catch (const InputError& e) {
                 throw InputError(e.file(), e.where(), e.message() + " (existing output; --overwrite-edits replaces it)");
             }
@@ -283,7 +283,7 @@ Json mergeSliceFiles(const std::vector<std::string>& slicePaths, const std::stri
             const int kept = keepEdits(merged, previous);
             if (keptEdits) *keptEdits = kept;
         }
-        return centersToJson(merged, outPath);
+        return centresToJson(merged, outPath);
     }
     if (kind == "solved") {
         std::vector<Solved> slices;

@@ -187,8 +187,8 @@ void requireShotFile(const Shot& shot, const char* stage) {
 }
 
 //! ccap-pretrack: the distance fields of the slice's frames into @p fieldsDir, then the centres.
-Centers pretrackStage(const Shot& shot, const std::string& fieldsDir, const PretrackParams& pp, const EdgeParams& ep,
-                      bool writeFields, bool writeEdges, int subsequence, const Centers* previous, PythonProgress& progress) {
+Centres pretrackStage(const Shot& shot, const std::string& fieldsDir, const PretrackParams& pp, const EdgeParams& ep,
+                      bool writeFields, bool writeEdges, int subsequence, const Centres* previous, PythonProgress& progress) {
     requireShotFile(shot, "pretrack");
     const PlateSequence plates = platesOf(shot, shot.firstFrame, shot.lastFrame);
     plates.checkAll();
@@ -202,25 +202,25 @@ Centers pretrackStage(const Shot& shot, const std::string& fieldsDir, const Pret
         ensureDirectory(fieldsDir);
         writeDistanceFields(platesOf(shot, ownedFirst, ownedLast), ep, fieldsDir, writeEdges, progress.step("fields"));
     }
-    Centers centers = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.step("centres"),
+    Centres centres = pretrackShot(shot, [&](int f) { return plates.readWorking(f); }, pp, progress.step("centres"),
                                    subsequence);
-    centers.slice = slice;
-    centers.shotPath = shot.path;
-    centers.fieldsDir = absolute(fieldsDir);
-    Json params = centers.parameters;
+    centres.slice = slice;
+    centres.shotPath = shot.path;
+    centres.fieldsDir = absolute(fieldsDir);
+    Json params = centres.parameters;
     params["edges"] = Json::object();
     for (const auto& kv : edgeParamsMetadata(ep)) params["edges"][kv.first.substr(5)] = kv.second;
-    centers.parameters = params;
-    if (previous) keepEdits(centers, *previous);
-    return centers;
+    centres.parameters = params;
+    if (previous) keepEdits(centres, *previous);
+    return centres;
 }
 
 struct SolveFiles {
-    std::string centers, fields, pins, init;
+    std::string centres, fields, pins, init;
 };
 
 //! ccap-solve: every field checked first, the plates when the energy reads them, and a failed minimisation refused.
-Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& opt, const SolveFiles& files,
+Solved solveStage(const Shot& shot, const Centres& centres, const SolveOptions& opt, const SolveFiles& files,
                   const std::vector<Pin>& pins, const Solved* init, PythonProgress& progress) {
     requireShotFile(shot, "solve");
     opt.validate();
@@ -230,7 +230,7 @@ Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& 
     if (opt.subsequence >= 0) slice = subsequenceSlice(shot, opt.subsequence);
     SolveInputs in;
     in.shot = &shot;
-    in.centers = &centers;
+    in.centres = &centres;
     in.pins = pins;
     in.init = init;
     if (init) in.initFile = files.init.empty() ? "init" : files.init;
@@ -248,7 +248,7 @@ Solved solveStage(const Shot& shot, const Centers& centers, const SolveOptions& 
     const std::string failure = solveFailure(solved);
     if (!failure.empty()) throw std::runtime_error(failure);
     solved.shotPath = shot.path;
-    solved.centersPath = absolute(files.centers);
+    solved.centresPath = absolute(files.centres);
     solved.fieldsDir = absolute(files.fields);
     solved.pinsPath = absolute(files.pins);
     solved.initPath = absolute(files.init);
@@ -298,7 +298,7 @@ Snapped snapStage(const Solved& solved, const std::string& solvedPath, const Sho
     return result;
 }
 
-int partIndexOf(const Centers& c, const py::object& part) {
+int partIndexOf(const Centres& c, const py::object& part) {
     if (py::isinstance<py::str>(part)) {
         const std::string name = part.cast<std::string>();
         for (size_t j = 0; j < c.partNames.size(); ++j)
@@ -310,7 +310,7 @@ int partIndexOf(const Centers& c, const py::object& part) {
     return j;
 }
 
-std::vector<PartCenter>& centersAt(Centers& c, int frame) {
+std::vector<PartCentre>& centresAt(Centres& c, int frame) {
     auto it = c.frames.find(frame);
     if (it == c.frames.end()) throw py::key_error("no centres on frame " + std::to_string(frame) + " (only intermediate frames have)");
     return it->second;
@@ -442,40 +442,40 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
         });
 
     // ---- Centres, pins
-    py::class_<PartCenter>(m, "PartCenter")
+    py::class_<PartCentre>(m, "PartCenter")
         .def(py::init<>())
-        .def_property("xy", [](const PartCenter& c) { return toTuple(c.xy); },
-                      [](PartCenter& c, std::pair<double, double> p) { c.xy = fromPair(p); })
-        .def_property("pretracked", [](const PartCenter& c) { return toTuple(c.pretracked); },
-                      [](PartCenter& c, std::pair<double, double> p) { c.pretracked = fromPair(p); })
-        .def_readwrite("color_difference", &PartCenter::colourDifference)
-        .def_readwrite("from_key", &PartCenter::fromKey)
-        .def_readwrite("confidence", &PartCenter::confidence)
-        .def_readwrite("flagged", &PartCenter::flagged)
-        .def_readwrite("edited", &PartCenter::edited)
+        .def_property("xy", [](const PartCentre& c) { return toTuple(c.xy); },
+                      [](PartCentre& c, std::pair<double, double> p) { c.xy = fromPair(p); })
+        .def_property("pretracked", [](const PartCentre& c) { return toTuple(c.pretracked); },
+                      [](PartCentre& c, std::pair<double, double> p) { c.pretracked = fromPair(p); })
+        .def_readwrite("color_difference", &PartCentre::colourDifference)
+        .def_readwrite("from_key", &PartCentre::fromKey)
+        .def_readwrite("confidence", &PartCentre::confidence)
+        .def_readwrite("flagged", &PartCentre::flagged)
+        .def_readwrite("edited", &PartCentre::edited)
         .def_property_readonly("is_edited", &isEdited);
 
-    py::class_<Centers>(m, "Centers", py::dynamic_attr())
+    py::class_<Centres>(m, "Centers", py::dynamic_attr())
         .def(py::init<>())
-        .def_readwrite("shot_path", &Centers::shotPath)
-        .def_readwrite("fields_dir", &Centers::fieldsDir)
-        .def_readwrite("mode", &Centers::mode)
-        .def_property("parameters", [](const Centers& c) { return toPython(c.parameters); },
-                      [](Centers& c, const py::object& o) { c.parameters = fromPython(o); })
-        .def_readwrite("part_names", &Centers::partNames)
-        .def_readwrite("frames", &Centers::frames, "frame -> one PartCenter per part (a copy: assign it back to change it)")
-        .def("frame_numbers", [](const Centers& c) {
+        .def_readwrite("shot_path", &Centres::shotPath)
+        .def_readwrite("fields_dir", &Centres::fieldsDir)
+        .def_readwrite("mode", &Centres::mode)
+        .def_property("parameters", [](const Centres& c) { return toPython(c.parameters); },
+                      [](Centres& c, const py::object& o) { c.parameters = fromPython(o); })
+        .def_readwrite("part_names", &Centres::partNames)
+        .def_readwrite("frames", &Centres::frames, "frame -> one PartCenter per part (a copy: assign it back to change it)")
+        .def("frame_numbers", [](const Centres& c) {
             std::vector<int> f;
             for (const auto& kv : c.frames) f.push_back(kv.first);
             return f;
         })
-        .def("xy", [](Centers& c, int frame) {
+        .def("xy", [](Centres& c, int frame) {
             std::vector<cv::Point2d> xy;
-            for (const auto& pc : centersAt(c, frame)) xy.push_back(pc.xy);
+            for (const auto& pc : centresAt(c, frame)) xy.push_back(pc.xy);
             return toArray(xy);
         }, py::arg("frame"), "The centres the solve uses on an intermediate frame: float64 (parts, 2).")
-        .def("set_xy", [](Centers& c, int frame, const Points& a) {
-            auto& pcs = centersAt(c, frame);
+        .def("set_xy", [](Centres& c, int frame, const Points& a) {
+            auto& pcs = centresAt(c, frame);
             const auto xy = fromArray(a);
             if (xy.size() != pcs.size()) throw py::value_error("one centre per part: expected " + std::to_string(pcs.size()) + " rows");
             for (size_t j = 0; j < xy.size(); ++j)
@@ -485,14 +485,14 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
                 }
         }, py::arg("frame"), py::arg("xy"),
              "Sets a frame's centres (to the 1/1000 px CENTERS.json holds); those that change are marked edited.")
-        .def("move", [](Centers& c, int frame, const py::object& part, std::pair<double, double> xy) {
-            PartCenter& pc = centersAt(c, frame)[size_t(partIndexOf(c, part))];
+        .def("move", [](Centres& c, int frame, const py::object& part, std::pair<double, double> xy) {
+            PartCentre& pc = centresAt(c, frame)[size_t(partIndexOf(c, part))];
             pc.xy = detail::round3(fromPair(xy));  // what CENTERS.json will hold, so that the solve sees the file's centre
             pc.edited = true;
         }, py::arg("frame"), py::arg("part"), py::arg("xy"),
              "Moves one part's centre (part: index or name; to the 1/1000 px CENTERS.json holds) and marks it edited, "
              "as a person editing CENTERS.json does.")
-        .def("to_json", [](const Centers& c, const std::string& path) { return toPython(centersToJson(c, path)); },
+        .def("to_json", [](const Centres& c, const std::string& path) { return toPython(centresToJson(c, path)); },
              py::arg("path"), "The document write_centers_file writes to path.");
 
     py::class_<Pin>(m, "Pin")
@@ -548,7 +548,7 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
     py::class_<Solved>(m, "Solved", py::dynamic_attr())
         .def(py::init<>())
         .def_readwrite("shot_path", &Solved::shotPath)
-        .def_readwrite("centers_path", &Solved::centersPath)
+        .def_readwrite("centers_path", &Solved::centresPath)
         .def_readwrite("fields_dir", &Solved::fieldsDir)
         .def_readwrite("pins_path", &Solved::pinsPath)
         .def_readwrite("init_path", &Solved::initPath)
@@ -681,9 +681,9 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
     m.def("shot_to_json", [](const Shot& s, const std::string& path) { return toPython(shotToJson(s, path)); },
           py::arg("shot"), py::arg("path"));
     m.def("_read_centers_file", [](const std::string& path, const Shot* shot) {
-        return shot ? readCentersFile(path, *shot) : readCentersFile(path);
+        return shot ? readCentresFile(path, *shot) : readCentresFile(path);
     }, py::arg("path"), py::arg("shot") = nullptr);
-    m.def("_write_centers_file", &writeCentersFile, py::arg("path"), py::arg("centers"));
+    m.def("_write_centers_file", &writeCentresFile, py::arg("path"), py::arg("centers"));
     m.def("keep_edits", &keepEdits, py::arg("fresh"), py::arg("previous"),
           "Carries the edited centres of previous into fresh (as a pretrack re-run does); returns how many.");
     m.def("read_pins_file", &readPinsFile, py::arg("path"), py::arg("shot"));
@@ -746,9 +746,9 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
         return labelShot(labels, colorSpace, colorConfig);
     });
     m.def("_pretrack", [](const Shot& shot, const std::string& fieldsDir, const PretrackParams& pp, const EdgeParams& ep,
-                          bool writeFields, bool writeEdges, int subsequence, const Centers* previous, py::object progress) {
+                          bool writeFields, bool writeEdges, int subsequence, const Centres* previous, py::object progress) {
         PythonProgress report(std::move(progress));
-        Centers c;
+        Centres c;
         {
             py::gil_scoped_release release;
             c = pretrackStage(shot, fieldsDir, pp, ep, writeFields, writeEdges, subsequence, previous, report);
@@ -756,14 +756,14 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
         report.rethrow();
         return c;
     });
-    m.def("_solve", [](const Shot& shot, const Centers& centers, const SolveOptions& opt, const std::string& centersPath,
+    m.def("_solve", [](const Shot& shot, const Centres& centres, const SolveOptions& opt, const std::string& centresPath,
                        const std::string& fieldsDir, const std::string& pinsPath, const std::vector<Pin>& pins,
                        const Solved* init, const std::string& initPath, py::object progress) {
         PythonProgress report(std::move(progress));
         Solved s;
         {
             py::gil_scoped_release release;
-            s = solveStage(shot, centers, opt, {centersPath, fieldsDir, pinsPath, initPath}, pins, init, report);
+            s = solveStage(shot, centres, opt, {centresPath, fieldsDir, pinsPath, initPath}, pins, init, report);
         }
         report.rethrow();
         return s;
@@ -782,10 +782,10 @@ PYBIND11_MODULE(_ccap, m) {  // NOLINT
         return s;
     });
     m.def("evaluate_paper_energy", [](const Shot& shot, int subsequence, const std::map<int, Points>& frames,
-                                      const Centers* centers, const std::string& fieldsDir, const SolveOptions& opt) {
+                                      const Centres* centres, const std::string& fieldsDir, const SolveOptions& opt) {
         const auto subs = shot.subsequences();
         if (subsequence < 0 || subsequence >= int(subs.size())) throw py::index_error("no such subsequence");
-        return evaluatePaperEnergy(shot, subs[size_t(subsequence)], fromDict(frames), centers,
+        return evaluatePaperEnergy(shot, subs[size_t(subsequence)], fromDict(frames), centres,
                                    [&](int f) { return readDistanceField(distanceFieldPath(fieldsDir, f), shot.imageSize); }, opt);
     }, py::arg("shot"), py::arg("subsequence"), py::arg("frames"), py::arg("centers"), py::arg("fields_dir"),
           py::arg("options") = paperOptions(), "The paper's energy (Eq. 1) of a subsequence at the given positions.");

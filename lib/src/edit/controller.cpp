@@ -129,7 +129,7 @@ int EditController::centreNear(cv::Point screen) const {
     int best = -1;
     double bestD = kPickRadius;
     for (int j = 0; j < static_cast<int>(doc_.state().parts.size()); ++j) {
-        const PartCenter* c = doc_.centreAt(frame_, j);
+        const PartCentre* c = doc_.centreAt(frame_, j);
         if (!c) continue;
         const double d = cv::norm(view_.toScreen(c->xy) - cv::Point2d(screen));
         if (d <= bestD) {
@@ -504,7 +504,7 @@ void EditController::drawOverlays(cv::Mat& canvas) {
         }
     if (layerShown(EditLayer::Centres) && !key)
         for (int j = 0; j < static_cast<int>(s.parts.size()); ++j) {
-            const PartCenter* c = doc_.centreAt(frame_, j);
+            const PartCentre* c = doc_.centreAt(frame_, j);
             if (!c) continue;
             const cv::Point2d at = view_.toScreen(c->xy);
             drawMarker(canvas, at, isEdited(*c) ? Marker::Square : Marker::Cross, confidenceColour(c->confidence), 8, 2);
@@ -523,8 +523,8 @@ void EditController::drawTimeline(cv::Mat& canvas) {
     const double w = static_cast<double>(area.width) / n;
     std::set<int> pinned, flagged;
     for (const Pin& p : s.pins) pinned.insert(p.frame);
-    if (s.hasCenters)
-        for (const auto& [f, cs] : s.centers.frames)
+    if (s.hasCentres)
+        for (const auto& [f, cs] : s.centres.frames)
             for (const auto& c : cs)
                 if (c.flagged) flagged.insert(f);
     for (int i = 0; i < n; ++i) {

@@ -23,12 +23,12 @@ std::string absolutePath(const std::string& p) { return p.empty() ? p : fs::abso
 
 bool sameCentres(const EditState& a, const EditState& b) {
     // The part names too: a rename must rewrite CENTERS.json, whose names are checked against SHOT.json.
-    if (a.hasCenters != b.hasCenters || a.centers.partNames != b.centers.partNames ||
-        a.centers.frames.size() != b.centers.frames.size())
+    if (a.hasCentres != b.hasCentres || a.centres.partNames != b.centres.partNames ||
+        a.centres.frames.size() != b.centres.frames.size())
         return false;
-    for (const auto& [f, cs] : a.centers.frames) {
-        auto it = b.centers.frames.find(f);
-        if (it == b.centers.frames.end() || it->second.size() != cs.size()) return false;
+    for (const auto& [f, cs] : a.centres.frames) {
+        auto it = b.centres.frames.find(f);
+        if (it == b.centres.frames.end() || it->second.size() != cs.size()) return false;
         for (size_t j = 0; j < cs.size(); ++j)
             if (cs[j].xy != it->second[j].xy || cs[j].edited != it->second[j].edited) return false;
     }
@@ -127,7 +127,7 @@ EditDocument EditDocument::open(const std::string& path) {
         solved = readSolvedFile(path, shot);
         doc.files_.solved = absolutePath(path);
         doc.files_.shot = solved.shotPath;
-        doc.files_.centers = solved.centersPath;
+        doc.files_.centres = solved.centresPath;
         doc.files_.fields = solved.fieldsDir;
         doc.files_.pins = solved.pinsPath;
         rigPath = shot.rigPath;
@@ -144,7 +144,7 @@ EditDocument EditDocument::open(const std::string& path) {
     doc.colorConfig_ = colorConfig;
     PlateSequence plates(doc.platesAbsolute_, doc.state_.firstFrame, doc.state_.lastFrame, colorSpace, colorConfig);
     doc.imageSize_ = plates.size();
-    if (!doc.files_.centers.empty()) doc.setFile("centers", doc.files_.centers);
+    if (!doc.files_.centres.empty()) doc.setFile("centers", doc.files_.centres);
     if (!doc.files_.pins.empty()) doc.setFile("pins", doc.files_.pins);
     doc.saved_ = doc.state_;
     return doc;
@@ -174,11 +174,11 @@ EditDocument EditDocument::fromPlates(const std::string& platesPattern, int firs
 void EditDocument::setFile(const std::string& role, const std::string& path) {
     const std::string p = absolutePath(path);
     if (role == "centers") {
-        files_.centers = p;
+        files_.centres = p;
         if (!fs::exists(p)) return;
-        state_.centers = readCentersFile(p, shot());
-        state_.hasCenters = true;
-        if (files_.fields.empty()) files_.fields = state_.centers.fieldsDir;
+        state_.centres = readCentresFile(p, shot());
+        state_.hasCentres = true;
+        if (files_.fields.empty()) files_.fields = state_.centres.fieldsDir;
     } else if (role == "pins") {
         files_.pins = p;
         if (!fs::exists(p)) return;
@@ -255,10 +255,10 @@ const Pin* EditDocument::pinAt(int frame, int point) const {
     return nullptr;
 }
 
-const PartCenter* EditDocument::centreAt(int frame, int part) const {
-    if (!state_.hasCenters) return nullptr;
-    auto it = state_.centers.frames.find(frame);
-    if (it == state_.centers.frames.end() || part < 0 || part >= static_cast<int>(it->second.size())) return nullptr;
+const PartCentre* EditDocument::centreAt(int frame, int part) const {
+    if (!state_.hasCentres) return nullptr;
+    auto it = state_.centres.frames.find(frame);
+    if (it == state_.centres.frames.end() || part < 0 || part >= static_cast<int>(it->second.size())) return nullptr;
     return &it->second[static_cast<size_t>(part)];
 }
 
@@ -346,8 +346,8 @@ void EditDocument::deletePoint(int point) {
         perPart = std::move(out);
     };
     for (auto& [k, layer] : state_.layers) keepParts(layer);
-    keepParts(state_.centers.partNames);
-    for (auto& [f, cs] : state_.centers.frames) keepParts(cs);
+    keepParts(state_.centres.partNames);
+    for (auto& [f, cs] : state_.centres.frames) keepParts(cs);
     state_.parts = std::move(kept);
     for (auto& [f, pos] : state_.solution) pos.erase(pos.begin() + point);
     std::vector<Pin> pins;
@@ -374,10 +374,10 @@ int EditDocument::addPart(const std::vector<int>& points, std::string name) {
     for (auto& [k, layer] : state_.layers) layer.push_back(0);
     // Until ccap-pretrack runs again, the new part's centre is where the shown positions put it, with
     // no confidence (the improved solve gives it no weight) and flagged for a look.
-    if (state_.hasCenters) {
-        state_.centers.partNames.push_back(name);
-        for (auto& [f, cs] : state_.centers.frames) {
-            PartCenter c;
+    if (state_.hasCentres) {
+        state_.centres.partNames.push_back(name);
+        for (auto& [f, cs] : state_.centres.frames) {
+            PartCentre c;
             c.xy = c.pretracked = vertexMean(partPolygon(state_.parts.back(), positionsAt(f)));
             c.fromKey = keyAtOrBefore(f);
             c.confidence = 0;
@@ -395,8 +395,8 @@ void EditDocument::renamePart(int part, const std::string& name) {
         require(static_cast<int>(j) == part || state_.parts[j].name != name, "edit", "part", "the name '" + name + "' is taken");
     push("rename part " + std::to_string(part), false);
     state_.parts[static_cast<size_t>(part)].name = name;
-    if (state_.hasCenters && part < static_cast<int>(state_.centers.partNames.size()))
-        state_.centers.partNames[static_cast<size_t>(part)] = name;
+    if (state_.hasCentres && part < static_cast<int>(state_.centres.partNames.size()))
+        state_.centres.partNames[static_cast<size_t>(part)] = name;
 }
 
 void EditDocument::raisePart(int key, int part, int steps) {
@@ -425,7 +425,7 @@ void EditDocument::makeKey(int frame) {
     state_.keys.insert(std::upper_bound(state_.keys.begin(), state_.keys.end(), frame), frame);
     state_.keyPositions[frame] = xy;
     // A key has labels, not centres, pins or a solution.
-    state_.centers.frames.erase(frame);
+    state_.centres.frames.erase(frame);
     state_.solution.erase(frame);
     state_.pins.erase(std::remove_if(state_.pins.begin(), state_.pins.end(), [&](const Pin& p) { return p.frame == frame; }),
                       state_.pins.end());
@@ -435,7 +435,7 @@ void EditDocument::moveCentre(int frame, int part, cv::Point2d xy, bool merge) {
     requirePart(part);
     require(centreAt(frame, part) != nullptr, "edit", "frame " + std::to_string(frame), "has no centre for this part");
     push("move centre of part " + std::to_string(part) + " on " + std::to_string(frame), merge);
-    PartCenter& c = state_.centers.frames[frame][static_cast<size_t>(part)];
+    PartCentre& c = state_.centres.frames[frame][static_cast<size_t>(part)];
     c.xy = xy;
     c.edited = true;
 }
@@ -558,9 +558,9 @@ SaveReport EditDocument::save(const std::function<Solved(const Shot&)>& solveFor
         report.written.push_back(files_.shot);
     }
     {
-        if (state_.hasCenters && !sameCentres(state_, saved_) && !files_.centers.empty()) {
-            writeCentersFile(files_.centers, state_.centers);
-            report.written.push_back(files_.centers);
+        if (state_.hasCentres && !sameCentres(state_, saved_) && !files_.centres.empty()) {
+            writeCentresFile(files_.centres, state_.centres);
+            report.written.push_back(files_.centres);
         }
         const bool pinsChanged = !samePins(state_.pins, saved_.pins);
         if (pinsChanged) {
@@ -575,7 +575,7 @@ SaveReport EditDocument::save(const std::function<Solved(const Shot&)>& solveFor
         if (solveInputsChanged && solveForSave && !files_.solved.empty()) {
             Solved solved = solveForSave(shot);
             solved.shotPath = files_.shot;
-            solved.centersPath = files_.centers;
+            solved.centresPath = files_.centres;
             solved.fieldsDir = files_.fields;
             solved.pinsPath = state_.pins.empty() ? std::string() : files_.pins;
             solved.initPath = saveInit() ? files_.solved : std::string();

@@ -43,7 +43,7 @@ struct Solving {
             pinsSolved.clear();
             centresSolved.clear();
         }
-        session->setCenters(doc.state().hasCenters ? &doc.state().centers : nullptr);
+        session->setCentres(doc.state().hasCentres ? &doc.state().centres : nullptr);
         return *session;
     }
 };
@@ -51,7 +51,7 @@ struct Solving {
 std::vector<cv::Point2d> centreXy(const EditDocument& doc, int frame) {
     std::vector<cv::Point2d> out;
     for (int j = 0; j < static_cast<int>(doc.state().parts.size()); ++j)
-        if (const PartCenter* c = doc.centreAt(frame, j)) out.push_back(c->xy);
+        if (const PartCentre* c = doc.centreAt(frame, j)) out.push_back(c->xy);
     return out;
 }
 
@@ -76,7 +76,7 @@ EditController::Services editServices(const EditDocument& doc, bool fastResolve)
         const std::string path = distanceFieldPath(solving->fieldsDir, f);
         return fs::exists(path) ? readDistanceField(path, solving->size) : cv::Mat();
     };
-    if (!doc.state().hasCenters) return s;
+    if (!doc.state().hasCentres) return s;
     s.resolve = [solving](const EditDocument& d, int frame) {
         const Shot shot = d.shot();
         SolveSession& session = solving->sessionFor(d, shot);

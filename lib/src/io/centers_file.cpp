@@ -22,14 +22,14 @@ cv::Point2d pointFrom(const Json& j) { return {j.at(0).get<double>(), j.at(1).ge
 
 }  // namespace
 
-bool isEdited(const PartCenter& c) {
+bool isEdited(const PartCentre& c) {
     return c.edited || std::abs(c.xy.x - c.pretracked.x) > kEditTolerance ||
            std::abs(c.xy.y - c.pretracked.y) > kEditTolerance;
 }
 
-Centers readCentersFile(const std::string& path) {
-    const Json doc = readJsonFile(path, "centers", kCentersVersion);
-    Centers c;
+Centres readCentresFile(const std::string& path) {
+    const Json doc = readJsonFile(path, "centers", kCentresVersion);
+    Centres c;
     c.shotPath = resolveRelativeTo(path, doc.at("shot").get<std::string>());
     c.fieldsDir = resolveRelativeTo(path, doc.at("fields").get<std::string>());
     c.mode = doc.at("mode").get<std::string>();
@@ -43,11 +43,11 @@ Centers readCentersFile(const std::string& path) {
         } catch (const std::exception&) {
             throw InputError(path, w, "frame number expected");
         }
-        std::vector<PartCenter> parts;
+        std::vector<PartCentre> parts;
         for (size_t i = 0; i < arr.size(); ++i) {
             const Json& e = arr[i];
             const std::string wi = w + "/" + std::to_string(i);
-            PartCenter pc;
+            PartCentre pc;
             pc.xy = pointFrom(e.at("xy"));
             require(std::isfinite(pc.xy.x) && std::isfinite(pc.xy.y), path, wi + "/xy", "is not finite");
             // A centre written without "pretracked" was made by a person or a script: an edit.
@@ -65,8 +65,8 @@ Centers readCentersFile(const std::string& path) {
     return c;
 }
 
-Centers readCentersFile(const std::string& path, const Shot& shot) {
-    Centers c = readCentersFile(path);
+Centres readCentresFile(const std::string& path, const Shot& shot) {
+    Centres c = readCentresFile(path);
     require(!c.slice.present, path, "/slice",
             "a slice of the pretrack (subsequence " + std::to_string(c.slice.subsequence) +
                 "); merge the slices with ccap-merge first");
@@ -97,22 +97,22 @@ Centers readCentersFile(const std::string& path, const Shot& shot) {
     return c;
 }
 
-Json centersToJson(const Centers& centers, const std::string& path) {
+Json centresToJson(const Centres& centres, const std::string& path) {
     Json doc;
     doc["ccap"] = "centers";
-    doc["version"] = kCentersVersion;
-    if (centers.slice.present) doc["slice"] = sliceToJson(centers.slice, path);
-    doc["shot"] = relativeTo(path, centers.shotPath);
-    doc["fields"] = relativeTo(path, centers.fieldsDir);
-    doc["mode"] = centers.mode;
-    doc["parameters"] = centers.parameters.is_object() ? centers.parameters : Json::object();
-    const auto& names = centers.partNames;
+    doc["version"] = kCentresVersion;
+    if (centres.slice.present) doc["slice"] = sliceToJson(centres.slice, path);
+    doc["shot"] = relativeTo(path, centres.shotPath);
+    doc["fields"] = relativeTo(path, centres.fieldsDir);
+    doc["mode"] = centres.mode;
+    doc["parameters"] = centres.parameters.is_object() ? centres.parameters : Json::object();
+    const auto& names = centres.partNames;
     doc["parts"] = names;
     Json frames = Json::object();
-    for (const auto& [frame, parts] : centers.frames) {
+    for (const auto& [frame, parts] : centres.frames) {
         Json arr = Json::array();
         for (size_t j = 0; j < parts.size(); ++j) {
-            const PartCenter& p = parts[j];
+            const PartCentre& p = parts[j];
             Json e;
             if (j < names.size()) e["part"] = names[j];
             e["xy"] = pointJson(p.xy);
@@ -130,9 +130,9 @@ Json centersToJson(const Centers& centers, const std::string& path) {
     return doc;
 }
 
-void writeCentersFile(const std::string& path, const Centers& centers) { writeJsonAtomic(path, centersToJson(centers, path)); }
+void writeCentresFile(const std::string& path, const Centres& centres) { writeJsonAtomic(path, centresToJson(centres, path)); }
 
-int keepEdits(Centers& fresh, const Centers& previous) {
+int keepEdits(Centres& fresh, const Centres& previous) {
     int kept = 0;
     for (const auto& [frame, parts] : previous.frames) {
         auto it = fresh.frames.find(frame);

@@ -50,7 +50,7 @@ Json solvedToJson(const Solved& s, const std::string& solvedPath) {
         if (!p.empty()) j[key] = relativeTo(solvedPath, p);
     };
     rel("shot", s.shotPath);
-    rel("centers", s.centersPath);
+    rel("centers", s.centresPath);
     rel("fields", s.fieldsDir);
     rel("pins", s.pinsPath);
     rel("init", s.initPath);
@@ -98,7 +98,7 @@ Solved readSolvedFile(const std::string& path) {
     Solved s;
     auto abs = [&](const char* key) { return j.contains(key) ? resolveRelativeTo(path, j[key].get<std::string>()) : ""; };
     s.shotPath = abs("shot");
-    s.centersPath = abs("centers");
+    s.centresPath = abs("centers");
     s.fieldsDir = abs("fields");
     s.pinsPath = abs("pins");
     s.initPath = abs("init");

@@ -179,14 +179,14 @@ void searchImproved(const SubseqData& d, const PretrackParams& params, const Rig
 
 //! The centres of one subsequence's intermediate frames as CENTERS.json holds them.
 void collectCentres(const Subsequence& sub, const std::vector<std::vector<Reconciled>>& result, const PretrackParams& params,
-                    Centers& out) {
+                    Centres& out) {
     const int n = sub.numFrames();
     for (int i = 1; i < n - 1; ++i) {
         const size_t np = result[size_t(i)].size();
-        std::vector<PartCenter> pcs(np);
+        std::vector<PartCentre> pcs(np);
         for (size_t j = 0; j < np; ++j) {
             const Reconciled& r = result[size_t(i)][j];
-            PartCenter& pc = pcs[j];
+            PartCentre& pc = pcs[j];
             pc.xy = pc.pretracked = cv::Point2d(round6(r.centre.x), round6(r.centre.y));
             pc.colourDifference = std::sqrt(std::max(0.0, r.cost));
             pc.fromKey = r.fromKey;
@@ -199,9 +199,9 @@ void collectCentres(const Subsequence& sub, const std::vector<std::vector<Reconc
 
 }  // namespace
 
-Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
+Centres pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
                      const ProgressFn& progress, int subsequence) {
-    Centers out;
+    Centres out;
     out.mode = searchModeName(params.mode);
     out.parameters = params.write();
     for (const auto& p : shot.rig.parts()) out.partNames.push_back(p.name);

@@ -22,7 +22,7 @@ the flow carries the part from key to key (its points' loop trust), a pretracked
 tracks' time-blended centre is more likely a look-alike than the part, so its weight falls as
 (tolerance / distance)^2 beyond the tolerance, which grows with the tracks' disagreement; a flow that
 lost the part cannot overrule the pretrack. */
-std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subsequence& sub, const Centers& centers,
+std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subsequence& sub, const Centres& centres,
                                                     const detail::Tracks track[2], const std::vector<double>& pointTrust, double minTolerance,
                                                     double spreadFactor) {
     std::map<int, std::vector<double>> out;
@@ -31,8 +31,8 @@ std::map<int, std::vector<double>> flowCheckedTrust(const Shot& shot, const Subs
         const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
         std::vector<double>& trust = out[f];
         trust.assign(static_cast<size_t>(rig.numParts()), 1.0);
-        auto it = centers.frames.find(f);
-        if (it == centers.frames.end()) continue;
+        auto it = centres.frames.find(f);
+        if (it == centres.frames.end()) continue;
         for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
             const Part& part = rig.parts()[static_cast<size_t>(j)];
             cv::Point2d centre(0, 0);
@@ -90,8 +90,8 @@ public:
                 base_.trackZone = o_.trackDeadZone * scale_;
             }
             // The centres may change between re-solves (SolveSession): their trust is not evidence.
-            if (in_.centers && o_.flowCheckCentres) {
-                regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centers, ev_.track, ev_.trackTrust,
+            if (in_.centres && o_.flowCheckCentres) {
+                regionTrust_ = flowCheckedTrust(shot_, sub_, *in_.centres, ev_.track, ev_.trackTrust,
                                                 o_.flowCheckTolerance * scale_, 2.0);
                 base_.regionTrust = &regionTrust_;
             }
@@ -118,10 +118,10 @@ public:
         std::map<int, std::vector<PartEvidence>> out;
         for (int f = sub_.firstKey + 1; f < sub_.lastKey; ++f) {
             const double s = static_cast<double>(f - sub_.firstKey) / (sub_.lastKey - sub_.firstKey);
-            const std::vector<PartCenter>* centres = nullptr;
-            if (in_.centers) {
-                auto it = in_.centers->frames.find(f);
-                if (it != in_.centers->frames.end()) centres = &it->second;
+            const std::vector<PartCentre>* centres = nullptr;
+            if (in_.centres) {
+                auto it = in_.centres->frames.find(f);
+                if (it != in_.centres->frames.end()) centres = &it->second;
             }
             for (int j = 0; j < rig.numParts(); ++j) {
                 const std::vector<int>& pts = rig.parts()[static_cast<size_t>(j)].points;
@@ -157,10 +157,10 @@ public:
     }
 
     void run(Blocks& blocks, bool fromInit, std::vector<StageReport>& stages) {
-        if (o_.centreStart && !fromInit && in_.centers) {
+        if (o_.centreStart && !fromInit && in_.centres) {
             TermConfig cfg = base_;
             cfg.edge = false;
-            BuiltProblem bp = buildProblem(shot_, sub_, blocks, in_.centers, pinned_, cfg);
+            BuiltProblem bp = buildProblem(shot_, sub_, blocks, in_.centres, pinned_, cfg);
             stages.push_back(runStage(bp, o_, "centres"));
         }
         const Blocks centreStart = blocks;
@@ -235,7 +235,7 @@ private:
                     if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
                     cfg.shape.first = dir == 0;
                     cfg.shape.last = dir == 1;
-                    BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centers, pinned_, cfg, Window{lo, hi, f, f});
+                    BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centres, pinned_, cfg, Window{lo, hi, f, f});
                     SolveOptions so = o_;
                     so.maxIterations = std::min(o_.maxIterations, o_.sequentialMaxIterations);
                     iterations += runStage(bp, so, "").iterations;
@@ -315,7 +315,7 @@ private:
             TermConfig cfg = base_;
             cfg.fields = &data_.fields(sigma * scale_, o_.interpolation);
             cfg.appearance = refsFor(sigma * scale_, true, true);
-            BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centers, pinned_, cfg, window_);
+            BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centres, pinned_, cfg, window_);
             stages.push_back(runStage(bp, stageOptions_, sigma > 0 ? "edge sigma " + sigmaName(sigma) : "edge"));
             pickCost = stages.back().finalCost;
             // The starts differ where the centres and the images disagree, so the centres cannot be

@@ -36,7 +36,7 @@ std::vector<cv::Point2d> normalisedShape(const Positions& key, const std::vector
 
 }  // namespace
 
-BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
+BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centres* centres,
                           const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg, Window win) {
     const Rig& rig = shot.rig;
     BuiltProblem bp;
@@ -130,11 +130,11 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                                         loss, blocks.at(f, segs[i].a), blocks.at(f, segs[i].b)));
             }
         }
-        if (cfg.region && w.region > 0 && centers) {
-            auto it = centers->frames.find(f);
-            if (it != centers->frames.end())
+        if (cfg.region && w.region > 0 && centres) {
+            auto it = centres->frames.find(f);
+            if (it != centres->frames.end())
                 for (int j = 0; j < rig.numParts() && j < static_cast<int>(it->second.size()); ++j) {
-                    const PartCenter& c = it->second[static_cast<size_t>(j)];
+                    const PartCentre& c = it->second[static_cast<size_t>(j)];
                     // A centre a person edited is trusted fully: full weight and no robust loss (it is
                     // the person's answer, not an outlier to discount however far the part must move).
                     const bool edited = isEdited(c);
@@ -213,9 +213,9 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
     return bp;
 }
 
-BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
+BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centres* centres,
                           const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg) {
-    return buildProblem(shot, sub, blocks, centers, pinned, cfg,
+    return buildProblem(shot, sub, blocks, centres, pinned, cfg,
                         Window{sub.firstKey, sub.lastKey, sub.firstKey + 1, sub.lastKey - 1});
 }
 

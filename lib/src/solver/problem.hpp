@@ -103,10 +103,10 @@ struct BuiltProblem {
 
 /** The problem of @p cfg's terms over @p win's frames of @p blocks (the paper's E, Eqs. 1-9, and the
 improved mode's terms); pinned points and key frames are constant blocks. */
-BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
+BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centres* centres,
                           const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg, Window win);
 //! The same over the whole subsequence.
-BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centers* centers,
+BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& blocks, const Centres* centres,
                           const std::set<std::pair<int, int>>& pinned, const TermConfig& cfg);
 
 //! Unweighted, loss-free sum of squares per term (the paper's E_term), and the weighted total.

@@ -30,11 +30,11 @@ public:
     const Shot& shot() const override { return shot_; }
     const SolveOptions& options() const override { return options_; }
 
-    void setCenters(const Centers* centers) override {
-        if (centers)
-            centers_ = *centers;
+    void setCentres(const Centres* centres) override {
+        if (centres)
+            centres_ = *centres;
         else
-            centers_.reset();
+            centres_.reset();
     }
 
     void prepare(int index) override { detail::warmForResolve(evidence(checkedIndex(index)), options_); }
@@ -113,7 +113,7 @@ private:
     SolveInputs inputs(const std::vector<Pin>& pins, const Solved* init) const {
         SolveInputs in;
         in.shot = &shot_;
-        in.centers = centers_ ? &*centers_ : nullptr;
+        in.centres = centres_ ? &*centres_ : nullptr;
         in.fields = fields_;
         in.plates = plates_;
         in.pins = pins;
@@ -138,7 +138,7 @@ private:
     SolveOptions options_;
     const std::vector<Subsequence> subs_;
     std::vector<std::shared_ptr<detail::SubsequenceEvidence>> evidence_;
-    std::optional<Centers> centers_;
+    std::optional<Centres> centres_;
 };
 
 }  // namespace

@@ -56,7 +56,7 @@ SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, Subsequ
     TermConfig reportCfg = paperCfg;
     reportCfg.weights = paperEnergyWeights(o);
     auto evaluate = [&]() {
-        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, reportCfg);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centres, pinned, reportCfg);
         return termEnergies(bp, reportCfg.weights);
     };
     rep.before = evaluate();
@@ -76,7 +76,7 @@ SubResult solveSubsequence(const SolveInputs& in, const SolveOptions& o, Subsequ
     if (sub.numFrames() >= 3 && window.varLo <= window.varHi && !improved) {
         TermConfig cfg = paperCfg;
         cfg.fields = &data.fields(0, o.interpolation);
-        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centers, pinned, cfg, window);
+        BuiltProblem bp = buildProblem(shot, sub, blocks, in.centres, pinned, cfg, window);
         rep.stages.push_back(runStage(bp, stageOptions, "paper"));
     } else if (sub.numFrames() >= 3 && window.varLo <= window.varHi) {
         for (auto& [f, e] : solveImproved(in, sub, o, ev, pinned, paperCfg, window, stageOptions, blocks, fromInit, rep.stages))
@@ -153,7 +153,7 @@ std::string solveFailure(const Solved& solved) {
 }
 
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
-                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options) {
+                                 const Centres* centres, const FieldLoader& fields, const SolveOptions& options) {
     detail::Blocks blocks(sub.firstKey, sub.numFrames(), shot.rig.numPoints());
     for (int f = sub.firstKey; f <= sub.lastKey; ++f) {
         const Positions& xy = frames.at(f);
@@ -167,7 +167,7 @@ TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const
     cfg.weights = paperEnergyWeights(options);
     cfg.samples = options.edgeSamples;
     cfg.fields = &paperFields;
-    detail::BuiltProblem bp = detail::buildProblem(shot, sub, blocks, centers, {}, cfg);
+    detail::BuiltProblem bp = detail::buildProblem(shot, sub, blocks, centres, {}, cfg);
     return detail::termEnergies(bp, cfg.weights);
 }
 

@@ -33,15 +33,15 @@ struct EditState {
     std::vector<Part> parts;
     std::map<int, Positions> keyPositions;    //!< only the keys that have their own (RIG.json "positions")
     std::map<int, std::vector<int>> layers;   //!< RIG.json "layers": per key, one layer per part
-    bool hasCenters = false;
-    Centers centers;                          //!< CENTERS.json as edited (edited centres marked)
+    bool hasCentres = false;
+    Centres centres;                          //!< CENTERS.json as edited (edited centres marked)
     std::vector<Pin> pins;                    //!< sorted by frame, then point
     std::map<int, Positions> solution;        //!< intermediate frames solved so far (SOLVED.json or a re-solve)
 };
 
 //! The files of a document (absolute paths; empty: none). The ones the document was opened from.
 struct EditFiles {
-    std::string rig, shot, centers, pins, solved, fields;
+    std::string rig, shot, centres, pins, solved, fields;
 };
 
 //! What save() wrote and what the label check said.
@@ -90,7 +90,7 @@ public:
     //! The pin of (frame, point), or nullptr.
     const Pin* pinAt(int frame, int point) const;
     //! The centre of a part on an intermediate frame, or nullptr.
-    const PartCenter* centreAt(int frame, int part) const;
+    const PartCentre* centreAt(int frame, int part) const;
     //! Layers of a key (RIG.json "layers", the key before's when it has none of its own); empty: none.
     std::vector<int> layersAt(int key) const;
 

@@ -35,7 +35,8 @@ std::pair<int, int> ownedFrames(const Slice& slice);
 the slice file and field when a file is not a slice, the slices are of different runs (shot, fields,
 parameters, parts), or they do not make up the shot exactly once (a missing, duplicated or
 overlapping slice). @p files names each slice in the messages. */
-Centers mergeCenters(const std::vector<Centers>& slices, const std::vector<std::string>& files);
+Centres mergeCentres(const std::vector<Centres>& slices, const std::vector<std::string>& files);
+[[deprecated("use mergeCentres")]] inline Centres mergeCenters(const std::vector<Centres>& slices, const std::vector<std::string>& files) { return mergeCentres(slices, files); }
 //! The same for SOLVED.json (options must agree but for "subsequence", which the whole run has not).
 Solved mergeSolved(const std::vector<Solved>& slices, const std::vector<std::string>& files);
 /** @brief The same for SNAPPED.json (subsequence or frame slices, disjoint). @p mergedPath is the file the

@@ -17,7 +17,7 @@ namespace cv {
 namespace ccap {
 
 //! The rough centre of one part on one intermediate frame (CENTERS.json).
-struct PartCenter {
+struct PartCentre {
     cv::Point2d xy;              //!< the centre the solve uses (the pretracked one unless a person moved it)
     cv::Point2d pretracked;      //!< what ccap-pretrack found; xy != pretracked means a person edited it
     double colourDifference = 0;  //!< RMS colour difference (8-bit BGR units) over the part's pixels at the found position
@@ -28,30 +28,39 @@ struct PartCenter {
 };
 
 //! CENTERS.json, version 1.
-struct Centers {
+struct Centres {
     std::string shotPath;                          //!< absolute, the SHOT.json it was made from
     std::string fieldsDir;                         //!< absolute, the distance fields
     std::string mode;                              //!< search mode name
     Json parameters;                               //!< pretrack parameters, for the record
     std::vector<std::string> partNames;            //!< rig part names, in rig order (checked on read)
-    std::map<int, std::vector<PartCenter>> frames; //!< intermediate frame -> one centre per part
+    std::map<int, std::vector<PartCentre>> frames; //!< intermediate frame -> one centre per part
     Slice slice;                                   //!< present in a --subsequence slice (docs/farm.md)
 };
-constexpr int kCentersVersion = 1;
-Centers readCentersFile(const std::string& path, const Shot& shot);
+constexpr int kCentresVersion = 1;
+Centres readCentresFile(const std::string& path, const Shot& shot);
 //! Reads without checking against a shot (still schema-validated).
-Centers readCentersFile(const std::string& path);
-void writeCentersFile(const std::string& path, const Centers& centers);
-//! The document writeCentersFile writes to @p path (paths inside relative to its folder).
-Json centersToJson(const Centers& centers, const std::string& path);
+Centres readCentresFile(const std::string& path);
+void writeCentresFile(const std::string& path, const Centres& centres);
+//! The document writeCentresFile writes to @p path (paths inside relative to its folder).
+Json centresToJson(const Centres& centres, const std::string& path);
+
+// The names before the British spelling, kept so that code written against them still builds (with a warning).
+using Centers [[deprecated("use Centres")]] = Centres;
+using PartCenter [[deprecated("use PartCentre")]] = PartCentre;
+[[deprecated("use kCentresVersion")]] constexpr int kCentersVersion = kCentresVersion;
+[[deprecated("use readCentresFile")]] inline Centres readCentersFile(const std::string& path, const Shot& shot) { return readCentresFile(path, shot); }
+[[deprecated("use readCentresFile")]] inline Centres readCentersFile(const std::string& path) { return readCentresFile(path); }
+[[deprecated("use writeCentresFile")]] inline void writeCentersFile(const std::string& path, const Centres& c) { writeCentresFile(path, c); }
+[[deprecated("use centresToJson")]] inline Json centersToJson(const Centres& c, const std::string& path) { return centresToJson(c, path); }
 
 //! True when a person changed this centre: the flag is set or xy differs from pretracked.
-bool isEdited(const PartCenter& c);
+bool isEdited(const PartCentre& c);
 
 /** @brief Carries edits from @p previous into @p fresh: every centre of @p previous that isEdited()
 keeps its xy (and is marked edited) when the same frame and part exist in @p fresh; pretracked,
 confidence and the rest come from the fresh run. Returns the number of centres kept. */
-int keepEdits(Centers& fresh, const Centers& previous);
+int keepEdits(Centres& fresh, const Centres& previous);
 
 // ---------------------------------------------------------------------------------------------
 // Algorithm 1 and the masked search.
@@ -197,12 +206,12 @@ struct PretrackParams {
 //! A frame source: the working image (CV_8UC3) of a frame. Must be safe to call from threads.
 using FrameLoader = std::function<cv::Mat(int frame)>;
 
-/** @brief Centres for every intermediate frame of the shot (Centers::frames; the path fields are left
+/** @brief Centres for every intermediate frame of the shot (Centres::frames; the path fields are left
 empty). Subsequences and search directions run in parallel with cv::parallel_for_; the result does
 not depend on the thread count. @p subsequence >= 0: only that subsequence's frames, exactly the
 centres the whole shot gets there (a farm slice, docs/farm.md); InputError("option", "--subsequence")
 when the shot has no such subsequence. */
-Centers pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
+Centres pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
                      const ProgressFn& progress = {}, int subsequence = -1);
 
 }  // namespace ccap

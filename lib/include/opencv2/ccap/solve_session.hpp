@@ -48,7 +48,8 @@ public:
     virtual const SolveOptions& options() const = 0;
 
     //! Centres may change between re-solves (an artist dragged one); copies them; nullptr = none.
-    virtual void setCenters(const Centers* centers) = 0;
+    virtual void setCentres(const Centres* centres) = 0;
+    [[deprecated("use setCentres")]] void setCenters(const Centres* centres) { setCentres(centres); }
 
     /** @brief Builds and keeps subsequence @p index's evidence now (reads its fields and plates, the
     dense flow..., and the blurred copies a re-solve from init reads), so that the first re-solve of it

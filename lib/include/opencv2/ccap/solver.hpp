@@ -57,7 +57,7 @@ struct SubsequenceReport {
     int pins = 0;                //!< pins applied in this subsequence
 };
 struct Solved {
-    std::string shotPath, centersPath, fieldsDir, pinsPath, initPath;  //!< absolute; empty if unused
+    std::string shotPath, centresPath, fieldsDir, pinsPath, initPath;  //!< absolute; empty if unused
     Json options;                            //!< the solve options, for the record
     std::map<int, SolvedFrame> frames;       //!< every frame of the solved subsequences
     std::vector<SubsequenceReport> subsequences;
@@ -168,7 +168,7 @@ using FieldLoader = std::function<cv::Mat(int frame)>;
 //! What a solve reads. Pointers must outlive the call; centres may lack frames (no region term there).
 struct SolveInputs {
     const Shot* shot = nullptr;
-    const Centers* centers = nullptr;
+    const Centres* centres = nullptr;
     FieldLoader fields;
     FieldLoader plates;            //!< plates as CV_8UC3 BGR (for the appearance term); may be empty
     std::vector<Pin> pins;
@@ -190,7 +190,7 @@ std::string solveFailure(const Solved& solved);
 every frame of it), as SOLVED.json reports it: t and, in paper mode, the weights from @p options; in improved
 mode the paper's weights (8, 9, 3, 4, 4, 32), so both modes are reported on one scale. Pins do not change it. */
 TermEnergies evaluatePaperEnergy(const Shot& shot, const Subsequence& sub, const std::map<int, Positions>& frames,
-                                 const Centers* centers, const FieldLoader& fields, const SolveOptions& options);
+                                 const Centres* centres, const FieldLoader& fields, const SolveOptions& options);
 
 }  // namespace ccap
 }  // namespace cv
