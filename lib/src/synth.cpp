@@ -241,22 +241,29 @@ DetailLevels detailLevels(int detail) {
     }
 }
 
-Character buildHuman(int detail, const Palette& pal) {
-    const DetailLevels d = detailLevels(detail);
-    Builder b;
-    // Bones (facing right; torso points up, so +v of the torso is screen right).
-    const int torso = b.bone("torso", "root", -1, 0, 0, 92, -90, 0);
-    const int head = b.bone("head", "neck", torso, 1.0, 0, 80, 0, 12);
-    const int rUp = b.bone("r_upper_arm", "r_shoulder", torso, 0.86, 34, 60, 160, 11);
-    const int rLo = b.bone("r_forearm", "r_elbow", rUp, 1, 0, 56, -10, 9);
-    const int lUp = b.bone("l_upper_arm", "l_shoulder", torso, 0.86, -34, 60, -160, 11);
-    const int lLo = b.bone("l_forearm", "l_elbow", lUp, 1, 0, 56, -10, 9);
-    const int rTh = b.bone("r_thigh", "r_hip", torso, 0, 19, 68, 180, 13);
-    const int rSh = b.bone("r_shin", "r_knee", rTh, 1, 0, 64, 5, 11);
-    const int lTh = b.bone("l_thigh", "l_hip", torso, 0, -19, 68, 180, 13);
-    const int lSh = b.bone("l_shin", "l_knee", lTh, 1, 0, 64, 5, 11);
+//! The human's bones (facing right; the torso points up, so +v of the torso is screen right).
+struct HumanBones {
+    int torso, head, rUp, rLo, lUp, lLo, rTh, rSh, lTh, lSh;
+};
 
-    // Torso outline, clockwise on screen from the neck.
+HumanBones humanBones(Builder& b) {
+    HumanBones h{};
+    h.torso = b.bone("torso", "root", -1, 0, 0, 92, -90, 0);
+    h.head = b.bone("head", "neck", h.torso, 1.0, 0, 80, 0, 12);
+    h.rUp = b.bone("r_upper_arm", "r_shoulder", h.torso, 0.86, 34, 60, 160, 11);
+    h.rLo = b.bone("r_forearm", "r_elbow", h.rUp, 1, 0, 56, -10, 9);
+    h.lUp = b.bone("l_upper_arm", "l_shoulder", h.torso, 0.86, -34, 60, -160, 11);
+    h.lLo = b.bone("l_forearm", "l_elbow", h.lUp, 1, 0, 56, -10, 9);
+    h.rTh = b.bone("r_thigh", "r_hip", h.torso, 0, 19, 68, 180, 13);
+    h.rSh = b.bone("r_shin", "r_knee", h.rTh, 1, 0, 64, 5, 11);
+    h.lTh = b.bone("l_thigh", "l_hip", h.torso, 0, -19, 68, 180, 13);
+    h.lSh = b.bone("l_shin", "l_knee", h.lTh, 1, 0, 64, 5, 11);
+    return h;
+}
+
+//! The torso's outline, clockwise on screen from the neck, through the seams of the head and the limbs.
+void addHumanTorso(Builder& b, const HumanBones& h, const DetailLevels& d, const Palette& pal) {
+    const int torso = h.torso, head = h.head, rUp = h.rUp, lUp = h.lUp, rTh = h.rTh, lTh = h.lTh;
     std::vector<int> t{b.seam(head, -1), b.seam(head, +1)};
     auto topPts = [&](int sgn) {
         std::vector<int> out;
@@ -295,24 +302,29 @@ Character buildHuman(int detail, const Palette& pal) {
         t.insert(t.end(), s.begin(), s.end());
     }
     b.part("torso", torso, t, pal.shirt, 0.0);
+}
 
-    // Head: an ellipse over the neck seam, from the -v (back) side over the top to the +v (face) side.
-    {
-        std::vector<int> h{b.seam(head, -1)};
-        const double L = 80, uc = 0.52 * L, au = 0.47 * L, av = 34, delta = 0.62;
-        for (int k = 0; k < d.head; ++k) {
-            const double psi = -(kPi - delta) + 2.0 * (kPi - delta) * k / (d.head - 1);
-            double v = av * std::sin(psi);
-            if (v > 0 && std::abs(psi) > 1.9) v += 3;  // chin on the face side
-            h.push_back(b.localPx("head", head, uc + au * std::cos(psi), v));
-        }
-        h.push_back(b.seam(head, +1));
-        b.part("head", head, h, pal.skin, 0.5);
-        b.c.details.push_back({DetailKind::Eye, 1, 46, 9, 7.5});
-        b.c.details.push_back({DetailKind::Eye, 1, 46, 27, 6.5});
-        b.c.details.push_back({DetailKind::Mouth, 1, 24, 18, 10});
+//! The head: an ellipse over the neck seam, from the -v (back) side over the top to the +v (face) side; eyes, mouth.
+void addHumanHead(Builder& b, const HumanBones& h, const DetailLevels& d, const Palette& pal) {
+    const int head = h.head;
+    std::vector<int> outline{b.seam(head, -1)};
+    const double L = 80, uc = 0.52 * L, au = 0.47 * L, av = 34, delta = 0.62;
+    for (int k = 0; k < d.head; ++k) {
+        const double psi = -(kPi - delta) + 2.0 * (kPi - delta) * k / (d.head - 1);
+        double v = av * std::sin(psi);
+        if (v > 0 && std::abs(psi) > 1.9) v += 3;  // chin on the face side
+        outline.push_back(b.localPx("head", head, uc + au * std::cos(psi), v));
     }
+    outline.push_back(b.seam(head, +1));
+    b.part("head", head, outline, pal.skin, 0.5);
+    b.c.details.push_back({DetailKind::Eye, 1, 46, 9, 7.5});
+    b.c.details.push_back({DetailKind::Eye, 1, 46, 27, 6.5});
+    b.c.details.push_back({DetailKind::Mouth, 1, 24, 18, 10});
+}
 
+//! Arms with mitten hands and legs with feet; the far side's (l_) shaded and behind the torso.
+void addHumanLimbs(Builder& b, const HumanBones& h, const DetailLevels& d, const Palette& pal) {
+    const int rUp = h.rUp, rLo = h.rLo, lUp = h.lUp, lLo = h.lLo, rTh = h.rTh, rSh = h.rSh, lTh = h.lTh, lSh = h.lSh;
     const auto hand = mittenCap(56, 12, d.cap);
     // Foot: from the shin's -v side (front, toes when facing right) round the sole to the heel.
     std::vector<cv::Point2d> footDense{{62, -16}, {63, -24}, {65, -32}, {70, -37}, {76, -36},
@@ -327,6 +339,15 @@ Character buildHuman(int detail, const Palette& pal) {
     b.part("r_shin", rSh, b.limb("r_shin", rSh, -1, 11, 9, d.limbSide, foot), pal.pants, 1.1);
     b.part("l_thigh", lTh, b.limb("l_thigh", lTh, lSh, 13, 11, d.limbSide, {}), farPants, -1.0);
     b.part("l_shin", lSh, b.limb("l_shin", lSh, -1, 11, 9, d.limbSide, foot), farPants, -0.9);
+}
+
+Character buildHuman(int detail, const Palette& pal) {
+    const DetailLevels d = detailLevels(detail);
+    Builder b;
+    const HumanBones h = humanBones(b);
+    addHumanTorso(b, h, d, pal);
+    addHumanHead(b, h, d, pal);
+    addHumanLimbs(b, h, d, pal);
     // Parts in file order: torso first so that joint points take their curvature neighbours from it.
     Character c = b.c;
     c.groundToRoot = 68 + 64 + 14;
