@@ -45,6 +45,15 @@ void writeCentresFile(const std::string& path, const Centres& centres);
 //! The document writeCentresFile writes to @p path (paths inside relative to its folder).
 Json centresToJson(const Centres& centres, const std::string& path);
 
+// The names before the British spelling, kept so that code written against them still builds (with a warning).
+using Centers [[deprecated("use Centres")]] = Centres;
+using PartCenter [[deprecated("use PartCentre")]] = PartCentre;
+[[deprecated("use kCentresVersion")]] constexpr int kCentersVersion = kCentresVersion;
+[[deprecated("use readCentresFile")]] inline Centres readCentersFile(const std::string& path, const Shot& shot) { return readCentresFile(path, shot); }
+[[deprecated("use readCentresFile")]] inline Centres readCentersFile(const std::string& path) { return readCentresFile(path); }
+[[deprecated("use writeCentresFile")]] inline void writeCentersFile(const std::string& path, const Centres& c) { writeCentresFile(path, c); }
+[[deprecated("use centresToJson")]] inline Json centersToJson(const Centres& c, const std::string& path) { return centresToJson(c, path); }
+
 //! True when a person changed this centre: the flag is set or xy differs from pretracked.
 bool isEdited(const PartCentre& c);
 
