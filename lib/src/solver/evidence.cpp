@@ -56,14 +56,21 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
     const double margin = kWindowMargin * scale;
     Tracks lk[2];
     if (useFlow) {
+        // Both trackers, the round trip and the metric run on grey: converted once per frame here, not in
+        // each (greyPlate leaves a grey plate as it is); freed with this constructor.
+        std::map<int, cv::Mat> grey;
+        for (const auto& [f, plate] : plates) grey[f] = greyPlate(plate);
         // LK first: its tracks tell the dense flow's window (a 4K flow field is 66 MB per pair and direction).
         if (o.lucasKanadeTracks || o.trackWeight > 0)
-            for (int d = 0; d < 2; ++d) lk[d] = lucasKanadeTrack(shot, sub, plates, d, scale);
+            for (int d = 0; d < 2; ++d) lk[d] = lucasKanadeTrack(shot, sub, grey, d, scale);
         const cv::Rect flowWindow = readWindow(shot, sub, lk, margin);
         for (int f = sub.firstKey; f < sub.lastKey; ++f) {
+            // The rebuilds (a read outside the window, rare) convert again rather than keep the grey plates.
             const cv::Mat from = plates.at(f), to = plates.at(f + 1);
-            flowForward[f] = FlowSampler(denseFlow(from, to), flowWindow, [from, to] { return denseFlow(from, to); });
-            flowBackward[f] = FlowSampler(denseFlow(to, from), flowWindow, [from, to] { return denseFlow(to, from); });
+            flowForward[f] = FlowSampler(denseFlow(grey.at(f), grey.at(f + 1)), flowWindow,
+                                         [from, to] { return denseFlow(from, to); });
+            flowBackward[f] = FlowSampler(denseFlow(grey.at(f + 1), grey.at(f)), flowWindow,
+                                          [from, to] { return denseFlow(to, from); });
         }
         track[0] = denseFlowTrack(shot, sub, flowForward, 0);
         track[1] = denseFlowTrack(shot, sub, flowBackward, 1);
@@ -72,8 +79,8 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         if (o.trackWeight > 0) {
             // The track term: where each LK track still holds, judged against the dense flow's own
             // tracks (before the per-point choice below replaces them).
-            const std::map<int, std::vector<double>> miss[2] = {lucasKanadeRoundTrip(sub, plates, lk[0], 0, scale),
-                                                                lucasKanadeRoundTrip(sub, plates, lk[1], 1, scale)};
+            const std::map<int, std::vector<double>> miss[2] = {lucasKanadeRoundTrip(sub, grey, lk[0], 0, scale),
+                                                                lucasKanadeRoundTrip(sub, grey, lk[1], 1, scale)};
             const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
             const std::map<int, std::vector<double>> look[2] = {keyLookMiss(sub, plates, lk[0], 0, side),
                                                                 keyLookMiss(sub, plates, lk[1], 1, side)};
@@ -86,7 +93,7 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
             std::map<int, std::vector<cv::Matx22d>> metric[2];
             if (o.trackAlongRatio > 0)
                 for (int d = 0; d < 2; ++d)
-                    metric[d] = trackMetric(sub, plates, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
+                    metric[d] = trackMetric(sub, grey, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
             trackTargets = roundTripTargets(sub, lk, miss, o.trackRoundTripTolerance * scale, track,
                                             o.trackAgreeTolerance * scale, look, o.trackLookTolerance, seen,
                                             o.trackAlongRatio > 0 ? metric : nullptr);

@@ -79,7 +79,7 @@ identity. The key's: the identity. */
 std::map<int, std::vector<cv::Matx22d>> trackMetric(const Subsequence& sub, const std::map<int, cv::Mat>& plates,
                                                     const Tracks& track, int dir, int window, double ratio);
 
-//! TrackTargets' xy and trust from its two tracks (roundTripTargets' blend).
+//! TrackTargets' xy, trust and (when each track has one) metric from its two tracks (roundTripTargets' blend).
 void blendTargets(const Subsequence& sub, TrackTargets& targets);
 
 //! A person's correction on one frame: the mean of @p points belongs at @p at (a pin: one point; an edited centre: a part's).
