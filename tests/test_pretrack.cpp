@@ -1,11 +1,17 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <numeric>
 
+#include <nlohmann/json.hpp>
+
 #include <opencv2/ccap/error.hpp>
+#include <opencv2/ccap/files.hpp>
 #include <opencv2/ccap/pretrack.hpp>
+#include <opencv2/ccap/sequence.hpp>
 #include <opencv2/ccap/synth.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
@@ -297,6 +303,17 @@ TEST(Pretrack, ParametersSetByNameAreTheOnesCentersJsonRecords) {
     PretrackParams back;
     back.read(p.write(), "centers.json");
     EXPECT_EQ(back.write(), p.write());
+    // A record from before the point-track candidates reads as the pretrack that wrote it ran: without them.
+    Json older = PretrackParams{}.write();
+    older.erase("flow_candidates");
+    older.erase("flow_agree_tolerance");
+    older.erase("flow_agree_weight");
+    PretrackParams old;
+    old.read(older, "centers.json");
+    EXPECT_FALSE(old.flowCandidates);
+    PretrackParams now;
+    now.read(PretrackParams{}.write(), "centers.json");
+    EXPECT_TRUE(now.flowCandidates);
     EXPECT_THROW(p.set("child_weight", "0.3x"), InputError);
     EXPECT_THROW(p.set("no_such", "1"), InputError);
     EXPECT_THROW(p.set("window", "2.5"), InputError);
@@ -380,7 +397,11 @@ TEST(Pretrack, RobustFollowsSquashAndStretch) {
     EXPECT_LT(worstError(PretrackParams{}), 2.0);
     PretrackParams rigid;
     rigid.squashRange = 0;  // no squash fan: the squashed body is placed off
+    rigid.flowCandidates = false;
     EXPECT_GT(worstError(rigid), 4.0);
+    // The point tracks of both keys agree on the squashed body too: they place it without the fan.
+    rigid.flowCandidates = true;
+    EXPECT_LT(worstError(rigid), 2.0);
 }
 
 TEST(Pretrack, AffineColouringDoubtScalesWeights) {
@@ -808,4 +829,66 @@ TEST(Pretrack, TemplateMemoEqualsKeyTemplate) {
                 }
             }
     EXPECT_EQ(memo.size(), 12u);
+}
+
+TEST(Pretrack, PoseOntoRecoversATurnAndAShiftAndFitsANoisyCopy) {
+    const detail::Polygon P = {{10, 20}, {40, 22}, {45, 60}, {12, 55}, {5, 38}};
+    const double theta = 0.7;
+    const cv::Point2d to(130.5, 77.25);
+    const detail::Polygon Q = detail::posed(P, theta, to);
+    const detail::Pose pose = detail::poseOnto(P, Q);
+    EXPECT_NEAR(pose.theta, theta, 1e-12);
+    EXPECT_NEAR(pose.c.x, to.x, 1e-12);
+    EXPECT_NEAR(pose.c.y, to.y, 1e-12);
+    EXPECT_EQ(pose.squash, 1.0);
+    // Its pose puts P back on Q: the posed polygon is Q vertex for vertex.
+    const detail::Polygon back = detail::posed(P, pose.theta, pose.c);
+    for (size_t i = 0; i < P.size(); ++i) EXPECT_LT(dist(back[i], Q[i]), 1e-9);
+    // Past a half turn the angle wraps into (-pi, pi].
+    EXPECT_NEAR(detail::poseOnto(P, detail::posed(P, 3.5, to)).theta, 3.5 - 2 * CV_PI, 1e-12);
+    // A copy whose vertices are nudged (a point tracker's small misses): the least-squares turn, not any one vertex's.
+    detail::Polygon nudged = Q;
+    nudged[0] += cv::Point2d(1.5, -1.0);
+    nudged[2] += cv::Point2d(-1.0, 0.5);
+    const detail::Pose fit = detail::poseOnto(P, nudged);
+    EXPECT_NEAR(fit.theta, theta, 0.05);
+    EXPECT_LT(dist(fit.c, vertexMean(nudged)), 1e-12);
+    double sumFit = 0, sumTrue = 0;
+    const detail::Polygon a = detail::posed(P, fit.theta, fit.c), b = detail::posed(P, theta, fit.c);
+    for (size_t i = 0; i < P.size(); ++i) {
+        sumFit += std::pow(dist(a[i], nudged[i]), 2);
+        sumTrue += std::pow(dist(b[i], nudged[i]), 2);
+    }
+    EXPECT_LE(sumFit, sumTrue + 1e-12);  // least squares: no worse than the true turn
+}
+
+TEST(Pretrack, PointTracksThatAgreeHoldALegThePoseSearchLosesToALookAlike) {
+    // ../shared/realmotion/acrobatics (a tuning shot of docs/benchmarks.md): from frame 1007 on the pose search
+    // takes a place 70-135 px off for the right leg, whose key colouring matches it better than the leg where it
+    // is; the Lucas-Kanade tracks of its points from both keys agree on the leg to 1-4 px. Measured: with
+    // flow_candidates off the leg's centre is within 5 px on 1 of the 14 frames, with them on 14.
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::path(CCAP_SHARED_DIR) / "realmotion" / "acrobatics";
+    if (!fs::exists(dir / "rig.json")) GTEST_SKIP() << "no " << dir;
+    const RigLabels labels = readRigFile((dir / "rig.json").string());
+    const std::string plates = resolveRelativeTo(labels.path, labels.plates);
+    const PlateSequence seq(plates, labels.firstFrame, labels.lastFrame);
+    const Shot shot = makeShot(labels, plates, seq.size());
+    const Centres c = pretrackShot(shot, [&](int f) { return seq.readWorking(f); }, PretrackParams{});
+    std::ifstream in(dir / "truth.json");
+    const nlohmann::json truth = nlohmann::json::parse(in);
+    int leg = -1;
+    for (int j = 0; j < shot.rig.numParts(); ++j)
+        if (shot.rig.parts()[size_t(j)].name == "right_leg_outlines") leg = j;
+    ASSERT_GE(leg, 0);
+    int within5 = 0, frames = 0;
+    for (const auto& t : truth.at("per_frame")) {
+        const auto it = c.frames.find(t.at("frame").get<int>());
+        if (it == c.frames.end()) continue;  // a key
+        const auto& xy = t.at("part_centers").at("right_leg_outlines");
+        within5 += dist(it->second[size_t(leg)].xy, {xy.at(0).get<double>(), xy.at(1).get<double>()}) <= 5.0;
+        ++frames;
+    }
+    EXPECT_EQ(frames, 14);
+    EXPECT_GE(within5, 12) << "of " << frames;
 }

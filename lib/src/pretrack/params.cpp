@@ -68,7 +68,10 @@ const ParamTable<PretrackParams>& improvedFields() {
         .fixed("limb_free_search", false, kRetired)
         .fixed("cross_tracks", false, kRetired)
         .real("far_key_handicap", &P::farKeyHandicap)
-        .flag("fuse_keys", &P::fuseKeys);
+        .flag("fuse_keys", &P::fuseKeys)
+        .flag("flow_candidates", &P::flowCandidates)
+        .real("flow_agree_tolerance", &P::flowAgreeTolerance)
+        .real("flow_agree_weight", &P::flowAgreeWeight);
     return table;
 }
 
@@ -112,6 +115,8 @@ void PretrackParams::read(const Json& j, const std::string& file) {
         mode = parseSearchMode(j.at("mode").get<std::string>());
     }
     commonFields().read(*this, j, file);
+    // A record from before flow_candidates existed is read as the pretrack that wrote it ran.
+    if (mode == SearchMode::Improved && !j.contains("flow_candidates")) flowCandidates = false;
     improvedFields().read(*this, j, file);
 }
 

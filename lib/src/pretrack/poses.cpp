@@ -42,7 +42,10 @@ Polygon lerpPolygon(const Polygon& a, const Polygon& b, double t) {
     return out;
 }
 
-Polygon rigidLerpPolygon(const Polygon& a, const Polygon& b, double t) {
+namespace {
+
+//! The turn of least squares from @p a to @p b about their vertex means (0 for degenerate shapes).
+double leastSquaresTurn(const Polygon& a, const Polygon& b) {
     const cv::Point2d ma = vertexMean(a), mb = vertexMean(b);
     double dot = 0, cross = 0;
     for (size_t i = 0; i < a.size(); ++i) {
@@ -50,7 +53,21 @@ Polygon rigidLerpPolygon(const Polygon& a, const Polygon& b, double t) {
         dot += p.dot(q);
         cross += p.x * q.y - p.y * q.x;
     }
-    const double phi = (dot == 0 && cross == 0) ? 0.0 : std::atan2(cross, dot);
+    return (dot == 0 && cross == 0) ? 0.0 : std::atan2(cross, dot);
+}
+
+}  // namespace
+
+Pose poseOnto(const Polygon& P, const Polygon& Q) {
+    Pose pose;
+    pose.c = vertexMean(Q);
+    pose.theta = leastSquaresTurn(P, Q);
+    return pose;
+}
+
+Polygon rigidLerpPolygon(const Polygon& a, const Polygon& b, double t) {
+    const cv::Point2d ma = vertexMean(a), mb = vertexMean(b);
+    const double phi = leastSquaresTurn(a, b);
     const double cb = std::cos(-phi), sb = std::sin(-phi), ct = std::cos(t * phi), st = std::sin(t * phi);
     const cv::Point2d m = ma * (1 - t) + mb * t;
     Polygon out(a.size());

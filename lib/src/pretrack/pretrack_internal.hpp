@@ -170,6 +170,10 @@ struct SubseqData {
     double trackHiddenDiff = 0;
     // Improved mode: the order parts are tracked and settled in (a parent always before its limbs).
     std::vector<int> placeOrder;
+    // Improved mode with flowCandidates, [frame][part]: the part's polygon where the two point tracks from the keys,
+    // blended in time, carry it (empty: off the frame), and how far apart the two tracks put its vertex mean.
+    std::vector<std::vector<Polygon>> flowPolys;
+    std::vector<std::vector<double>> flowAgree;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.
@@ -187,6 +191,10 @@ cv::Point2d turnSquash(cv::Point2d v, double theta, double squash, double axis);
 Polygon posed(const Polygon& P, double theta, cv::Point2d c, double squash = 1.0, double axis = CV_PI / 2);
 
 bool sameSquash(const Pose& a, const Pose& b);
+
+/** The pose (no squash) that best carries @p P onto @p Q, vertex for vertex: the turn of least squares about
+the vertex means and the centre at @p Q's vertex mean. */
+Pose poseOnto(const Polygon& P, const Polygon& Q);
 
 struct Candidate {
     Pose pose;

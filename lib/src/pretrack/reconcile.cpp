@@ -21,6 +21,9 @@ using namespace detail;
 
 namespace {
 
+//! Spread (fraction of the plate height) of the well around the agreeing point tracks' centre.
+constexpr double kFlowAgreeSigma = 0.01;
+
 //! One candidate pose of the part on one frame: its colour costs under each key's colouring and its unary cost.
 struct Node {
     Pose p;
@@ -29,7 +32,8 @@ struct Node {
 using Nodes = std::vector<std::vector<Node>>;          // [frame][candidate]
 using PairCosts = std::vector<std::vector<std::vector<double>>>;  // [frame][node at frame - 1][node at frame]
 
-/** The candidates of both directions' tracks on every frame (near duplicates merged; the keys hold their own centre),
+/** The candidates of both directions' tracks on every frame and the poses of the point tracks' polygons (flowPolys;
+near duplicates merged; the keys hold their own centre),
 each scored: the better of the two keys' colourings (each weighted up with the frame's distance from its key), the
 children's evidence and the gap from the parent's joint. */
 Nodes scoredCandidates(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw, const PretrackParams& params,
@@ -55,6 +59,13 @@ Nodes scoredCandidates(const SubseqData& d, int j, const PartTrack& fw, const Pa
             add(bw.steps[size_t(fi)].pick);
             for (const auto& c : fw.steps[size_t(fi)].candidates) add(c.pose);
             for (const auto& c : bw.steps[size_t(fi)].candidates) add(c.pose);
+            // Two point tracks from opposite keys that agree on the part are strong evidence (measured, docs/pretrack.md):
+            // their pose is a candidate, and every candidate pays for its distance from it.
+            const Polygon* agreed = nullptr;
+            if (!d.flowPolys.empty() && !d.flowPolys[size_t(fi)][size_t(j)].empty() &&
+                d.flowAgree[size_t(fi)][size_t(j)] <= params.flowAgreeTolerance * H)
+                agreed = &d.flowPolys[size_t(fi)][size_t(j)];
+            if (agreed) add(poseOnto(d.interp[size_t(fi)][size_t(j)], *agreed));
             const double hiddenCost = hiddenCostOf(d.reconcileHiddenDiff);
             std::array<cv::Mat, 2> hidden;
             if (hiddenCost > 0)
@@ -87,6 +98,10 @@ Nodes scoredCandidates(const SubseqData& d, int j, const PartTrack& fw, const Pa
                     nd.unary += std::min(childEvidence(d, probes[0], j, fi, p, params), childEvidence(d, probes[1], j, fi, p, params));
                 cv::Point2d hc;
                 if (hangCentre(d, rig, settled, j, fi, p, hc)) nd.unary += gapPenalty(cv::norm(p.c - hc), H, params);
+                if (agreed && params.flowAgreeWeight > 0) {
+                    const double r = cv::norm(p.c - vertexMean(*agreed)) / (kFlowAgreeSigma * H);
+                    nd.unary += params.flowAgreeWeight * (1 - std::exp(-r * r));
+                }
                 nodes[size_t(fi)].push_back(nd);
             }
         }

@@ -154,6 +154,14 @@ struct PretrackParams {
     /** Template pixels another part covers on the key they are coloured from take the other key's colour
     where that key sees them (fillDoubted: a far arm hidden on one key and not the other is matched whole). */
     bool fuseKeys = true;
+    /** Reconciliation: Lucas-Kanade point tracks (the solve's) carry each part's points from the first key and from
+    the last; where the two put its vertex mean within flowAgreeTolerance x H of each other and every point of it is
+    seen on both keys (seenOnKey >= 0.5), they are two independent witnesses: their time blend's pose is a candidate
+    and every candidate pays flowAgreeWeight x (1 - exp(-(r / 0.01 H)^2)), r its centre's distance from the blend's.
+    Flat-colour drawings are where point tracks hold a part the pose search loses to a look-alike. */
+    bool flowCandidates = true;
+    double flowAgreeTolerance = 0.006;  //!< fraction of the plate height (3.2 px at 540 lines)
+    double flowAgreeWeight = 2.0;       //!< in units of the part's typical colour cost (the unary's scale)
     double accelerationSigma = 0.03;//!< acceleration scale of the reconciliation, fraction of plate height
     double accelerationWeight = 0.025;//!< weight of the (Cauchy) acceleration penalty in the reconciliation
     /** Reconciliation: the centre written is the mean of the chosen pose's centre and those of the candidates
