@@ -171,9 +171,8 @@ struct SubseqData {
     // Improved mode: the order parts are tracked and settled in (a parent always before its limbs).
     std::vector<int> placeOrder;
     // Improved mode with flowCandidates, [frame][part]: the part's polygon where the two point tracks from the keys,
-    // blended in time, carry it (empty: off the frame), and how far apart the two tracks put its vertex mean.
+    // blended in time, carry it; empty where the tracks disagree, the part is hidden on a key or it leaves the frame.
     std::vector<std::vector<Polygon>> flowPolys;
-    std::vector<std::vector<double>> flowAgree;
 };
 
 //! A part's placement: its interpolated polygon turned by theta about its vertex mean, which goes to c.

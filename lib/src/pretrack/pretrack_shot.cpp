@@ -128,8 +128,9 @@ constexpr double kFlowSeen = 0.5;
 
 /** Improved mode with flowCandidates: per intermediate frame and part, the part's polygon where Lucas-Kanade (the
 solve's point tracker, detail::lucasKanadeTrack) carries its points from the first key and from the last key, the two
-blended by the frame's place between the keys, and how far apart the two put the part's vertex mean. */
-void trackPartsByFlow(SubseqData& d, const Shot& shot) {
+blended by the frame's place between the keys; kept where the two put the part's vertex mean within
+flowAgreeTolerance x H of each other, every point of it is seen on both keys and the blend's mean is in the frame. */
+void trackPartsByFlow(SubseqData& d, const Shot& shot, const PretrackParams& params) {
     const Subsequence& sub = d.sub;
     const int n = sub.numFrames();
     std::map<int, cv::Mat> grey;
@@ -140,12 +141,13 @@ void trackPartsByFlow(SubseqData& d, const Shot& shot) {
         for (int k = r.start; k < r.end; ++k) lk[size_t(k)] = lucasKanadeTrack(shot, sub, grey, k, scale);
     });
     // A point another part hides on a key is tracked as that part (the solve's seen-on-key check, radius 3 px at 540 lines).
-    std::array<std::vector<double>, 2> seen = {seenOnKey(shot, sub.firstKey, d.frames.front(), 3 * scale),
-                                               seenOnKey(shot, sub.lastKey, d.frames.back(), 3 * scale)};
+    const std::array<std::vector<double>, 2> seen = {
+        seenOnKey(shot, sub.firstKey, d.frames.front(), kSeenOnKeyRadius * scale),
+        seenOnKey(shot, sub.lastKey, d.frames.back(), kSeenOnKeyRadius * scale)};
+    const double tolerance = params.flowAgreeTolerance * d.frames[0].rows;
     const cv::Rect2d frame(0, 0, d.frames[0].cols, d.frames[0].rows);
     const size_t np = shot.rig.parts().size();
     d.flowPolys.assign(size_t(n), std::vector<Polygon>(np));
-    d.flowAgree.assign(size_t(n), std::vector<double>(np, HUGE_VAL));
     for (int i = 1; i < n - 1; ++i) {
         const int f = sub.firstKey + i;
         const double s = double(i) / double(n - 1);
@@ -155,11 +157,10 @@ void trackPartsByFlow(SubseqData& d, const Shot& shot) {
         for (size_t p = 0; p < a.size(); ++p) blend[p] = (1 - s) * a[p] + s * b[p];
         for (size_t j = 0; j < np; ++j) {
             const Part& part = shot.rig.parts()[j];
-            bool hidden = false;
-            for (int p : part.points)
-                hidden = hidden || std::min(seen[0][size_t(p)], seen[1][size_t(p)]) < kFlowSeen;
-            if (hidden) continue;
-            d.flowAgree[size_t(i)][j] = cv::norm(vertexMean(partPolygon(part, a)) - vertexMean(partPolygon(part, b)));
+            const bool hidden = std::any_of(part.points.begin(), part.points.end(), [&](int p) {
+                return std::min(seen[0][size_t(p)], seen[1][size_t(p)]) < kFlowSeen;
+            });
+            if (hidden || cv::norm(vertexMean(partPolygon(part, a)) - vertexMean(partPolygon(part, b))) > tolerance) continue;
             Polygon q = partPolygon(part, blend);
             if (frame.contains(vertexMean(q))) d.flowPolys[size_t(i)][j] = std::move(q);
         }
@@ -279,7 +280,7 @@ Centres pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
             searchPaper(d, params, result, report);
         } else {
             measureKeys(d, shot, params, rig);
-            if (params.flowCandidates) trackPartsByFlow(d, shot);
+            if (params.flowCandidates) trackPartsByFlow(d, shot, params);
             searchImproved(d, params, rig, levels, result);
             report(n - 2, "keys " + std::to_string(sub.firstKey) + "-" + std::to_string(sub.lastKey));
         }

@@ -32,8 +32,8 @@ struct Node {
 using Nodes = std::vector<std::vector<Node>>;          // [frame][candidate]
 using PairCosts = std::vector<std::vector<std::vector<double>>>;  // [frame][node at frame - 1][node at frame]
 
-/** The candidates of both directions' tracks on every frame and the poses of the point tracks' polygons (flowPolys;
-near duplicates merged; the keys hold their own centre),
+/** The candidates of both directions' tracks on every frame and the pose of the agreeing point tracks' polygon
+(flowPolys; near duplicates merged; the keys hold their own centre),
 each scored: the better of the two keys' colourings (each weighted up with the frame's distance from its key), the
 children's evidence and the gap from the parent's joint. */
 Nodes scoredCandidates(const SubseqData& d, int j, const PartTrack& fw, const PartTrack& bw, const PretrackParams& params,
@@ -62,9 +62,7 @@ Nodes scoredCandidates(const SubseqData& d, int j, const PartTrack& fw, const Pa
             // Two point tracks from opposite keys that agree on the part are strong evidence (measured, docs/pretrack.md):
             // their pose is a candidate, and every candidate pays for its distance from it.
             const Polygon* agreed = nullptr;
-            if (!d.flowPolys.empty() && !d.flowPolys[size_t(fi)][size_t(j)].empty() &&
-                d.flowAgree[size_t(fi)][size_t(j)] <= params.flowAgreeTolerance * H)
-                agreed = &d.flowPolys[size_t(fi)][size_t(j)];
+            if (!d.flowPolys.empty() && !d.flowPolys[size_t(fi)][size_t(j)].empty()) agreed = &d.flowPolys[size_t(fi)][size_t(j)];
             if (agreed) add(poseOnto(d.interp[size_t(fi)][size_t(j)], *agreed));
             const double hiddenCost = hiddenCostOf(d.reconcileHiddenDiff);
             std::array<cv::Mat, 2> hidden;

@@ -16,8 +16,6 @@ namespace {
 
 //! Margin of readWindow, px at 540 lines: how far the stages' points may stray out of it cheaply.
 constexpr double kWindowMargin = 64;
-//! seenOnKey's radius, px at 540 lines: about a line's width either side of the point.
-constexpr double kSeenRadius = 3;
 
 //! The box of the keys' points and of @p track's (empty: none), grown by @p margin, in the image.
 cv::Rect readWindow(const Shot& shot, const Subsequence& sub, const Tracks track[2], double margin) {
@@ -87,7 +85,7 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
             std::vector<double> seen[2];
             for (int d = 0; d < 2; ++d) {
                 const int key = d == 0 ? sub.firstKey : sub.lastKey;
-                seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenRadius * scale)
+                seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenOnKeyRadius * scale)
                                            : std::vector<double>(shot.keyPositions.at(key).size(), 1.0);
             }
             std::map<int, std::vector<cv::Matx22d>> metric[2];

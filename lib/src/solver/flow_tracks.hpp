@@ -114,6 +114,8 @@ least over its parts (a shoulder behind the torso is still the torso's seen outl
 its key is tracked as whatever hides it: the occluder's motion, not its own. @p plate: the key's, CV_8UC3
 or CV_8UC1. */
 std::vector<double> seenOnKey(const Shot& shot, int key, const cv::Mat& plate, double radius);
+//! seenOnKey's radius for the solve's and the pretrack's tracks, px at 540 lines: about a line's width either side.
+constexpr double kSeenOnKeyRadius = 3;
 
 /** Per frame of a track (direction @p dir), per point, the mean absolute difference per channel (0..255)
 of the plates' colours in a square of side @p side around it and around the point on the key the track
