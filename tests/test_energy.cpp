@@ -17,6 +17,7 @@
 
 #include "energy_terms.hpp"
 #include "solver/flow_tracks.hpp"
+#include "solver/problem.hpp"
 #include "support_solver.hpp"
 
 using namespace cv::ccap;
@@ -879,5 +880,42 @@ TEST(EnergyWindow, ImageAndFlowSamplersAndTheAppearanceCostReadTheWholeImagesVal
         EXPECT_EQ(ra, rb) << shift;
         EXPECT_EQ(ja, jb) << shift;
         EXPECT_EQ(fresh.windowOnly(), shift.x > 0) << shift;  // the far shift left the window
+    }
+}
+
+// StageData blurs only the window of each field and plate (reading the pixels around it): every read,
+// inside the window or past it (the whole blur, built then), must be the whole image's blur bit for bit,
+// for the kernels that take that path and for the small ones that blur the whole image instead.
+TEST(EnergyWindow, StageDataBlursOnlyTheWindowYetReadsTheWholeBlur) {
+    const cv::Size size(301, 211);
+    std::map<int, cv::Mat> fields = {{1, noise(size, CV_32F, 21, 0, 40)}, {2, noise(size, CV_32F, 22, 0, 40)}};
+    std::map<int, cv::Mat> plates;
+    for (int f : {1, 2}) {
+        cv::Mat p;
+        noise(size, CV_32FC3, 30 + static_cast<uint64_t>(f), 0, 255).convertTo(p, CV_8UC3);
+        plates[f] = p;
+    }
+    // Odd offsets and widths: the SIMD and scalar parts of OpenCV's filters split the rows elsewhere.
+    for (const cv::Rect window : {cv::Rect(37, 23, 151, 97), cv::Rect(0, 0, 133, 90), cv::Rect(171, 120, 130, 91)}) {
+        detail::StageData whole(fields, plates, 1.0), part(fields, plates, 1.0);
+        part.keepOnly(window);
+        for (double sigma : {0.0, 0.5, 1.0, 2.5, 9.0}) {
+            for (int f : {1, 2}) {
+                const DistanceSampler& wf = whole.fields(sigma, FieldInterpolation::Paper).at(f);
+                const DistanceSampler& pf = part.fields(sigma, FieldInterpolation::Paper).at(f);
+                const ImageSampler& wi = whole.images(sigma).at(f);
+                const ImageSampler& pi = part.images(sigma).at(f);
+                for (const cv::Point2d& p : probes(size, window))
+                    if (p.x >= window.x + 2 && p.x <= window.br().x - 3 && p.y >= window.y + 2 && p.y <= window.br().y - 3) {
+                        EXPECT_EQ(wf(p.x, p.y), pf(p.x, p.y)) << window << " sigma " << sigma << " " << p;
+                        EXPECT_EQ(wi(p.x, p.y), pi(p.x, p.y)) << window << " sigma " << sigma << " " << p;
+                    }
+                EXPECT_EQ(pf.windowOnly(), sigma > 0);  // the unblurred field is shared whole, not copied
+                EXPECT_TRUE(pi.windowOnly());
+                // A read past the window builds the whole blur: the same image as the unwindowed one.
+                EXPECT_EQ(cv::norm(pf.field(), wf.field(), cv::NORM_INF), 0.0) << window << " sigma " << sigma;
+                EXPECT_EQ(cv::norm(pi.image(), wi.image(), cv::NORM_INF), 0.0) << window << " sigma " << sigma;
+            }
+        }
     }
 }

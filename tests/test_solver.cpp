@@ -233,6 +233,26 @@ TEST(SolverDeterminism, SameResultForAnyThreadCount) {
     EXPECT_EQ(one, four);
 }
 
+// A lone subsequence is solved outside solveShot's parallel loop, so its evidence, its two sequential
+// passes and its starts run on the threads themselves: still the same result for any thread count.
+TEST(SolverDeterminism, ALoneSubsequenceIsTheSameForAnyThreadCount) {
+    const FixtureShot s = makeFixtureShot(smallShot());
+    SolveOptions o;
+    o.subsequence = 0;
+    const int saved = cv::getNumThreads();
+    cv::setNumThreads(1);
+    const Solved one = solveShot(synthInputs(s), o);
+    cv::setNumThreads(4);
+    const Solved four = solveShot(synthInputs(s), o);
+    cv::setNumThreads(saved);
+    ASSERT_EQ(one.subsequences.size(), 1u);
+    ASSERT_EQ(four.frames.size(), one.frames.size());
+    for (const auto& [f, sf] : one.frames)
+        for (size_t p = 0; p < sf.xy.size(); ++p) EXPECT_EQ(four.frames.at(f).xy[p], sf.xy[p]) << f << " " << p;  // bit for bit
+    EXPECT_EQ(four.subsequences[0].iterations, one.subsequences[0].iterations);
+    EXPECT_EQ(four.subsequences[0].after.total, one.subsequences[0].after.total);
+}
+
 TEST(SolverSubsequence, SolvesOnlyTheOneAsked) {
     const FixtureShot s = makeFixtureShot(smallShot());
     SolveOptions o;

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include <opencv2/ccap/edges.hpp>
+#include <opencv2/core/utility.hpp>
 
 #include "solver/solve_internal.hpp"
 
@@ -47,9 +48,23 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
     : sub(s), improved(o.mode == EnergyMode::Improved), useAppearance(improved && plateLoader && o.appearanceWeight > 0),
       useFlow(improved && plateLoader && o.flowWeight > 0),
       scale(shot.imageSize.height > 0 ? shot.imageSize.height / 540.0 : 1.0), data(fields, plates, o.outsidePenalty) {
-    for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) fields[f] = fieldLoader(f);
-    if (useAppearance || useFlow)
-        for (int f = sub.firstKey; f <= sub.lastKey; ++f) plates[f] = plateLoader(f);
+    {
+        // Decoded in parallel (the loaders read files), kept in frame order.
+        const bool readPlates = useAppearance || useFlow;
+        const int n = sub.numFrames();
+        std::vector<cv::Mat> field(static_cast<size_t>(n)), plate(static_cast<size_t>(n));
+        cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& r) {
+            for (int i = r.start; i < r.end; ++i) {
+                const int f = sub.firstKey + i;
+                if (sub.isIntermediate(f)) field[static_cast<size_t>(i)] = fieldLoader(f);
+                if (readPlates) plate[static_cast<size_t>(i)] = plateLoader(f);
+            }
+        });
+        for (int i = 0; i < n; ++i) {
+            if (sub.isIntermediate(sub.firstKey + i)) fields[sub.firstKey + i] = field[static_cast<size_t>(i)];
+            if (readPlates) plates[sub.firstKey + i] = plate[static_cast<size_t>(i)];
+        }
+    }
     if (!improved || sub.numFrames() < 3) return;  // only the improved solve reads the rest
     const double margin = kWindowMargin * scale;
     Tracks lk[2];
@@ -59,16 +74,29 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         std::map<int, cv::Mat> grey;
         for (const auto& [f, plate] : plates) grey[f] = greyPlate(plate);
         // LK first: its tracks tell the dense flow's window (a 4K flow field is 66 MB per pair and direction).
+        // The directions, frame pairs and other per-direction work below run in parallel: each task
+        // writes only its own slot, so the evidence is the same for any thread count.
         if (o.lucasKanadeTracks || o.trackWeight > 0)
-            for (int d = 0; d < 2; ++d) lk[d] = lucasKanadeTrack(shot, sub, grey, d, scale);
+            cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+                for (int d = r.start; d < r.end; ++d) lk[d] = lucasKanadeTrack(shot, sub, grey, d, scale);
+            }, 2);
         const cv::Rect flowWindow = readWindow(shot, sub, lk, margin);
+        const int pairs = sub.lastKey - sub.firstKey;
+        // Each field is cut to its window as soon as it is made: the whole fields are never all held.
+        // The rebuilds (a read outside the window, rare) convert again rather than keep the grey plates.
+        std::vector<FlowSampler> flows(2 * static_cast<size_t>(pairs));  // [pair * 2 + 0 forward, + 1 backward]
+        cv::parallel_for_(cv::Range(0, 2 * pairs), [&](const cv::Range& r) {
+            for (int i = r.start; i < r.end; ++i) {
+                const int f = sub.firstKey + i / 2, a = i % 2 == 0 ? f : f + 1, b = i % 2 == 0 ? f + 1 : f;
+                const cv::Mat from = plates.at(a), to = plates.at(b);
+                flows[static_cast<size_t>(i)] =
+                    FlowSampler(denseFlow(grey.at(a), grey.at(b)), flowWindow, [from, to] { return denseFlow(from, to); });
+            }
+        }, 2 * pairs);
         for (int f = sub.firstKey; f < sub.lastKey; ++f) {
-            // The rebuilds (a read outside the window, rare) convert again rather than keep the grey plates.
-            const cv::Mat from = plates.at(f), to = plates.at(f + 1);
-            flowForward[f] = FlowSampler(denseFlow(grey.at(f), grey.at(f + 1)), flowWindow,
-                                         [from, to] { return denseFlow(from, to); });
-            flowBackward[f] = FlowSampler(denseFlow(grey.at(f + 1), grey.at(f)), flowWindow,
-                                          [from, to] { return denseFlow(to, from); });
+            const size_t i = 2 * static_cast<size_t>(f - sub.firstKey);
+            flowForward[f] = std::move(flows[i]);
+            flowBackward[f] = std::move(flows[i + 1]);
         }
         track[0] = denseFlowTrack(shot, sub, flowForward, 0);
         track[1] = denseFlowTrack(shot, sub, flowBackward, 1);
@@ -77,21 +105,21 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         if (o.trackWeight > 0) {
             // The track term: where each LK track still holds, judged against the dense flow's own
             // tracks (before the per-point choice below replaces them).
-            const std::map<int, std::vector<double>> miss[2] = {lucasKanadeRoundTrip(sub, grey, lk[0], 0, scale),
-                                                                lucasKanadeRoundTrip(sub, grey, lk[1], 1, scale)};
-            const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
-            const std::map<int, std::vector<double>> look[2] = {keyLookMiss(sub, plates, lk[0], 0, side),
-                                                                keyLookMiss(sub, plates, lk[1], 1, side)};
+            std::map<int, std::vector<double>> miss[2], look[2];
             std::vector<double> seen[2];
-            for (int d = 0; d < 2; ++d) {
-                const int key = d == 0 ? sub.firstKey : sub.lastKey;
-                seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenOnKeyRadius * scale)
-                                           : std::vector<double>(shot.keyPositions.at(key).size(), 1.0);
-            }
             std::map<int, std::vector<cv::Matx22d>> metric[2];
-            if (o.trackAlongRatio > 0)
-                for (int d = 0; d < 2; ++d)
-                    metric[d] = trackMetric(sub, grey, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
+            const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
+            cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+                for (int d = r.start; d < r.end; ++d) {
+                    miss[d] = lucasKanadeRoundTrip(sub, grey, lk[d], d, scale);
+                    look[d] = keyLookMiss(sub, plates, lk[d], d, side);
+                    const int key = d == 0 ? sub.firstKey : sub.lastKey;
+                    seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenOnKeyRadius * scale)
+                                               : std::vector<double>(shot.keyPositions.at(key).size(), 1.0);
+                    if (o.trackAlongRatio > 0)
+                        metric[d] = trackMetric(sub, grey, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
+                }
+            }, 2);
             trackTargets = roundTripTargets(sub, lk, miss, o.trackRoundTripTolerance * scale, track,
                                             o.trackAgreeTolerance * scale, look, o.trackLookTolerance, seen,
                                             o.trackAlongRatio > 0 ? metric : nullptr);

@@ -8,6 +8,7 @@
 #include <ceres/ceres.h>
 
 #include <opencv2/ccap/edges.hpp>
+#include <opencv2/core/utility.hpp>
 
 #include "solver/evidence.hpp"
 
@@ -190,11 +191,19 @@ public:
             starts.push_back({"centres", centreStart, {}, 0});
             if (useFlow_ && o_.flowStart) starts.push_back({"flow", flowStart(blocks), {}, 0});
         }
+        // The starts are independent solves: in parallel, on evidence made beforehand (its caches fill
+        // on first use), each writing only its own Start.
+        for (double sigma : sigmas_) warm(sigma * scale_);
+        const int numStarts = static_cast<int>(starts.size());
+        cv::parallel_for_(cv::Range(0, numStarts), [&](const cv::Range& r) {
+            for (int i = r.start; i < r.end; ++i) {
+                Start& st = starts[static_cast<size_t>(i)];
+                st.cost = spaceTime(st.blocks, st.stages);
+            }
+        }, numStarts);
         size_t best = 0;
-        for (size_t i = 0; i < starts.size(); ++i) {
-            starts[i].cost = spaceTime(starts[i].blocks, starts[i].stages);
+        for (size_t i = 1; i < starts.size(); ++i)
             if (starts[i].cost < starts[best].cost) best = i;  // ties keep the earlier start
-        }
         if (multiStart) {
             StageReport pick;
             pick.name = "start: " + starts[best].name;
@@ -213,6 +222,12 @@ private:
         double cost = 0;
     };
 
+    //! Makes what the stages at blur @p sigma (px) read, so that stages running in parallel only read it.
+    void warm(double sigma) {
+        data_.fields(sigma, o_.interpolation);
+        refsFor(sigma, true, true);
+    }
+
     AppearanceRefs refsFor(double sigma, bool first, bool last) {
         AppearanceRefs r;
         if (!useAppearance_) return r;
@@ -227,40 +242,48 @@ private:
     /** Sequential start: track frame by frame from each key (small steps stay in the right basin), then
     blend the two passes by distance to their key. */
     StageReport sequentialStart(Blocks& blocks) {
-        const int np = shot_.rig.numPoints();
         const Blocks start = blocks;
         Blocks pass[2] = {blocks, blocks};
-        int iterations = 0;
-        for (int dir = 0; dir < 2; ++dir) {
-            Blocks& b = pass[dir];
-            const int step = dir == 0 ? 1 : -1;
-            const int from = dir == 0 ? sub_.firstKey : sub_.lastKey;
-            for (int f = from + step; sub_.isIntermediate(f); f += step) {
-                // Start from the previous frame moved by the interpolation's per-frame step.
-                for (int p = 0; p < np; ++p)
-                    if (!pinned_.count({f, p})) b.set(f, p, b.xy(f - step, p) + (start.xy(f, p) - start.xy(f - step, p)));
-                const int lo = dir == 0 ? std::max(sub_.firstKey, f - 2) : f;
-                const int hi = dir == 0 ? f : std::min(sub_.lastKey, f + 2);
-                for (double sigma : o_.sequentialSigmas) {
-                    TermConfig cfg = base_;
-                    cfg.fields = &data_.fields(sigma * scale_, o_.interpolation);
-                    cfg.appearance = refsFor(sigma * scale_, dir == 0, dir == 1);
-                    if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
-                    cfg.shape.first = dir == 0;
-                    cfg.shape.last = dir == 1;
-                    BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centres, pinned_, cfg, Window{lo, hi, f, f});
-                    SolveOptions so = o_;
-                    so.maxIterations = std::min(o_.maxIterations, o_.sequentialMaxIterations);
-                    iterations += runStage(bp, so, "").iterations;
-                }
-            }
-        }
+        int iterations[2] = {0, 0};
+        for (double sigma : o_.sequentialSigmas) warm(sigma * scale_);
+        // The two passes are independent: in parallel, each writing only its own pass.
+        cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+            for (int dir = r.start; dir < r.end; ++dir) iterations[dir] = sequentialPass(dir, start, pass[dir]);
+        }, 2);
         blendPasses(pass, blocks);
         StageReport st;
         st.name = "sequential";
-        st.iterations = iterations;
+        st.iterations = iterations[0] + iterations[1];
         st.termination = "CONVERGENCE";
         return st;
+    }
+
+    //! One sequential pass from key @p dir (0 first, 1 last) into @p b; returns its LM iterations.
+    int sequentialPass(int dir, const Blocks& start, Blocks& b) {
+        const int np = shot_.rig.numPoints();
+        const int step = dir == 0 ? 1 : -1;
+        const int from = dir == 0 ? sub_.firstKey : sub_.lastKey;
+        int iterations = 0;
+        for (int f = from + step; sub_.isIntermediate(f); f += step) {
+            // Start from the previous frame moved by the interpolation's per-frame step.
+            for (int p = 0; p < np; ++p)
+                if (!pinned_.count({f, p})) b.set(f, p, b.xy(f - step, p) + (start.xy(f, p) - start.xy(f - step, p)));
+            const int lo = dir == 0 ? std::max(sub_.firstKey, f - 2) : f;
+            const int hi = dir == 0 ? f : std::min(sub_.lastKey, f + 2);
+            for (double sigma : o_.sequentialSigmas) {
+                TermConfig cfg = base_;
+                cfg.fields = &data_.fields(sigma * scale_, o_.interpolation);
+                cfg.appearance = refsFor(sigma * scale_, dir == 0, dir == 1);
+                if (cfg.appearance.images) cfg.appearance.weight *= 2;  // one key only
+                cfg.shape.first = dir == 0;
+                cfg.shape.last = dir == 1;
+                BuiltProblem bp = buildProblem(shot_, sub_, b, in_.centres, pinned_, cfg, Window{lo, hi, f, f});
+                SolveOptions so = o_;
+                so.maxIterations = std::min(o_.maxIterations, o_.sequentialMaxIterations);
+                iterations += runStage(bp, so, "").iterations;
+            }
+        }
+        return iterations;
     }
 
     /** The two sequential passes blended into @p blocks: by distance to each pass's key, and per part by

@@ -7,6 +7,7 @@
 #include <functional>
 
 #include <ceres/ceres.h>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <opencv2/ccap/pretrack.hpp>
@@ -273,23 +274,66 @@ std::string sigmaName(double s) {
     return buf;
 }
 
+namespace {
+
+/** @p src in floats times @p unit, blurred by @p sigma (0: not blurred), at full size but with values
+only inside @p window: the samplers copy out just their window, the other pixels are never read. Only
+the window and the kernel's reach around it are converted and blurred; OpenCV's filters read the
+pixels around an ROI, so the values are the whole image's blur bit for bit, at a fraction of the cost
+and memory. Not for kernels under 7 taps (sigma < 0.75): OpenCV's 5-tap path rounds differently by
+position, so those blur the whole image. */
+cv::Mat floatsInWindow(const cv::Mat& src, double unit, double sigma, const cv::Rect& window) {
+    const cv::Rect image(0, 0, src.cols, src.rows);
+    const cv::Rect inside = window & image;
+    const int taps = sigma > 0 ? (cvRound(sigma * 4 * 2 + 1) | 1) : 1;  // GaussianBlur's kernel size for floats
+    cv::Mat out;
+    if (inside.width < 2 || inside.height < 2 || inside == image || (sigma > 0 && taps < 7)) {
+        src.convertTo(out, CV_32F, unit);
+        if (sigma > 0) cv::GaussianBlur(out, out, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+        return out;
+    }
+    const int reach = taps / 2;
+    const cv::Rect patch =
+        cv::Rect(inside.x - reach, inside.y - reach, inside.width + 2 * reach, inside.height + 2 * reach) & image;
+    cv::Mat floats;
+    src(patch).convertTo(floats, CV_32F, unit);
+    out.create(src.size(), CV_MAKETYPE(CV_32F, src.channels()));
+    cv::Mat dst = out(inside);
+    const cv::Mat from = floats(inside - patch.tl());
+    if (sigma > 0)
+        cv::GaussianBlur(from, dst, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+    else
+        from.copyTo(dst);
+    return out;
+}
+
+}  // namespace
+
 const std::map<int, DistanceSampler>& StageData::fields(double sigma, FieldInterpolation sharp) {
     auto key = std::make_pair(sigma, static_cast<int>(sharp));
     auto it = fieldCache_.find(key);
     if (it != fieldCache_.end()) return it->second;
     std::map<int, DistanceSampler>& out = fieldCache_[key];
-    for (const auto& [f, d] : fields_) {
-        if (sigma <= 0) {
-            out[f] = DistanceSampler(d, sharp, penalty_);  // shares the field: a window would be a copy
-        } else {
-            auto blurred = [d = d, sigma] {
+    std::vector<std::pair<int, cv::Mat>> frames(fields_.begin(), fields_.end());
+    std::vector<DistanceSampler> made(frames.size());
+    // Frame by frame in parallel (each writes its own slot).
+    cv::parallel_for_(cv::Range(0, static_cast<int>(frames.size())), [&](const cv::Range& r) {
+        for (int i = r.start; i < r.end; ++i) {
+            const cv::Mat& d = frames[static_cast<size_t>(i)].second;
+            if (sigma <= 0) {
+                made[static_cast<size_t>(i)] = DistanceSampler(d, sharp, penalty_);  // shares the field: a window would be a copy
+                continue;
+            }
+            auto blurred = [d, sigma] {
                 cv::Mat b;
                 cv::GaussianBlur(d, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
                 return b;
             };
-            out[f] = DistanceSampler(blurred(), FieldInterpolation::Bilinear, penalty_, window_, blurred);
+            made[static_cast<size_t>(i)] =
+                DistanceSampler(floatsInWindow(d, 1.0, sigma, window_), FieldInterpolation::Bilinear, penalty_, window_, blurred);
         }
-    }
+    });
+    for (size_t i = 0; i < frames.size(); ++i) out[frames[i].first] = std::move(made[i]);
     return out;
 }
 
@@ -309,10 +353,17 @@ const std::map<int, ImageSampler>& StageData::images(double sigma) {
     auto it = imageCache_.find(sigma);
     if (it != imageCache_.end()) return it->second;
     std::map<int, ImageSampler>& out = imageCache_[sigma];
-    for (const auto& [f, field] : fields_) {
-        const std::function<cv::Mat()> blurred = blurredPlate(plates_.at(f), sigma);
-        out[f] = ImageSampler(blurred(), window_, blurred);
-    }
+    std::vector<int> frames;
+    for (const auto& kv : fields_) frames.push_back(kv.first);
+    std::vector<ImageSampler> made(frames.size());
+    cv::parallel_for_(cv::Range(0, static_cast<int>(frames.size())), [&](const cv::Range& r) {
+        for (int i = r.start; i < r.end; ++i) {
+            const cv::Mat& plate = plates_.at(frames[static_cast<size_t>(i)]);
+            made[static_cast<size_t>(i)] =
+                ImageSampler(floatsInWindow(plate, 1.0 / 255.0, sigma, window_), window_, blurredPlate(plate, sigma));
+        }
+    });
+    for (size_t i = 0; i < frames.size(); ++i) out[frames[i]] = std::move(made[i]);
     return out;
 }
 

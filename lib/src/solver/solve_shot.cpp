@@ -177,7 +177,7 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
     std::vector<std::exception_ptr> errors(subs.size());
     std::atomic<int> done{0};
     const int total = static_cast<int>(subs.size());
-    cv::parallel_for_(cv::Range(0, total), [&](const cv::Range& r) {
+    auto solveRange = [&](const cv::Range& r) {
         for (int i = r.start; i < r.end; ++i) {
             try {
                 // The same evidence a SolveSession keeps, built and dropped here.
@@ -194,7 +194,13 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
             const int d = ++done;
             if (progress) progress(d, total, "subsequence " + std::to_string(subs[static_cast<size_t>(i)].index));
         }
-    }, total);
+    };
+    // OpenCV runs a parallel_for_ inside another one serially, so a lone subsequence is solved outside
+    // one: its evidence, sequential passes and starts then use the threads (each in a fixed order).
+    if (total == 1)
+        solveRange(cv::Range(0, 1));
+    else
+        cv::parallel_for_(cv::Range(0, total), solveRange, total);
     for (auto& e : errors)
         if (e) std::rethrow_exception(e);
 
