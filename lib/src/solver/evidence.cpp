@@ -18,6 +18,13 @@ namespace {
 //! Margin of readWindow, px at 540 lines: how far the stages' points may stray out of it cheaply.
 constexpr double kWindowMargin = 64;
 
+/** What OpenCV's DIS (PRESET_MEDIUM) holds while it makes one flow field, per pixel, its output
+included (measured: 458 MiB at 3840x2160, 116 MiB at 1920x1080), and what the flow fields being made
+at once may hold: at 1080p two or more run in parallel, at 4K one at a time (DIS then uses the
+threads inside itself, about 1.2x on two, where two at once would add 458 MiB to the solve's peak). */
+constexpr double kFlowBytesPerPixel = 58;
+constexpr double kFlowMemoryBudget = 512.0 * 1024 * 1024;
+
 //! The box of the keys' points and of @p track's (empty: none), grown by @p margin, in the image.
 cv::Rect readWindow(const Shot& shot, const Subsequence& sub, const Tracks track[2], double margin) {
     cv::Point2d lo(HUGE_VAL, HUGE_VAL), hi(-HUGE_VAL, -HUGE_VAL);
@@ -85,14 +92,23 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         // Each field is cut to its window as soon as it is made: the whole fields are never all held.
         // The rebuilds (a read outside the window, rare) convert again rather than keep the grey plates.
         std::vector<FlowSampler> flows(2 * static_cast<size_t>(pairs));  // [pair * 2 + 0 forward, + 1 backward]
-        cv::parallel_for_(cv::Range(0, 2 * pairs), [&](const cv::Range& r) {
+        auto makeFlows = [&](const cv::Range& r) {
             for (int i = r.start; i < r.end; ++i) {
                 const int f = sub.firstKey + i / 2, a = i % 2 == 0 ? f : f + 1, b = i % 2 == 0 ? f + 1 : f;
                 const cv::Mat from = plates.at(a), to = plates.at(b);
                 flows[static_cast<size_t>(i)] =
                     FlowSampler(denseFlow(grey.at(a), grey.at(b)), flowWindow, [from, to] { return denseFlow(from, to); });
             }
-        }, 2 * pairs);
+        };
+        const double flowBytes = kFlowBytesPerPixel * shot.imageSize.area();
+        const int inFlight = std::min(cv::getNumThreads(), std::max(1, static_cast<int>(kFlowMemoryBudget / std::max(1.0, flowBytes))));
+        for (int i = 0; i < 2 * pairs; i += inFlight) {
+            const cv::Range batch(i, std::min(2 * pairs, i + inFlight));
+            if (inFlight == 1)
+                makeFlows(batch);  // outside a parallel_for_, so DIS itself may use the threads
+            else
+                cv::parallel_for_(batch, makeFlows, batch.size());
+        }
         for (int f = sub.firstKey; f < sub.lastKey; ++f) {
             const size_t i = 2 * static_cast<size_t>(f - sub.firstKey);
             flowForward[f] = std::move(flows[i]);
