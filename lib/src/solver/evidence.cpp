@@ -100,8 +100,8 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
                     FlowSampler(denseFlow(grey.at(a), grey.at(b)), flowWindow, [from, to] { return denseFlow(from, to); });
             }
         };
-        const double flowBytes = kFlowBytesPerPixel * shot.imageSize.area();
-        const int inFlight = std::min(cv::getNumThreads(), std::max(1, static_cast<int>(kFlowMemoryBudget / std::max(1.0, flowBytes))));
+        const double flowBytes = std::max(1.0, kFlowBytesPerPixel * shot.imageSize.area());
+        const int inFlight = std::min(cv::getNumThreads(), std::max(1, static_cast<int>(kFlowMemoryBudget / flowBytes)));
         for (int i = 0; i < 2 * pairs; i += inFlight) {
             const cv::Range batch(i, std::min(2 * pairs, i + inFlight));
             if (inFlight == 1)

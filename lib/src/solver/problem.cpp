@@ -277,7 +277,7 @@ std::string sigmaName(double s) {
 namespace {
 
 /** @p src in floats times @p unit, blurred by @p sigma (0: not blurred), at full size but with values
-only inside @p window: the samplers copy out just their window, the other pixels are never read. Only
+only inside @p window (empty: the whole image): the samplers copy out just their window, the other pixels are never read. Only
 the window and the kernel's reach around it are converted and blurred; OpenCV's filters read the
 pixels around an ROI, so the values are the whole image's blur bit for bit, at a fraction of the cost
 and memory. Not for kernels under 7 taps (sigma < 0.75): OpenCV's 5-tap path rounds differently by
@@ -307,6 +307,11 @@ cv::Mat floatsInWindow(const cv::Mat& src, double unit, double sigma, const cv::
     return out;
 }
 
+//! floatsInWindow's values over the whole image, made anew by each call (a sampler's rebuild).
+std::function<cv::Mat()> wholeFloats(const cv::Mat& src, double unit, double sigma) {
+    return [src, unit, sigma] { return floatsInWindow(src, unit, sigma, cv::Rect()); };
+}
+
 }  // namespace
 
 const std::map<int, DistanceSampler>& StageData::fields(double sigma, FieldInterpolation sharp) {
@@ -324,30 +329,13 @@ const std::map<int, DistanceSampler>& StageData::fields(double sigma, FieldInter
                 made[static_cast<size_t>(i)] = DistanceSampler(d, sharp, penalty_);  // shares the field: a window would be a copy
                 continue;
             }
-            auto blurred = [d, sigma] {
-                cv::Mat b;
-                cv::GaussianBlur(d, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
-                return b;
-            };
-            made[static_cast<size_t>(i)] =
-                DistanceSampler(floatsInWindow(d, 1.0, sigma, window_), FieldInterpolation::Bilinear, penalty_, window_, blurred);
+            made[static_cast<size_t>(i)] = DistanceSampler(floatsInWindow(d, 1.0, sigma, window_), FieldInterpolation::Bilinear,
+                                                           penalty_, window_, wholeFloats(d, 1.0, sigma));
         }
     });
     for (size_t i = 0; i < frames.size(); ++i) out[frames[i].first] = std::move(made[i]);
     return out;
 }
-
-namespace {
-//! What StageData::images holds of plate @p img, made again by each call of what it returns.
-std::function<cv::Mat()> blurredPlate(const cv::Mat& img, double sigma) {
-    return [img, sigma] {
-        cv::Mat b;
-        img.convertTo(b, CV_32F, 1.0 / 255.0);
-        if (sigma > 0) cv::GaussianBlur(b, b, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
-        return b;
-    };
-}
-}  // namespace
 
 const std::map<int, ImageSampler>& StageData::images(double sigma) {
     auto it = imageCache_.find(sigma);
@@ -360,7 +348,7 @@ const std::map<int, ImageSampler>& StageData::images(double sigma) {
         for (int i = r.start; i < r.end; ++i) {
             const cv::Mat& plate = plates_.at(frames[static_cast<size_t>(i)]);
             made[static_cast<size_t>(i)] =
-                ImageSampler(floatsInWindow(plate, 1.0 / 255.0, sigma, window_), window_, blurredPlate(plate, sigma));
+                ImageSampler(floatsInWindow(plate, 1.0 / 255.0, sigma, window_), window_, wholeFloats(plate, 1.0 / 255.0, sigma));
         }
     });
     for (size_t i = 0; i < frames.size(); ++i) out[frames[i]] = std::move(made[i]);
@@ -368,7 +356,7 @@ const std::map<int, ImageSampler>& StageData::images(double sigma) {
 }
 
 ImageSampler StageData::image(double sigma, int f) const {
-    const std::function<cv::Mat()> blurred = blurredPlate(plates_.at(f), sigma);
+    const std::function<cv::Mat()> blurred = wholeFloats(plates_.at(f), 1.0 / 255.0, sigma);
     const cv::Mat b = blurred();
     return ImageSampler(b, cv::Rect(0, 0, b.cols, b.rows), blurred);  // the whole as its window: not copied
 }
