@@ -9,6 +9,7 @@
 
 #include <ceres/cost_function.h>
 #include <ceres/gradient_checker.h>
+#include <ceres/types.h>
 #include <opencv2/imgproc.hpp>
 
 #include <opencv2/ccap/edges.hpp>
@@ -918,4 +919,17 @@ TEST(EnergyWindow, StageDataBlursOnlyTheWindowYetReadsTheWholeBlur) {
             }
         }
     }
+}
+
+TEST(SolveBackend, AutoFactorisesLongStagesWithCholmodAndShortOnesWithEigen) {
+    SolveOptions o;
+    ASSERT_EQ(o.backend, SparseBackend::Auto);
+    if (!ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) GTEST_SKIP() << "Ceres without SuiteSparse";
+    EXPECT_FALSE(detail::usesSuiteSparse(o, 1));  // the sequential start's one-frame problems
+    EXPECT_FALSE(detail::usesSuiteSparse(o, detail::kAutoEigenMaxFrames));
+    EXPECT_TRUE(detail::usesSuiteSparse(o, detail::kAutoEigenMaxFrames + 1));
+    o.backend = SparseBackend::EigenSparse;
+    EXPECT_FALSE(detail::usesSuiteSparse(o, 500));
+    o.backend = SparseBackend::SuiteSparse;
+    EXPECT_TRUE(detail::usesSuiteSparse(o, 1));
 }

@@ -253,6 +253,44 @@ TEST(SolverDeterminism, ALoneSubsequenceIsTheSameForAnyThreadCount) {
     EXPECT_EQ(four.subsequences[0].after.total, one.subsequences[0].after.total);
 }
 
+// A long subsequence: past SparseBackend::Auto's crossing, so CHOLMOD factorises it in time order.
+FixtureParams longShot() {
+    FixtureParams p;
+    p.size = {240, 135};
+    p.frames = 60;
+    p.keyEvery = 59;
+    p.speed = 0.3;
+    return p;
+}
+
+TEST(SolverBackend, ALongSubsequenceFactorisedInTimeOrderFindsWhatEigenFinds) {
+    const FixtureShot s = makeFixtureShot(longShot());
+    SolveOptions eigen = paperOptions(), time = paperOptions();
+    eigen.backend = SparseBackend::EigenSparse;
+    ASSERT_EQ(time.backend, SparseBackend::Auto);
+    const Solved a = solveShot(synthInputs(s), eigen);
+    const Solved b = solveShot(synthInputs(s), time);
+    // The same minimiser: the two Cholesky orders differ only by rounding, which LM's steps carry on.
+    double worst = 0;
+    for (const auto& [f, sf] : a.frames)
+        for (size_t p = 0; p < sf.xy.size(); ++p) worst = std::max(worst, cv::norm(sf.xy[p] - b.frames.at(f).xy[p]));
+    EXPECT_LT(worst, 1e-3);
+    EXPECT_NEAR(b.subsequences[0].after.total, a.subsequences[0].after.total, 1e-6 * a.subsequences[0].after.total);
+    EXPECT_LT(a.subsequences[0].after.total, 0.5 * a.subsequences[0].before.total);  // it did solve
+}
+
+TEST(SolverBackend, ALongSubsequenceIsTheSameForAnyThreadCount) {
+    const FixtureShot s = makeFixtureShot(longShot());
+    const int saved = cv::getNumThreads();
+    cv::setNumThreads(1);
+    const Solved one = solveShot(synthInputs(s), paperOptions());
+    cv::setNumThreads(4);
+    const Solved four = solveShot(synthInputs(s), paperOptions());
+    cv::setNumThreads(saved);
+    for (const auto& [f, sf] : one.frames) EXPECT_EQ(four.frames.at(f).xy, sf.xy) << f;  // bit for bit
+    EXPECT_EQ(four.subsequences[0].iterations, one.subsequences[0].iterations);
+}
+
 TEST(SolverSubsequence, SolvesOnlyTheOneAsked) {
     const FixtureShot s = makeFixtureShot(smallShot());
     SolveOptions o;
@@ -648,7 +686,7 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
     const Json paper = paperOptions().toJson();
     EXPECT_EQ(paper.size(), 10u);
     EXPECT_EQ(paper["energy"], "paper");
-    EXPECT_EQ(paper["sparseBackend"], "eigen");
+    EXPECT_EQ(paper["sparseBackend"], "auto");
 
     SolveOptions o;
     o.flowWeight = 0;

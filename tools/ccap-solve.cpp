@@ -75,7 +75,7 @@ cv::Mat drawFrame(const PlateSequence& plates, const Shot& shot, const Centres& 
 //! The command line as given, before it becomes SolveOptions (solveOptions()).
 struct SolveArgs {
     std::string shotPath, centresPath, fieldsDir, outPath, pinsPath, initPath, overlayDir;
-    std::string energy = "improved", interpolation, backend = "eigen";
+    std::string energy = "improved", interpolation, backend = "auto";
     std::vector<double> weights, blurSigmas, keyLine;
     std::vector<std::string> settings;
     int subsequence = SolveOptions().subsequence;
@@ -152,8 +152,10 @@ void addImprovedOptions(CLI::App& app, SolveArgs& a) {
 void addRunOptions(CLI::App& app, SolveArgs& a) {
     app.add_option("--max-iterations", a.maxIterations, "Levenberg-Marquardt iterations per stage (default 200)")
         ->check(ccap_tool::positiveNumber());
-    app.add_option("--sparse", a.backend, "Sparse Cholesky back end: eigen (default) or suitesparse")
-        ->check(CLI::IsMember({"eigen", "suitesparse"}));
+    app.add_option("--sparse", a.backend,
+                   "Sparse Cholesky back end: auto (default: eigen up to 48 moving frames per stage, suitesparse "
+                   "in time order above), eigen or suitesparse")
+        ->check(CLI::IsMember({"auto", "eigen", "suitesparse"}));
     app.add_flag("--no-timing", a.noTiming, "Do not write the timing sidecar SOLVED.timing.json");
     app.add_option("--set", a.settings, "NAME=VALUE: set any solve option by its SOLVED.json name (e.g. "
                                         "flagEdgeShare=0.6, blurSigmas=4,2,1; repeatable; applied after the other "

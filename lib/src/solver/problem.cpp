@@ -45,12 +45,15 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
     bp.problem = std::make_unique<ceres::Problem>(po);
     ceres::Problem& pr = *bp.problem;
     auto variable = [&](int f) { return f >= win.varLo && f <= win.varHi && sub.isIntermediate(f); };
-    for (int f = win.lo; f <= win.hi; ++f)
+    for (int f = win.lo; f <= win.hi; ++f) {
+        if (variable(f)) ++bp.variableFrames;
         for (int p = 0; p < rig.numPoints(); ++p) {
             pr.AddParameterBlock(blocks.at(f, p), 2);
+            bp.frameOf.emplace_back(blocks.at(f, p), f);
             // Keys are not variables (paper 2.2.2); pins are hard constraints (2.2.3).
             if (!variable(f) || pinned.count({f, p})) pr.SetParameterBlockConstant(blocks.at(f, p));
         }
+    }
     const auto& segs = rig.segments();
     const auto& nb = rig.curvatureNeighbours();
     const EnergyWeights& w = cfg.weights;
@@ -191,6 +194,7 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                     const cv::Matx23d start = fitAffine(u, now);  // Algorithm 1's least-squares map
                     std::copy(start.val, start.val + 6, a);
                     pr.AddParameterBlock(a, 6);
+                    bp.frameOf.emplace_back(a, f);
                     for (size_t i = 0; i < part.points.size(); ++i)
                         pr.AddResidualBlock(ShapeResidual::Create(u[i], weight), loss, blocks.at(f, part.points[i]), a);
                 }
@@ -241,15 +245,42 @@ TermEnergies termEnergies(BuiltProblem& bp, const EnergyWeights& w) {
     return e;
 }
 
+namespace {
+
+/* The elimination order of a long problem. Minimum degree alone (what Ceres orders Eigen's Cholesky
+by) eliminates a part over every frame at once, which couples its neighbours over the whole shot:
+the factor fills as frames^2 (docs/solve.md: 8-13 ms per solve at 14 moving frames, 1.95 s
+at 198). Groups of a few frames in time order, minimum degree within each (CHOLMOD's
+constrained AMD; Eigen's path in Ceres 2.1 ignores groups), keep the factor a band in time: linear. */
+constexpr int kFramesPerEliminationGroup = 8;
+
+std::shared_ptr<ceres::ParameterBlockOrdering> timeOrdering(const BuiltProblem& bp) {
+    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+    int first = bp.frameOf.empty() ? 0 : bp.frameOf.front().second;
+    for (const auto& kv : bp.frameOf) first = std::min(first, kv.second);
+    for (const auto& [block, f] : bp.frameOf) ordering->AddElementToGroup(block, (f - first) / kFramesPerEliminationGroup);
+    return ordering;
+}
+
+}  // namespace
+
+bool usesSuiteSparse(const SolveOptions& o, int variableFrames) {
+    if (!ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) return false;
+    return o.backend == SparseBackend::SuiteSparse ||
+           (o.backend == SparseBackend::Auto && variableFrames > kAutoEigenMaxFrames);
+}
+
 StageReport runStage(BuiltProblem& bp, const SolveOptions& o, const std::string& name) {
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
     so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type =
-        o.backend == SparseBackend::SuiteSparse && ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)
-            ? ceres::SUITE_SPARSE
-            : ceres::EIGEN_SPARSE;
+    if (usesSuiteSparse(o, bp.variableFrames)) {
+        so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+        so.linear_solver_ordering = timeOrdering(bp);
+    } else {
+        so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+    }
     so.num_threads = 1;  // determinism: parallelism is across subsequences
     so.max_num_iterations = o.maxIterations;
     so.function_tolerance = o.functionTolerance;

@@ -99,6 +99,8 @@ struct BuiltProblem {
     std::unique_ptr<ceres::Problem> problem;
     std::vector<ceres::ResidualBlockId> ids[kNumTerms];
     std::vector<std::unique_ptr<double[]>> affine;  // the shape term's nuisance 2x3 maps (stable addresses)
+    std::vector<std::pair<double*, int>> frameOf;   // every parameter block and its frame (elimination order)
+    int variableFrames = 0;                         // frames with points that move
 };
 
 /** The problem of @p cfg's terms over @p win's frames of @p blocks (the paper's E, Eqs. 1-9, and the
@@ -112,6 +114,11 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
 //! Unweighted, loss-free sum of squares per term (the paper's E_term), and the weighted total.
 TermEnergies termEnergies(BuiltProblem& bp, const EnergyWeights& w);
 
+/** SparseBackend::Auto's crossing: stages moving more frames than this use CHOLMOD in time order,
+shorter ones Eigen's Cholesky (faster on small problems; docs/solve.md has the measurements). */
+constexpr int kAutoEigenMaxFrames = 48;
+//! Whether a stage moving @p variableFrames frames factorises with SuiteSparse (else Eigen).
+bool usesSuiteSparse(const SolveOptions& o, int variableFrames);
 //! One Levenberg-Marquardt run on @p bp (one thread: parallelism is across subsequences), named @p name.
 StageReport runStage(BuiltProblem& bp, const SolveOptions& o, const std::string& name);
 

@@ -20,7 +20,8 @@ const EnumSpelling<FieldInterpolation> kInterpolations[] = {{FieldInterpolation:
                                                             {FieldInterpolation::Bilinear, "bilinear"},
                                                             {FieldInterpolation::Bicubic, "bicubic"}};
 const EnumSpelling<SparseBackend> kBackends[] = {{SparseBackend::EigenSparse, "eigen"},
-                                                 {SparseBackend::SuiteSparse, "suitesparse"}};
+                                                 {SparseBackend::SuiteSparse, "suitesparse"},
+                                                 {SparseBackend::Auto, "auto"}};
 
 const ParamTable<EnergyWeights>& weightFields() {
     using W = EnergyWeights;

@@ -86,8 +86,9 @@ std::string energyModeName(EnergyMode m);
 //! "paper" or "improved"; InputError(file "option", "--energy") otherwise.
 EnergyMode parseEnergyMode(const std::string& name);
 
-//! Ceres sparse back end for the normal equations.
-enum class SparseBackend { EigenSparse, SuiteSparse };
+/** @brief Ceres sparse back end for the normal equations. Auto: Eigen's Cholesky for stages of up
+to 48 moving frames, SuiteSparse's CHOLMOD with the frames eliminated in time order above (docs/solve.md). */
+enum class SparseBackend { EigenSparse, SuiteSparse, Auto };
 
 /** @brief Options of the solve. Defaults are ccap's improved mode; paperOptions() gives the paper. */
 struct SolveOptions {
@@ -102,7 +103,7 @@ struct SolveOptions {
     double functionTolerance = 1e-7;
     double parameterTolerance = 1e-8;
     double gradientTolerance = 1e-10;
-    SparseBackend backend = SparseBackend::EigenSparse;  //!< Eigen: no BLAS threads, deterministic
+    SparseBackend backend = SparseBackend::Auto;  //!< results do not depend on threads either way
 
     // Improved mode only (ignored in paper mode). Lengths are in pixels at 540 image lines and scale
     // with the plate height.
