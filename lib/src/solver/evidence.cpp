@@ -8,6 +8,7 @@
 #include <opencv2/core/utility.hpp>
 
 #include "solver/solve_internal.hpp"
+#include "solver/tasks.hpp"
 
 namespace cv {
 namespace ccap {
@@ -84,31 +85,23 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         // The directions, frame pairs and other per-direction work below run in parallel: each task
         // writes only its own slot, so the evidence is the same for any thread count.
         if (o.lucasKanadeTracks || o.trackWeight > 0)
-            cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
-                for (int d = r.start; d < r.end; ++d) lk[d] = lucasKanadeTrack(shot, sub, grey, d, scale);
-            }, 2);
+            runTasks(2, [&](int d) { lk[d] = lucasKanadeTrack(shot, sub, grey, d, scale); });
         const cv::Rect flowWindow = readWindow(shot, sub, lk, margin);
         const int pairs = sub.lastKey - sub.firstKey;
         // Each field is cut to its window as soon as it is made: the whole fields are never all held.
         // The rebuilds (a read outside the window, rare) convert again rather than keep the grey plates.
         std::vector<FlowSampler> flows(2 * static_cast<size_t>(pairs));  // [pair * 2 + 0 forward, + 1 backward]
-        auto makeFlows = [&](const cv::Range& r) {
-            for (int i = r.start; i < r.end; ++i) {
-                const int f = sub.firstKey + i / 2, a = i % 2 == 0 ? f : f + 1, b = i % 2 == 0 ? f + 1 : f;
-                const cv::Mat from = plates.at(a), to = plates.at(b);
-                flows[static_cast<size_t>(i)] =
-                    FlowSampler(denseFlow(grey.at(a), grey.at(b)), flowWindow, [from, to] { return denseFlow(from, to); });
-            }
+        auto makeFlow = [&](int i) {
+            const int f = sub.firstKey + i / 2, a = i % 2 == 0 ? f : f + 1, b = i % 2 == 0 ? f + 1 : f;
+            const cv::Mat from = plates.at(a), to = plates.at(b);
+            flows[static_cast<size_t>(i)] =
+                FlowSampler(denseFlow(grey.at(a), grey.at(b)), flowWindow, [from, to] { return denseFlow(from, to); });
         };
         const double flowBytes = std::max(1.0, kFlowBytesPerPixel * shot.imageSize.area());
         const int inFlight = std::min(cv::getNumThreads(), std::max(1, static_cast<int>(kFlowMemoryBudget / flowBytes)));
-        for (int i = 0; i < 2 * pairs; i += inFlight) {
-            const cv::Range batch(i, std::min(2 * pairs, i + inFlight));
-            if (inFlight == 1)
-                makeFlows(batch);  // outside a parallel_for_, so DIS itself may use the threads
-            else
-                cv::parallel_for_(batch, makeFlows, batch.size());
-        }
+        // One at a time (4K) runs outside a parallel loop, so DIS itself may use the threads.
+        for (int first = 0; first < 2 * pairs; first += inFlight)
+            runTasks(std::min(inFlight, 2 * pairs - first), [&](int k) { makeFlow(first + k); });
         for (int f = sub.firstKey; f < sub.lastKey; ++f) {
             const size_t i = 2 * static_cast<size_t>(f - sub.firstKey);
             flowForward[f] = std::move(flows[i]);
@@ -125,17 +118,15 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
             std::vector<double> seen[2];
             std::map<int, std::vector<cv::Matx22d>> metric[2];
             const int side = static_cast<int>(std::lround(o.trackLookSide * scale)) | 1;
-            cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
-                for (int d = r.start; d < r.end; ++d) {
-                    miss[d] = lucasKanadeRoundTrip(sub, grey, lk[d], d, scale);
-                    look[d] = keyLookMiss(sub, plates, lk[d], d, side);
-                    const int key = d == 0 ? sub.firstKey : sub.lastKey;
-                    seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenOnKeyRadius * scale)
-                                               : std::vector<double>(shot.keyPositions.at(key).size(), 1.0);
-                    if (o.trackAlongRatio > 0)
-                        metric[d] = trackMetric(sub, grey, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
-                }
-            }, 2);
+            runTasks(2, [&](int d) {
+                miss[d] = lucasKanadeRoundTrip(sub, grey, lk[d], d, scale);
+                look[d] = keyLookMiss(sub, plates, lk[d], d, side);
+                const int key = d == 0 ? sub.firstKey : sub.lastKey;
+                seen[d] = o.trackSeenOnKey ? seenOnKey(shot, key, plates.at(key), kSeenOnKeyRadius * scale)
+                                           : std::vector<double>(shot.keyPositions.at(key).size(), 1.0);
+                if (o.trackAlongRatio > 0)
+                    metric[d] = trackMetric(sub, grey, lk[d], d, lucasKanadeWindow(scale), o.trackAlongRatio);
+            });
             trackTargets = roundTripTargets(sub, lk, miss, o.trackRoundTripTolerance * scale, track,
                                             o.trackAgreeTolerance * scale, look, o.trackLookTolerance, seen,
                                             o.trackAlongRatio > 0 ? metric : nullptr);

@@ -8,9 +8,8 @@
 #include <ceres/ceres.h>
 
 #include <opencv2/ccap/edges.hpp>
-#include <opencv2/core/utility.hpp>
-
 #include "solver/evidence.hpp"
+#include "solver/tasks.hpp"
 
 namespace cv {
 namespace ccap {
@@ -194,13 +193,10 @@ public:
         // The starts are independent solves: in parallel, on evidence made beforehand (its caches fill
         // on first use), each writing only its own Start.
         for (double sigma : sigmas_) warm(sigma * scale_);
-        const int numStarts = static_cast<int>(starts.size());
-        cv::parallel_for_(cv::Range(0, numStarts), [&](const cv::Range& r) {
-            for (int i = r.start; i < r.end; ++i) {
-                Start& st = starts[static_cast<size_t>(i)];
-                st.cost = spaceTime(st.blocks, st.stages);
-            }
-        }, numStarts);
+        runTasks(static_cast<int>(starts.size()), [&](int i) {
+            Start& st = starts[static_cast<size_t>(i)];
+            st.cost = spaceTime(st.blocks, st.stages);
+        });
         size_t best = 0;
         for (size_t i = 1; i < starts.size(); ++i)
             if (starts[i].cost < starts[best].cost) best = i;  // ties keep the earlier start
@@ -247,9 +243,7 @@ private:
         int iterations[2] = {0, 0};
         for (double sigma : o_.sequentialSigmas) warm(sigma * scale_);
         // The two passes are independent: in parallel, each writing only its own pass.
-        cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
-            for (int dir = r.start; dir < r.end; ++dir) iterations[dir] = sequentialPass(dir, start, pass[dir]);
-        }, 2);
+        runTasks(2, [&](int dir) { iterations[dir] = sequentialPass(dir, start, pass[dir]); });
         blendPasses(pass, blocks);
         StageReport st;
         st.name = "sequential";

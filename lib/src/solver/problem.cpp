@@ -256,8 +256,7 @@ constexpr int kFramesPerEliminationGroup = 8;
 
 std::shared_ptr<ceres::ParameterBlockOrdering> timeOrdering(const BuiltProblem& bp) {
     auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    int first = bp.frameOf.empty() ? 0 : bp.frameOf.front().second;
-    for (const auto& kv : bp.frameOf) first = std::min(first, kv.second);
+    const int first = bp.frameOf.empty() ? 0 : bp.frameOf.front().second;  // the window's first frame's points come first
     for (const auto& [block, f] : bp.frameOf) ordering->AddElementToGroup(block, (f - first) / kFramesPerEliminationGroup);
     return ordering;
 }

@@ -16,6 +16,7 @@
 #include "solver/evidence.hpp"
 #include "solver/improved.hpp"
 #include "solver/problem.hpp"
+#include "solver/tasks.hpp"
 
 namespace cv {
 namespace ccap {
@@ -177,30 +178,23 @@ Solved solveShot(const SolveInputs& in, const SolveOptions& options, const Progr
     std::vector<std::exception_ptr> errors(subs.size());
     std::atomic<int> done{0};
     const int total = static_cast<int>(subs.size());
-    auto solveRange = [&](const cv::Range& r) {
-        for (int i = r.start; i < r.end; ++i) {
-            try {
-                // The same evidence a SolveSession keeps, built and dropped here.
-                const auto t0 = std::chrono::steady_clock::now();
-                const auto evidence = detail::buildSubsequenceEvidence(*in.shot, subs[static_cast<size_t>(i)], in.fields,
-                                                                       in.plates, options);
-                detail::SubResult& res = results[static_cast<size_t>(i)];
-                res = detail::solveSubsequence(in, options, *evidence);
-                res.report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            } catch (...) {
-                errors[static_cast<size_t>(i)] = std::current_exception();
-                continue;  // a failed solve reports nothing: the error is the one line on stderr
-            }
-            const int d = ++done;
-            if (progress) progress(d, total, "subsequence " + std::to_string(subs[static_cast<size_t>(i)].index));
+    // A lone subsequence runs outside any parallel loop (runTasks), so the work inside it uses the threads.
+    detail::runTasks(total, [&](int i) {
+        try {
+            // The same evidence a SolveSession keeps, built and dropped here.
+            const auto t0 = std::chrono::steady_clock::now();
+            const auto evidence = detail::buildSubsequenceEvidence(*in.shot, subs[static_cast<size_t>(i)], in.fields,
+                                                                   in.plates, options);
+            detail::SubResult& res = results[static_cast<size_t>(i)];
+            res = detail::solveSubsequence(in, options, *evidence);
+            res.report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        } catch (...) {
+            errors[static_cast<size_t>(i)] = std::current_exception();
+            return;  // a failed solve reports nothing: the error is the one line on stderr
         }
-    };
-    // OpenCV runs a parallel_for_ inside another one serially, so a lone subsequence is solved outside
-    // one: its evidence, sequential passes and starts then use the threads (each in a fixed order).
-    if (total == 1)
-        solveRange(cv::Range(0, 1));
-    else
-        cv::parallel_for_(cv::Range(0, total), solveRange, total);
+        const int d = ++done;
+        if (progress) progress(d, total, "subsequence " + std::to_string(subs[static_cast<size_t>(i)].index));
+    });
     for (auto& e : errors)
         if (e) std::rethrow_exception(e);
 
