@@ -44,6 +44,7 @@ cv::Size defaultCanvas(cv::Size plate) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    ccap_tool::keepFreedMemoryForReuse();
     std::string help;
     for (const auto& line : EditController::help()) help += "  " + line + "\n";
     CLI::App app("Label key frames, move part centres, pin points and re-solve a shot in a window (paper 2.1, 2.2.1, "

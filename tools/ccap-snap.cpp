@@ -147,6 +147,7 @@ void reportSnap(const ccap_tool::CommonOptions& common, const Snapped& out, cons
 }  // namespace
 
 int main(int argc, char** argv) {
+    ccap_tool::keepFreedMemoryForReuse();
     CLI::App app("Snap solved segments to the drawn lines; write SNAPPED.json, mattes, SVG and overlays.", "ccap-snap");
     ccap_tool::CommonOptions common;
     SnapArgs a;

@@ -323,6 +323,7 @@ void writeOverlays(const ccap_tool::CommonOptions& common, const std::string& ov
 }  // namespace
 
 int main(int argc, char** argv) {
+    ccap_tool::keepFreedMemoryForReuse();
     CLI::App app("Tracks the control points on every intermediate frame by minimising the paper's space-time energy "
                  "(Levenberg-Marquardt, keys and pins fixed) and writes SOLVED.json.",
                  "ccap-solve");

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <iostream>
@@ -9,6 +10,9 @@
 
 #include <sys/stat.h>
 #include <unistd.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include <opencv2/ccap/error.hpp>
 #include <opencv2/ccap/files.hpp>
@@ -44,6 +48,16 @@ void applySettings(const std::vector<std::string>& settings,
 
 CLI::Validator nonNegativeNumber() { return numberAbove(0, true, "NONNEGATIVE", "0 or more"); }
 CLI::Validator positiveNumber() { return numberAbove(0, false, "POSITIVE", "more than 0"); }
+
+// glibc's default returns blocks over 32 MiB to the kernel on free; the M_* values below make it keep
+// them (mallopt is per process, so only a tool's main may call this; the library never does).
+void keepFreedMemoryForReuse() {
+#if defined(__GLIBC__)
+    constexpr int kOneGiB = 1 << 30;
+    if (!std::getenv("MALLOC_MMAP_THRESHOLD_")) mallopt(M_MMAP_THRESHOLD, kOneGiB);
+    if (!std::getenv("MALLOC_TRIM_THRESHOLD_")) mallopt(M_TRIM_THRESHOLD, kOneGiB);
+#endif
+}
 
 int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const std::function<int()>& body) {
     g_toolName = app.get_name();

@@ -22,6 +22,14 @@ struct CommonOptions {
     int threads = 0;  //!< 0: all cores
 };
 
+/** @brief Keeps memory the process frees for reuse (glibc: up to 1 GiB) instead of handing each block
+over 32 MiB back to the kernel. A solve's Levenberg-Marquardt runs free and allocate their Jacobian and
+factor again and again, and faulting them in page by page was a sixth of a 200-frame solve's time
+(docs/benchmarks.md, "Freed memory kept for reuse"). Called by the tools whose time it cut (solve,
+snap, edit), not by the pretrack, whose 4K peak it raised by 5 %; a MALLOC_MMAP_THRESHOLD_ or
+MALLOC_TRIM_THRESHOLD_ set in the environment still decides. Outputs do not depend on it. */
+void keepFreedMemoryForReuse();
+
 /** @brief Runs a tool: adds --version, --quiet and -j to @p app, parses, applies -j, calls @p body,
 and maps failures to exit statuses (usage and InputError: 2 with one line on stderr; anything else: 1). */
 int runTool(CLI::App& app, CommonOptions& common, int argc, char** argv, const std::function<int()>& body);
