@@ -44,6 +44,9 @@ foreach(src ${test_sources})
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   endif()
 endforeach()
+# The tools' shared code (tools/tool_common.*), for what they set in their own process.
+target_link_libraries(test_tool_common PRIVATE ccap_tool_common)
+target_include_directories(test_tool_common PRIVATE ${PROJECT_SOURCE_DIR}/tools)
 
 # A tiny consumer project built against the installed package.
 add_test(NAME consumer_find_package
