@@ -53,9 +53,12 @@ CLI::Validator positiveNumber() { return numberAbove(0, false, "POSITIVE", "more
 // them (mallopt is per process, so only a tool's main may call this; the library never does).
 void keepFreedMemoryForReuse() {
 #if defined(__GLIBC__)
+    // Both or neither: a high mmap threshold with a low trim threshold trims and regrows the heap's top
+    // on every large allocation (the 4K pretrack took 55 s instead of 20).
+    if (std::getenv("MALLOC_MMAP_THRESHOLD_") || std::getenv("MALLOC_TRIM_THRESHOLD_")) return;
     constexpr int kOneGiB = 1 << 30;
-    if (!std::getenv("MALLOC_MMAP_THRESHOLD_")) mallopt(M_MMAP_THRESHOLD, kOneGiB);
-    if (!std::getenv("MALLOC_TRIM_THRESHOLD_")) mallopt(M_TRIM_THRESHOLD, kOneGiB);
+    mallopt(M_MMAP_THRESHOLD, kOneGiB);
+    mallopt(M_TRIM_THRESHOLD, kOneGiB);
 #endif
 }
 

@@ -26,8 +26,9 @@ struct CommonOptions {
 over 32 MiB back to the kernel. A solve's Levenberg-Marquardt runs free and allocate their Jacobian and
 factor again and again, and faulting them in page by page was a sixth of a 200-frame solve's time
 (docs/benchmarks.md, "Freed memory kept for reuse"). Called by the tools whose time it cut (solve,
-snap, edit), not by the pretrack, whose 4K peak it raised by 5 %; a MALLOC_MMAP_THRESHOLD_ or
-MALLOC_TRIM_THRESHOLD_ set in the environment still decides. Outputs do not depend on it. */
+snap, edit), not by the pretrack, whose 4K peak it raised by 5 %. With MALLOC_MMAP_THRESHOLD_ or
+MALLOC_TRIM_THRESHOLD_ in the environment it sets nothing (glibc follows the environment). Outputs do
+not depend on it. */
 void keepFreedMemoryForReuse();
 
 /** @brief Runs a tool: adds --version, --quiet and -j to @p app, parses, applies -j, calls @p body,
