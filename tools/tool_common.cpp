@@ -49,8 +49,7 @@ void applySettings(const std::vector<std::string>& settings,
 CLI::Validator nonNegativeNumber() { return numberAbove(0, true, "NONNEGATIVE", "0 or more"); }
 CLI::Validator positiveNumber() { return numberAbove(0, false, "POSITIVE", "more than 0"); }
 
-// glibc's default returns blocks over 32 MiB to the kernel on free; the M_* values below make it keep
-// them (mallopt is per process, so only a tool's main may call this; the library never does).
+// mallopt sets the whole process, so only a tool's main calls this; the library never does.
 void keepFreedMemoryForReuse() {
 #if defined(__GLIBC__)
     // Both or neither: a high mmap threshold with a low trim threshold trims and regrows the heap's top
