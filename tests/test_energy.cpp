@@ -670,6 +670,67 @@ TEST(FlowTracks, RoundTripTargetsBlendTheTracksThatHeld) {
     EXPECT_NEAR(a.xy.at(2)[0].x, 5.0, 1e-9);
 }
 
+TEST(FlowTracks, TheDeadZoneShrinksToTheSpreadOfTwoTracksThatHeld) {
+    // Frames 0..2, four points. Point 0: both tracks held and agree to 0.5 px; point 1: both held, 10 px
+    // apart; point 2: only the forward track held; point 3: both half trusted, on top of each other.
+    const Subsequence sub{0, 0, 2};
+    detail::Tracks track[2];
+    std::map<int, std::vector<double>> miss[2];
+    for (int f = 0; f <= 2; ++f) {
+        track[0][f] = {{0, 0}, {0, 0}, {0, 0}, {0, 0}};
+        track[1][f] = {{0.5, 0}, {0, 10}, {0, 0}, {0, 0}};
+        const double half = 2.0 * std::sqrt(std::log(2.0));  // exp(-(half / 2)^2) = 0.5
+        miss[0][f] = {0.0, 0.0, 0.0, half};
+        miss[1][f] = {0.0, 0.0, 12.0, half};
+    }
+    const detail::TrackTargets t = detail::roundTripTargets(sub, track, miss, 2.0);
+    EXPECT_NEAR(t.spread.at(1)[0], 0.5, 1e-12);
+    EXPECT_NEAR(t.spread.at(1)[1], 10.0, 1e-12);
+    EXPECT_NEAR(t.bothTrust.at(1)[0], 1.0, 1e-12);
+    EXPECT_NEAR(t.bothTrust.at(1)[3], 0.5, 1e-12);
+    const double zone = 3.0;
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 0, zone), 0.5, 1e-12);   // the spread itself
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 1, zone), zone, 1e-12);  // they disagree: the whole zone
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 2, zone), zone, 1e-9);   // one track alone: the whole zone
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 3, zone), 0.5 * zone, 1e-12);  // half way by the trust
+    EXPECT_EQ(detail::trackZoneFor(t, 1, 0, 0.0), 0.0);
+    // Targets made before the spread existed (none recorded for the frame): the zone as given.
+    detail::TrackTargets bare = t;
+    bare.bothTrust.clear();
+    EXPECT_EQ(detail::trackZoneFor(bare, 1, 0, zone), zone);
+}
+
+TEST(Flow, TheFinestLevelStaysAtThePresetsUpTo540LinesAndIsCoarserAbove) {
+    for (int rows : {2, 270, 360, 480, 540, 720, 763}) EXPECT_EQ(denseFlowFinestLevel(rows), 1) << rows;
+    for (int rows : {764, 1080, 2160, 4320}) EXPECT_EQ(denseFlowFinestLevel(rows), 2) << rows;
+}
+
+TEST(Flow, A1080pPlateGetsTheFlowOfItsHalfSizeCopy) {
+    // Level 2 of a 1080-line plate is level 1 of its 540-line copy: the same drawing, the same flow in
+    // the drawing's units (the point of denseFlowFinestLevel).
+    auto draw = [](double scale, cv::Point2d offset) {
+        cv::Mat img(static_cast<int>(540 * scale), static_cast<int>(720 * scale), CV_8UC3, cv::Scalar(235, 240, 245));
+        std::vector<cv::Point> poly;
+        for (const cv::Point2d p : {cv::Point2d(250, 200), cv::Point2d(450, 175), cv::Point2d(500, 350), cv::Point2d(300, 400)})
+            poly.emplace_back(cv::Point((p + offset) * scale));
+        cv::fillPoly(img, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(40, 160, 230));
+        cv::polylines(img, std::vector<std::vector<cv::Point>>{poly}, true, cv::Scalar(20, 20, 20),
+                      static_cast<int>(3 * scale));
+        cv::circle(img, cv::Point((cv::Point2d(375, 290) + offset) * scale), static_cast<int>(30 * scale),
+                   cv::Scalar(200, 60, 60), -1);
+        return img;
+    };
+    const cv::Point2d shift(6, -4);
+    const FlowSampler full(denseFlow(draw(2, {0, 0}), draw(2, shift)));
+    const FlowSampler half(denseFlow(draw(1, {0, 0}), draw(1, shift)));
+    for (const cv::Point2d p : {cv::Point2d(250, 200), cv::Point2d(450, 175), cv::Point2d(500, 350),
+                                cv::Point2d(300, 400), cv::Point2d(375, 290)}) {
+        const cv::Vec2d a = full(2 * p.x, 2 * p.y), b = half(p.x, p.y);
+        EXPECT_NEAR(a[0], 2 * b[0], 1.0) << p;  // 1 px at 1080 lines: half a pixel of the copy
+        EXPECT_NEAR(a[1], 2 * b[1], 1.0) << p;
+    }
+}
+
 TEST(FlowTracks, KeyLookMissIsZeroWhereTheTrackLooksLikeItsKey) {
     // A cel moving (3, -2) px per frame without noise: the true track looks exactly like the key;
     // a track moved onto the flat background does not.

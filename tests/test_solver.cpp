@@ -655,9 +655,12 @@ TEST(Solver, MinimisationThatCannotStartIsReportedAsFailure) {
 TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
     // SOLVED.json's "options" is a product surface (docs/formats/solved.md): the table must write exactly
     // these keys in this order, each only where it takes part.
-    std::vector<std::string> keys;
-    const Json echo = SolveOptions().toJson();
-    for (const auto& [k, v] : echo.items()) keys.push_back(k);
+    auto keysOf = [](const SolveOptions& o) {
+        std::vector<std::string> keys;
+        const Json echo = o.toJson();
+        for (const auto& [k, v] : echo.items()) keys.push_back(k);
+        return keys;
+    };
     const std::vector<std::string> improved = {
         "energy", "weights", "edgeSamples", "interpolation", "outsidePenalty", "maxIterations", "functionTolerance",
         "parameterTolerance", "gradientTolerance", "sparseBackend", "centreStart", "blurSigmas", "edgeLossScale",
@@ -666,18 +669,22 @@ TEST(SolveOptions, EchoKeepsTheNamesAndOrderSolvedJsonHasAlwaysHad) {
         "appearanceRobust", "appearanceSamples", "shapeWeight", "shapeLossScale", "flowWeight", "flowLossScale",
         "flowLoopTolerance", "flowCheckCentres", "flowCheckTolerance", "flowStart", "lucasKanadeTracks", "pickWithoutCentres",
         "flagCentreDistance", "flagEdgeShare", "edgeFromKeys", "keyLineNear", "keyLineFar"};
-    // The track term's options follow (on by default), only where it is on.
+    // The track term's options follow (on by default), only where it is on; then the flow's level (session 22).
     std::vector<std::string> withTrack = improved;
     for (const char* k : {"trackWeight", "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance",
-                          "trackDeadZone", "trackLookTolerance", "trackLookSide", "trackSeenOnKey", "trackAlongRatio"})
+                          "trackDeadZone", "trackLookTolerance", "trackLookSide", "trackSeenOnKey", "trackAlongRatio",
+                          "trackZoneBySpread", "flowFinestLevel"})
         withTrack.push_back(k);
-    EXPECT_EQ(keys, withTrack);
+    EXPECT_EQ(keysOf(SolveOptions()), withTrack);
     SolveOptions untracked;
     untracked.trackWeight = 0;
-    std::vector<std::string> untrackedKeys;
-    const Json untrackedEcho = untracked.toJson();
-    for (const auto& [k, v] : untrackedEcho.items()) untrackedKeys.push_back(k);
-    EXPECT_EQ(untrackedKeys, improved);
+    std::vector<std::string> withFlow = improved;
+    withFlow.push_back("flowFinestLevel");
+    EXPECT_EQ(keysOf(untracked), withFlow);
+    SolveOptions noFlow;
+    noFlow.flowWeight = 0;
+    const std::vector<std::string> noFlowKeys = keysOf(noFlow);
+    EXPECT_EQ(std::count(noFlowKeys.begin(), noFlowKeys.end(), "flowFinestLevel"), 0);
     // The weights improved mode solves with, in the group and again as velocityWeight / regionWeight.
     EXPECT_EQ(SolveOptions().toJson()["weights"].dump(),
               R"({"length":8.0,"curvature":9.0,"area":3.0,"velocity":1.0,"edge":4.0,"region":64.0})");
@@ -754,7 +761,8 @@ TEST(SolveOptions, AnOlderRecordReadsAsThatSolveRan) {
     // Before 81d5fbe no track term: no track keys. Session 16's --track-weight 100: no seen check, no metric.
     Json old = SolveOptions().toJson();
     for (const char* k : {"trackWeight", "trackLossScale", "trackRoundTripTolerance", "trackAgreeTolerance",
-                          "trackDeadZone", "trackLookTolerance", "trackLookSide", "trackSeenOnKey", "trackAlongRatio"})
+                          "trackDeadZone", "trackLookTolerance", "trackLookSide", "trackSeenOnKey", "trackAlongRatio",
+                          "trackZoneBySpread"})
         old.erase(k);
     SolveOptions a;
     a.read(old, "SOLVED.json", "/options");
@@ -764,12 +772,26 @@ TEST(SolveOptions, AnOlderRecordReadsAsThatSolveRan) {
     Json tracked = session16.toJson();
     tracked.erase("trackSeenOnKey");
     tracked.erase("trackAlongRatio");
+    tracked.erase("trackZoneBySpread");
     SolveOptions b;
     b.read(tracked, "SOLVED.json", "/options");
     EXPECT_EQ(b.trackWeight, 100.0);
     EXPECT_EQ(b.trackLossScale, 2.0);
     EXPECT_FALSE(b.trackSeenOnKey);
     EXPECT_EQ(b.trackAlongRatio, 0.0);
+    EXPECT_FALSE(b.trackZoneBySpread);
+    // Session 17 to 21: the fixed dead zone.
+    Json fixedZone = SolveOptions().toJson();
+    fixedZone.erase("trackZoneBySpread");
+    fixedZone.erase("flowFinestLevel");
+    SolveOptions c;
+    c.read(fixedZone, "SOLVED.json", "/options");
+    EXPECT_FALSE(c.trackZoneBySpread);
+    EXPECT_TRUE(c.trackSeenOnKey);
+    EXPECT_TRUE(SolveOptions().trackZoneBySpread);
+    // Before session 22 the dense flow was made at DIS's level 1 whatever the plate size.
+    EXPECT_EQ(c.flowFinestLevel, 1);
+    EXPECT_EQ(SolveOptions().flowFinestLevel, 0);
 }
 
 // One set of weights: improved mode's defaults differ from the paper's in wV and wR only.

@@ -1,6 +1,9 @@
 // Dense flow between plates (OpenCV's DIS) and its sampler for the solve's flow term.
 #include <opencv2/ccap/flow.hpp>
 
+#include <algorithm>
+#include <cmath>
+
 #include <ceres/cubic_interpolation.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -22,10 +25,19 @@ cv::Mat greyPlate(const cv::Mat& m) {
 
 }  // namespace detail
 
-cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to) {
+int denseFlowFinestLevel(int rows) {
+    // The level nearest 270 lines (PRESET_MEDIUM's level 1 at 540), but never coarser than 2: measured on the
+    // speed benchmark's 4K shot, level 3 cost 8.5 % of the mean point error, level 2 2.5 % (docs/benchmarks.md).
+    const double level = std::round(std::log2(std::max(1, rows) / 270.0));
+    return std::clamp(static_cast<int>(level), 1, 2);
+}
+
+cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to, int finestLevel) {
+    CV_Assert(finestLevel >= 0);
     CV_Assert(!from.empty() && from.size() == to.size() && from.type() == to.type());
     cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
     dis->setUseSpatialPropagation(false);
+    dis->setFinestScale(finestLevel > 0 ? finestLevel : denseFlowFinestLevel(from.rows));
     cv::Mat flow;
     dis->calc(detail::greyPlate(from), detail::greyPlate(to), flow);
     return flow;

@@ -94,8 +94,9 @@ SubsequenceEvidence::SubsequenceEvidence(const Shot& shot, const Subsequence& s,
         auto makeFlow = [&](int i) {
             const int f = sub.firstKey + i / 2, a = i % 2 == 0 ? f : f + 1, b = i % 2 == 0 ? f + 1 : f;
             const cv::Mat from = plates.at(a), to = plates.at(b);
-            flows[static_cast<size_t>(i)] =
-                FlowSampler(denseFlow(grey.at(a), grey.at(b)), flowWindow, [from, to] { return denseFlow(from, to); });
+            const int level = o.flowFinestLevel;
+            flows[static_cast<size_t>(i)] = FlowSampler(denseFlow(grey.at(a), grey.at(b), level), flowWindow,
+                                                        [from, to, level] { return denseFlow(from, to, level); });
         };
         const double flowBytes = std::max(1.0, kFlowBytesPerPixel * shot.imageSize.area());
         const int inFlight = std::min(cv::getNumThreads(), std::max(1, static_cast<int>(kFlowMemoryBudget / flowBytes)));

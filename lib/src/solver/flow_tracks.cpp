@@ -177,6 +177,15 @@ TrackTargets roundTripTargets(const Subsequence& sub, const Tracks track[2],
     return out;
 }
 
+double trackZoneFor(const TrackTargets& targets, int frame, int point, double zone) {
+    if (zone <= 0) return 0;
+    const auto both = targets.bothTrust.find(frame);
+    if (both == targets.bothTrust.end()) return zone;
+    const double b = both->second.at(static_cast<size_t>(point));
+    const double spread = targets.spread.at(frame).at(static_cast<size_t>(point));
+    return zone * (1 - b * (1 - std::min(1.0, spread / zone)));
+}
+
 void blendTargets(const Subsequence& sub, TrackTargets& targets) {
     for (int f = sub.firstKey + 1; f < sub.lastKey; ++f) {
         const double s = static_cast<double>(f - sub.firstKey) / (sub.lastKey - sub.firstKey);
@@ -184,8 +193,12 @@ void blendTargets(const Subsequence& sub, TrackTargets& targets) {
         const std::vector<double>&t0 = targets.eachTrust[0].at(f), &t1 = targets.eachTrust[1].at(f);
         Positions& xy = targets.xy[f];
         std::vector<double>& trust = targets.trust[f];
+        std::vector<double>& both = targets.bothTrust[f];
+        std::vector<double>& spread = targets.spread[f];
         xy.clear();
         trust.clear();
+        both.clear();
+        spread.clear();
         const bool metric = !targets.eachMetric[0].empty();
         if (metric) targets.metric[f].clear();
         for (size_t p = 0; p < a.size(); ++p) {
@@ -196,6 +209,8 @@ void blendTargets(const Subsequence& sub, TrackTargets& targets) {
             }
             xy.push_back((a[p] * w0 + b[p] * w1) * (1.0 / (w0 + w1)));
             trust.push_back(std::max(t0[p], t1[p]));
+            both.push_back(std::min(t0[p], t1[p]));
+            spread.push_back(cv::norm(a[p] - b[p]));
             if (metric) {
                 // The blend of the two metrics' squares (their quadratic forms), back to a square root.
                 const cv::Matx22d &m0 = targets.eachMetric[0].at(f)[p], &m1 = targets.eachMetric[1].at(f)[p];

@@ -66,6 +66,9 @@ struct TrackTargets {
     std::map<int, std::vector<double>> trust;
     std::map<int, Positions> each[2];                  //!< the two tracks (forward, backward) they blend
     std::map<int, std::vector<double>> eachTrust[2];   //!< and each one's trust t_d
+    //! Per frame and point, min(t_0, t_1) and |forward - backward| (px): two tracks that both held and agree
+    //! say where the point is more precisely than either (TrackResidual's dead zone shrinks to their spread).
+    std::map<int, std::vector<double>> bothTrust, spread;
     //! Per frame and point, how to measure an offset from the target (TrackResidual's metric); empty: plainly.
     std::map<int, std::vector<cv::Matx22d>> metric;
     std::map<int, std::vector<cv::Matx22d>> eachMetric[2];  //!< each track's (trackMetric), blended as xy
@@ -78,6 +81,11 @@ a smooth outline (where Lucas-Kanade slides: the aperture problem) by a. Flat wi
 identity. The key's: the identity. */
 std::map<int, std::vector<cv::Matx22d>> trackMetric(const Subsequence& sub, const std::map<int, cv::Mat>& plates,
                                                     const Tracks& track, int dir, int window, double ratio);
+
+/** The dead zone of @p point's track pull on @p frame: @p zone (px) where either track failed, shrinking to
+the two tracks' spread as both hold, zone (1 - b (1 - min(1, spread / zone))) with b = min(t_0, t_1). Two
+tracks from opposite keys that agree to a fraction of a pixel are a precise target; one alone may drift. */
+double trackZoneFor(const TrackTargets& targets, int frame, int point, double zone);
 
 //! TrackTargets' xy, trust and (when each track has one) metric from its two tracks (roundTripTargets' blend).
 void blendTargets(const Subsequence& sub, TrackTargets& targets);

@@ -88,6 +88,7 @@ public:
                 base_.trackWeight = o_.trackWeight;
                 base_.trackLoss = o_.trackLossScale * scale_;
                 base_.trackZone = o_.trackDeadZone * scale_;
+                base_.trackZoneBySpread = o_.trackZoneBySpread;
             }
             // The centres may change between re-solves (SolveSession): their trust is not evidence.
             if (in_.centres && o_.flowCheckCentres) {

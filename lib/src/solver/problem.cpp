@@ -166,7 +166,8 @@ BuiltProblem buildProblem(const Shot& shot, const Subsequence& sub, Blocks& bloc
                 const cv::Matx22d metric = cfg.trackTargets->metric.empty()
                                                ? cv::Matx22d::eye()
                                                : cfg.trackTargets->metric.at(f)[static_cast<size_t>(p)];
-                pr.AddResidualBlock(TrackResidual::Create(target[static_cast<size_t>(p)], cfg.trackZone, weight, metric), loss,
+                const double zone = cfg.trackZoneBySpread ? trackZoneFor(*cfg.trackTargets, f, p, cfg.trackZone) : cfg.trackZone;
+                pr.AddResidualBlock(TrackResidual::Create(target[static_cast<size_t>(p)], zone, weight, metric), loss,
                                     blocks.at(f, p));
             }
         }

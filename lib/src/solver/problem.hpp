@@ -93,6 +93,7 @@ struct TermConfig {
     //! a pull of trackWeight x trust each (Cauchy scale trackLoss px); null: no track term.
     const TrackTargets* trackTargets = nullptr;
     double trackWeight = 0, trackLoss = 0, trackZone = 0;  // trackZone: TrackResidual's dead zone (px)
+    bool trackZoneBySpread = false;  // the zone shrinks where both tracks held and agree (trackZoneFor)
 };
 
 struct BuiltProblem {

@@ -98,7 +98,9 @@ const ParamTable<O>& improvedFields() {
         .real("trackLookTolerance", &O::trackLookTolerance).onlyIf(trackTermOn)
         .real("trackLookSide", &O::trackLookSide, 1).onlyIf(trackTermOn)
         .flag("trackSeenOnKey", &O::trackSeenOnKey).onlyIf(trackTermOn)
-        .real("trackAlongRatio", &O::trackAlongRatio).onlyIf(trackTermOn);
+        .real("trackAlongRatio", &O::trackAlongRatio).onlyIf(trackTermOn)
+        .flag("trackZoneBySpread", &O::trackZoneBySpread).onlyIf(trackTermOn)
+        .integer("flowFinestLevel", &O::flowFinestLevel, 0).onlyIf([](const O& o) { return o.flowWeight > 0; });
     return table;
 }
 
@@ -135,10 +137,13 @@ void SolveOptions::read(const Json& j, const std::string& file, const std::strin
     if (!j.is_object()) throw InputError(file, at, "needs an object");
     commonFields().read(*this, j, file, at);
     // A record from before an option existed reads as that solve ran: without the track term (before
-    // 81d5fbe), without its seen check and along-the-line metric (before session 17's defaults).
+    // 81d5fbe), without its seen check and along-the-line metric (before session 17's defaults), with a
+    // fixed dead zone and the dense flow at DIS's level 1 (before session 22).
     if (!j.contains("trackWeight")) trackWeight = 0;
     if (!j.contains("trackSeenOnKey")) trackSeenOnKey = false;
     if (!j.contains("trackAlongRatio")) trackAlongRatio = 0;
+    if (!j.contains("trackZoneBySpread")) trackZoneBySpread = false;
+    if (!j.contains("flowFinestLevel")) flowFinestLevel = 1;  // before session 22, level 1 at every size
     improvedFields().read(*this, j, file, at);
     sliceFields().read(*this, j, file, at);
 }

@@ -125,6 +125,9 @@ struct SolveOptions {
     double flowWeight = 50.0;        //!< flow term per point and frame pair, each direction (dense flow between plates); 0: off
     double flowLossScale = 2.0;      //!< Cauchy scale of the flow term (px); 0: none
     double flowLoopTolerance = 5.0;  //!< a point's flow weight is exp(-(miss / this)^2), miss: how far the flow carries it off the other key (px)
+    //! DIS's finest pyramid level for the dense flow; 0: by the plate height (cv::ccap::denseFlowFinestLevel:
+    //! 1 up to 763 lines, 2 above, a fifth of the cost at 1080p); 1: the preset's at every size
+    int flowFinestLevel = 0;
     bool flowCheckCentres = true;    //!< with the flow term: discount a centre far from where both flow tracks put its part
     double flowCheckTolerance = 8.0; //!< ... at least this far (px; more where the two tracks disagree)
     bool flowStart = true;           //!< with the flow term: a third start, the two flow tracks blended in time
@@ -137,6 +140,8 @@ struct SolveOptions {
     double trackWeight = 100.0;
     double trackLossScale = 8.0;      //!< Cauchy scale of the track term (px); 0: none
     double trackDeadZone = 3.0;       //!< within about this of its track a point is barely pulled (px; TrackResidual); 0: none
+    //! ... shrinking to the spread of its two tracks where both held (detail::trackZoneFor); false: always trackDeadZone
+    bool trackZoneBySpread = true;
     double trackRoundTripTolerance = 2.0;  //!< a track's trust is exp(-(miss / this)^2), miss: its largest LK round-trip miss so far (px)
     double trackAgreeTolerance = 8.0; //!< ... times exp(-(d / this)^2), d: how far the dense flow's track of the same direction is (px); 0: off
     //! ... times how much of the point its key shows (a point hidden behind another part on the key is
