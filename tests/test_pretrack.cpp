@@ -171,6 +171,51 @@ struct ArcShot {
 
 }  // namespace
 
+TEST(Pretrack, TallPlatesAreReducedByThePowerOfTwoThatBringsThemUnderTheSearchLines) {
+    PretrackParams p;  // searchLines 1080
+    for (int rows : {240, 540, 720, 1080}) EXPECT_EQ(searchReduction(rows, p), 1) << rows;
+    for (int rows : {1081, 1600, 2160}) EXPECT_EQ(searchReduction(rows, p), 2) << rows;
+    for (int rows : {2161, 4320}) EXPECT_EQ(searchReduction(rows, p), 4) << rows;
+    p.searchLines = 768;
+    EXPECT_EQ(searchReduction(768, p), 1);
+    EXPECT_EQ(searchReduction(769, p), 2);
+    EXPECT_EQ(searchReduction(1537, p), 4);
+    p.searchLines = 0;
+    EXPECT_EQ(searchReduction(4320, p), 1);
+    PretrackParams paper;
+    paper.mode = SearchMode::Paper;
+    EXPECT_EQ(searchReduction(4320, paper), 1);  // the paper's method searches the plates as they are
+    // Recorded, and a record from before it existed reads as searched at full resolution.
+    PretrackParams back;
+    back.read(PretrackParams().write(), "CENTERS.json");
+    EXPECT_EQ(back.searchLines, 1080);
+    Json old = PretrackParams().write();
+    old.erase("search_lines");
+    back.read(old, "CENTERS.json");
+    EXPECT_EQ(back.searchLines, 0);
+}
+
+TEST(Pretrack, AReducedSearchMapsItsCentresBackToThePlatesPixels) {
+    // The toy standing still on odd-sized plates (padded before the reduction): every centre is the key's,
+    // to well under the offset a wrong mapping back would add.
+    const cv::Size size(321, 241);
+    const Positions still = toyPositions({120, 110});
+    const Shot shot = ccap_test::toyShot(size, 1, 5, still, still);
+    const cv::Mat plate = drawToy(size, toyRig(), still);
+    PretrackParams p;
+    p.searchLines = 200;
+    ASSERT_EQ(searchReduction(size.height, p), 2);  // an offset of (f - 1) / 2 missed would be 0.7 px
+    const Centres c = pretrackShot(shot, [&](int) { return plate.clone(); }, p);
+    ASSERT_EQ(c.frames.size(), 3u);
+    for (const auto& [f, centres] : c.frames)
+        for (int j = 0; j < shot.rig.numParts(); ++j) {
+            const cv::Point2d truth = vertexMean(partPolygon(shot.rig.parts()[size_t(j)], still));
+            EXPECT_LT(dist(centres[size_t(j)].xy, truth), 0.2) << f << " " << j;
+            EXPECT_EQ(centres[size_t(j)].xy, centres[size_t(j)].pretracked);
+        }
+    EXPECT_EQ(c.parameters.at("search_lines"), 200);
+}
+
 TEST(Pretrack, RobustFollowsPathThatCurvesFarFromTheLineBetweenKeys) {
     const ArcShot arc;
     const Shot shot = arc.shot();
@@ -199,6 +244,30 @@ TEST(Pretrack, RobustFollowsPathThatCurvesFarFromTheLineBetweenKeys) {
     EXPECT_EQ(robustGood, total);
     EXPECT_EQ(lostButUnflagged, 0);
     EXPECT_LT(paperGood, total / 2);  // the paper's fixed window loses the middle of the arc
+}
+
+TEST(Pretrack, AReducedSearchStillFollowsTheArc) {
+    // The arc searched at half size (searchLines 120 on 240 lines): each centre within 2 px of the truth,
+    // a pixel of the reduced plate; no lost centre unflagged.
+    const ArcShot arc;
+    const Shot shot = arc.shot();
+    PretrackParams reduced;
+    reduced.searchLines = 120;
+    ASSERT_EQ(searchReduction(arc.size.height, reduced), 2);
+    const Centres rc = pretrackShot(shot, [&](int f) { return arc.frame(f); }, reduced);
+    ASSERT_EQ(rc.frames.size(), 8u);
+    int good = 0, total = 0, lostButUnflagged = 0;
+    for (const auto& [f, centres] : rc.frames) {
+        const Positions truth = arc.positions(f);
+        for (int j = 0; j < shot.rig.numParts(); ++j) {
+            const double e = dist(centres[size_t(j)].xy, vertexMean(partPolygon(shot.rig.parts()[size_t(j)], truth)));
+            good += e < 2.0;
+            lostButUnflagged += e >= 5.0 && !centres[size_t(j)].flagged;
+            ++total;
+        }
+    }
+    EXPECT_EQ(good, total);
+    EXPECT_EQ(lostButUnflagged, 0);
 }
 
 TEST(Pretrack, ResultDoesNotDependOnThreadCount) {

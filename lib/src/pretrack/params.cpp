@@ -71,7 +71,8 @@ const ParamTable<PretrackParams>& improvedFields() {
         .flag("fuse_keys", &P::fuseKeys)
         .flag("flow_candidates", &P::flowCandidates)
         .real("flow_agree_tolerance", &P::flowAgreeTolerance)
-        .real("flow_agree_weight", &P::flowAgreeWeight);
+        .real("flow_agree_weight", &P::flowAgreeWeight)
+        .integer("search_lines", &P::searchLines, 0);
     return table;
 }
 
@@ -117,6 +118,8 @@ void PretrackParams::read(const Json& j, const std::string& file) {
     commonFields().read(*this, j, file);
     // A record from before flow_candidates existed is read as the pretrack that wrote it ran.
     if (mode == SearchMode::Improved && !j.contains("flow_candidates")) flowCandidates = false;
+    // ... and one from before search_lines (session 22) as searched at full resolution.
+    if (mode == SearchMode::Improved && !j.contains("search_lines")) searchLines = 0;
     improvedFields().read(*this, j, file);
 }
 

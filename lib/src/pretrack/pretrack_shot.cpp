@@ -242,10 +242,9 @@ void collectCentres(const Subsequence& sub, const std::vector<std::vector<Reconc
     }
 }
 
-}  // namespace
-
-Centres pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
-                     const ProgressFn& progress, int subsequence) {
+//! pretrackShot at the plates' own size.
+Centres pretrackAtSize(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
+                       const ProgressFn& progress, int subsequence) {
     Centres out;
     out.mode = searchModeName(params.mode);
     out.parameters = params.write();
@@ -286,6 +285,48 @@ Centres pretrackShot(const Shot& shot, const FrameLoader& frames, const Pretrack
         }
         collectCentres(sub, result, params, out);
     }
+    return out;
+}
+
+// Block means of f x f pixels: pixel x' of the reduced plate covers f x' .. f x' + f - 1, so its centre is
+// f x' + (f - 1) / 2 on the plate. The plate is first padded to a multiple of f by repeating its border.
+cv::Point2d fromReduced(cv::Point2d p, int f) { return p * double(f) + cv::Point2d(0.5 * (f - 1), 0.5 * (f - 1)); }
+cv::Point2d toReduced(cv::Point2d p, int f) { return (p - cv::Point2d(0.5 * (f - 1), 0.5 * (f - 1))) * (1.0 / f); }
+
+cv::Mat reducePlate(const cv::Mat& plate, int f) {
+    cv::Mat padded = plate;
+    const int right = (f - plate.cols % f) % f, bottom = (f - plate.rows % f) % f;
+    if (right || bottom) cv::copyMakeBorder(plate, padded, 0, bottom, 0, right, cv::BORDER_REPLICATE);
+    cv::Mat out;
+    cv::resize(padded, out, cv::Size(padded.cols / f, padded.rows / f), 0, 0, cv::INTER_AREA);
+    return out;
+}
+
+}  // namespace
+
+int searchReduction(int rows, const PretrackParams& params) {
+    if (params.mode != SearchMode::Improved || params.searchLines <= 0) return 1;
+    int f = 1;
+    while ((rows + f - 1) / f > params.searchLines) f *= 2;
+    return f;
+}
+
+Centres pretrackShot(const Shot& shot, const FrameLoader& frames, const PretrackParams& params,
+                     const ProgressFn& progress, int subsequence) {
+    const int f = searchReduction(shot.imageSize.height, params);
+    if (f == 1) return pretrackAtSize(shot, frames, params, progress, subsequence);
+    Shot reduced = shot;
+    reduced.imageSize = cv::Size((shot.imageSize.width + f - 1) / f, (shot.imageSize.height + f - 1) / f);
+    for (auto& [frame, xy] : reduced.keyPositions)
+        for (cv::Point2d& p : xy) p = toReduced(p, f);
+    // Every improved-mode size is a fraction of the plate height (the paper's window, in px, is paper mode's).
+    const FrameLoader reducedFrames = [&frames, f](int frame) { return reducePlate(frames(frame), f); };
+    Centres out = pretrackAtSize(reduced, reducedFrames, params, progress, subsequence);
+    for (auto& [frame, centres] : out.frames)
+        for (PartCentre& c : centres) {
+            const cv::Point2d p = fromReduced(c.xy, f);
+            c.xy = c.pretracked = cv::Point2d(round6(p.x), round6(p.y));
+        }
     return out;
 }
 

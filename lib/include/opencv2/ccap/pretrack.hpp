@@ -195,6 +195,11 @@ struct PretrackParams {
     double childTurnRange = 96.0;   //!< degrees: a child is tried this far either side of its parent's turn
     double childTurnStep = 12.0;    //!< degrees between those turns
     double flagBelow = -1;          //!< centres with confidence below this are flagged; < 0: 0.7 in paper mode, 0.5 in improved
+    /** Improved mode: plates taller than this many lines are searched reduced by the smallest power of two
+    that brings them to at most this (block means, cv::INTER_AREA), and the centres mapped back; 0: at full
+    resolution always. The search's costs grow with the pixels while its centres are rough evidence for
+    the solve (docs/pretrack.md, "Searching tall plates reduced"). */
+    int searchLines = 1080;
 
     //! flagBelow, or the mode's default when it is negative.
     double flagThreshold() const;
@@ -213,6 +218,10 @@ struct PretrackParams {
 
 //! A frame source: the working image (CV_8UC3) of a frame. Must be safe to call from threads.
 using FrameLoader = std::function<cv::Mat(int frame)>;
+
+/** @brief The power of two the improved search reduces plates of @p rows lines by (PretrackParams::searchLines;
+1: none, always 1 in paper mode). */
+int searchReduction(int rows, const PretrackParams& params);
 
 /** @brief Centres for every intermediate frame of the shot (Centres::frames; the path fields are left
 empty). Subsequences and search directions run in parallel with cv::parallel_for_; the result does
