@@ -133,6 +133,7 @@ bool readPreviousEdits(const std::string& path, const Shot& shot, Centres& previ
 }  // namespace
 
 int main(int argc, char** argv) {
+    ccap_tool::keepFreedMemoryForReuse();
     CLI::App app("Distance fields of the frames' edges and rough part centres for every intermediate frame "
                  "(CENTERS.json, editable before ccap-solve).",
                  "ccap-pretrack");

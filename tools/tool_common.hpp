@@ -25,9 +25,9 @@ struct CommonOptions {
 /** @brief Keeps memory the process frees for reuse (glibc: up to 1 GiB) instead of handing each block
 over 32 MiB back to the kernel. A solve's Levenberg-Marquardt runs free and allocate their Jacobian and
 factor again and again, and faulting them in page by page was a sixth of a 200-frame solve's time
-(docs/benchmarks.md, "Freed memory kept for reuse"). Called by the solve and the snap, whose time it
-cut, and by the editor, which runs the same re-solves in its process (not timed there); not by the
-pretrack, whose 4K peak it raised by 5 %. With MALLOC_MMAP_THRESHOLD_ or
+(docs/benchmarks.md, "Freed memory kept for reuse"). Called by the solve, the snap and (since its 4K
+search is reduced, session 22) the pretrack, whose time it cut, and by the editor, which runs the same
+re-solves in its process (not timed there). With MALLOC_MMAP_THRESHOLD_ or
 MALLOC_TRIM_THRESHOLD_ in the environment it sets nothing (glibc follows the environment). Outputs do
 not depend on it. */
 void keepFreedMemoryForReuse();
