@@ -684,19 +684,20 @@ TEST(FlowTracks, TheDeadZoneShrinksToTheSpreadOfTwoTracksThatHeld) {
         miss[1][f] = {0.0, 0.0, 12.0, half};
     }
     const detail::TrackTargets t = detail::roundTripTargets(sub, track, miss, 2.0);
-    EXPECT_NEAR(t.spread.at(1)[0], 0.5, 1e-12);
-    EXPECT_NEAR(t.spread.at(1)[1], 10.0, 1e-12);
-    EXPECT_NEAR(t.bothTrust.at(1)[0], 1.0, 1e-12);
-    EXPECT_NEAR(t.bothTrust.at(1)[3], 0.5, 1e-12);
+    // With a zone wider than any spread: both held (b = 1) gives the spread itself, the half-trusted pair
+    // on top of each other (spread 0) gives the zone times 1 - b.
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 0, 100.0), 0.5, 1e-12);
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 1, 100.0), 10.0, 1e-12);
+    EXPECT_NEAR(detail::trackZoneFor(t, 1, 3, 100.0), 50.0, 1e-9);
     const double zone = 3.0;
     EXPECT_NEAR(detail::trackZoneFor(t, 1, 0, zone), 0.5, 1e-12);   // the spread itself
     EXPECT_NEAR(detail::trackZoneFor(t, 1, 1, zone), zone, 1e-12);  // they disagree: the whole zone
     EXPECT_NEAR(detail::trackZoneFor(t, 1, 2, zone), zone, 1e-9);   // one track alone: the whole zone
     EXPECT_NEAR(detail::trackZoneFor(t, 1, 3, zone), 0.5 * zone, 1e-12);  // half way by the trust
     EXPECT_EQ(detail::trackZoneFor(t, 1, 0, 0.0), 0.0);
-    // Targets made before the spread existed (none recorded for the frame): the zone as given.
+    // Targets without both tracks' trust on the frame: the zone as given.
     detail::TrackTargets bare = t;
-    bare.bothTrust.clear();
+    bare.eachTrust[1].clear();
     EXPECT_EQ(detail::trackZoneFor(bare, 1, 0, zone), zone);
 }
 

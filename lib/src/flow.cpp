@@ -1,9 +1,6 @@
 // Dense flow between plates (OpenCV's DIS) and its sampler for the solve's flow term.
 #include <opencv2/ccap/flow.hpp>
 
-#include <algorithm>
-#include <cmath>
-
 #include <ceres/cubic_interpolation.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -26,10 +23,11 @@ cv::Mat greyPlate(const cv::Mat& m) {
 }  // namespace detail
 
 int denseFlowFinestLevel(int rows) {
-    // The level nearest 270 lines (PRESET_MEDIUM's level 1 at 540), but never coarser than 2: measured on the
-    // speed benchmark's 4K shot, level 3 cost 8.5 % of the mean point error, level 2 2.5 % (docs/benchmarks.md).
-    const double level = std::round(std::log2(std::max(1, rows) / 270.0));
-    return std::clamp(static_cast<int>(level), 1, 2);
+    // Level 2 from 764 lines, the geometric mean of 540 and 1080: the level nearest 270 lines, as the preset's
+    // level 1 is at 540. Never coarser: on the speed benchmark's 4K shot level 3 cost 8.5 % of the mean point
+    // error, level 2 2.5 % (docs/benchmarks.md).
+    constexpr int kLevelTwoFrom = 764;
+    return rows >= kLevelTwoFrom ? 2 : 1;
 }
 
 cv::Mat denseFlow(const cv::Mat& from, const cv::Mat& to, int finestLevel) {

@@ -179,10 +179,11 @@ TrackTargets roundTripTargets(const Subsequence& sub, const Tracks track[2],
 
 double trackZoneFor(const TrackTargets& targets, int frame, int point, double zone) {
     if (zone <= 0) return 0;
-    const auto both = targets.bothTrust.find(frame);
-    if (both == targets.bothTrust.end()) return zone;
-    const double b = both->second.at(static_cast<size_t>(point));
-    const double spread = targets.spread.at(frame).at(static_cast<size_t>(point));
+    const auto t0 = targets.eachTrust[0].find(frame), t1 = targets.eachTrust[1].find(frame);
+    if (t0 == targets.eachTrust[0].end() || t1 == targets.eachTrust[1].end()) return zone;
+    const size_t p = static_cast<size_t>(point);
+    const double b = std::min(t0->second.at(p), t1->second.at(p));
+    const double spread = cv::norm(targets.each[0].at(frame).at(p) - targets.each[1].at(frame).at(p));
     return zone * (1 - b * (1 - std::min(1.0, spread / zone)));
 }
 
@@ -193,12 +194,8 @@ void blendTargets(const Subsequence& sub, TrackTargets& targets) {
         const std::vector<double>&t0 = targets.eachTrust[0].at(f), &t1 = targets.eachTrust[1].at(f);
         Positions& xy = targets.xy[f];
         std::vector<double>& trust = targets.trust[f];
-        std::vector<double>& both = targets.bothTrust[f];
-        std::vector<double>& spread = targets.spread[f];
         xy.clear();
         trust.clear();
-        both.clear();
-        spread.clear();
         const bool metric = !targets.eachMetric[0].empty();
         if (metric) targets.metric[f].clear();
         for (size_t p = 0; p < a.size(); ++p) {
@@ -209,8 +206,6 @@ void blendTargets(const Subsequence& sub, TrackTargets& targets) {
             }
             xy.push_back((a[p] * w0 + b[p] * w1) * (1.0 / (w0 + w1)));
             trust.push_back(std::max(t0[p], t1[p]));
-            both.push_back(std::min(t0[p], t1[p]));
-            spread.push_back(cv::norm(a[p] - b[p]));
             if (metric) {
                 // The blend of the two metrics' squares (their quadratic forms), back to a square root.
                 const cv::Matx22d &m0 = targets.eachMetric[0].at(f)[p], &m1 = targets.eachMetric[1].at(f)[p];

@@ -66,9 +66,6 @@ struct TrackTargets {
     std::map<int, std::vector<double>> trust;
     std::map<int, Positions> each[2];                  //!< the two tracks (forward, backward) they blend
     std::map<int, std::vector<double>> eachTrust[2];   //!< and each one's trust t_d
-    //! Per frame and point, min(t_0, t_1) and |forward - backward| (px): two tracks that both held and agree
-    //! say where the point is more precisely than either (TrackResidual's dead zone shrinks to their spread).
-    std::map<int, std::vector<double>> bothTrust, spread;
     //! Per frame and point, how to measure an offset from the target (TrackResidual's metric); empty: plainly.
     std::map<int, std::vector<cv::Matx22d>> metric;
     std::map<int, std::vector<cv::Matx22d>> eachMetric[2];  //!< each track's (trackMetric), blended as xy

@@ -53,7 +53,8 @@ const ParamTable<O>& commonFields() {
 
 //! Improved mode only; some written only where they take part (as SOLVED.json always had it).
 // The track term's options are recorded only where it runs (it reads the plates through the flow term).
-bool trackTermOn(const O& o) { return o.flowWeight > 0 && o.trackWeight > 0; }
+bool flowTermOn(const O& o) { return o.flowWeight > 0; }
+bool trackTermOn(const O& o) { return flowTermOn(o) && o.trackWeight > 0; }
 
 const ParamTable<O>& improvedFields() {
     static const ParamTable<O> table = ParamTable<O>()
@@ -77,13 +78,13 @@ const ParamTable<O>& improvedFields() {
         .real("shapeWeight", &O::shapeWeight)
         .real("shapeLossScale", &O::shapeLossScale)
         .real("flowWeight", &O::flowWeight)
-        .real("flowLossScale", &O::flowLossScale).onlyIf([](const O& o) { return o.flowWeight > 0; })
-        .real("flowLoopTolerance", &O::flowLoopTolerance).onlyIf([](const O& o) { return o.flowWeight > 0; })
-        .flag("flowCheckCentres", &O::flowCheckCentres).onlyIf([](const O& o) { return o.flowWeight > 0; })
+        .real("flowLossScale", &O::flowLossScale).onlyIf(flowTermOn)
+        .real("flowLoopTolerance", &O::flowLoopTolerance).onlyIf(flowTermOn)
+        .flag("flowCheckCentres", &O::flowCheckCentres).onlyIf(flowTermOn)
         .real("flowCheckTolerance", &O::flowCheckTolerance)
         .onlyIf([](const O& o) { return o.flowWeight > 0 && o.flowCheckCentres; })
-        .flag("flowStart", &O::flowStart).onlyIf([](const O& o) { return o.flowWeight > 0; })
-        .flag("lucasKanadeTracks", &O::lucasKanadeTracks).onlyIf([](const O& o) { return o.flowWeight > 0; })
+        .flag("flowStart", &O::flowStart).onlyIf(flowTermOn)
+        .flag("lucasKanadeTracks", &O::lucasKanadeTracks).onlyIf(flowTermOn)
         .flag("pickWithoutCentres", &O::pickWithoutCentres)
         .real("flagCentreDistance", &O::flagCentreDistance)
         .real("flagEdgeShare", &O::flagEdgeShare)
@@ -100,7 +101,7 @@ const ParamTable<O>& improvedFields() {
         .flag("trackSeenOnKey", &O::trackSeenOnKey).onlyIf(trackTermOn)
         .real("trackAlongRatio", &O::trackAlongRatio).onlyIf(trackTermOn)
         .flag("trackZoneBySpread", &O::trackZoneBySpread).onlyIf(trackTermOn)
-        .integer("flowFinestLevel", &O::flowFinestLevel, 0).onlyIf([](const O& o) { return o.flowWeight > 0; });
+        .integer("flowFinestLevel", &O::flowFinestLevel, 0).onlyIf(flowTermOn);
     return table;
 }
 
